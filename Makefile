@@ -1,0 +1,27 @@
+# hopbot: `make demo` plans the paper's hop, `make test` runs every test.
+# Both set up .venv/ first, so they work on a fresh machine with Python 3.11.
+PY      := .venv/bin/python
+HOPBOT  := .venv/bin/hopbot
+STAMP   := .venv/.installed
+
+.PHONY: demo test venv clean
+
+$(STAMP): host/pyproject.toml
+	python3 -m venv .venv
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e 'host[test]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+demo: $(STAMP)
+	mkdir -p out
+	$(HOPBOT) plan -o out/plan.json; status=$$?; \
+	  if [ $$status -gt 1 ]; then exit $$status; fi
+	$(HOPBOT) report out/plan.json -o out
+
+test: $(STAMP)
+	$(PY) -m pytest -q tests
+
+clean:
+	rm -rf out .venv

@@ -1,0 +1,159 @@
+"""The hopbot command line: plan, limits, report."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from .model import JOINTS, RobotConfigError, load_robot
+from .planfile import PlanFileError, write_plan
+from .planner import PAPER_TOUCHDOWN, Plan, PlanError, PlanOptions, plan_hop
+from .posture import Interpretation
+
+EXIT_OK = 0
+EXIT_VIOLATIONS = 1      # a plan was written but some limit is broken
+EXIT_INPUT = 2           # bad arguments or robot file
+EXIT_INFEASIBLE = 3      # no plan exists within the limits
+
+
+def _triple(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected three numbers T1,T2,T3, got {text!r}")
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"expected three numbers T1,T2,T3, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}")
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+def _add_plan_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", help="robot TOML (default: the paper's robot)")
+    p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M")
+    p.add_argument("--obstacle-distance", type=_positive, default=None, metavar="M",
+                   help="near edge of the obstacle from the take-off foot (default: "
+                        "centred between take-off toe and landing heel)")
+    p.add_argument("--touchdown", type=_triple, default=PAPER_TOUCHDOWN, metavar="T1,T2,T3",
+                   help="touchdown posture, absolute angles in rad (default 1.35,2.15,1.40)")
+    p.add_argument("--method", choices=("optimal", "paper"), default="optimal")
+    p.add_argument("--margin", type=float, default=0.005, metavar="M",
+                   help="clearance margin over the obstacle (default 0.005 m)")
+    p.add_argument("--end-effector", choices=("cog", "hip"), default="cog",
+                   help="inertia matching end effector (eq 5)")
+    p.add_argument("--weight", choices=("inertia", "identity"), default="inertia",
+                   help="pseudo-inverse weight W of eq 5")
+
+
+def _options(args: argparse.Namespace) -> PlanOptions:
+    return PlanOptions(method=args.method, touchdown=args.touchdown, margin=args.margin,
+                       obstacle_distance=args.obstacle_distance,
+                       interpretation=Interpretation(args.end_effector, args.weight))
+
+
+def summary(plan: Plan) -> str:
+    """A short human summary of a plan."""
+    r, fl, st = plan.robot, plan.flight, plan.stance
+    lines = [
+        f"method {plan.options.method}; obstacle {plan.obstacle.height * 1000:.1f} x "
+        f"{plan.obstacle.length * 1000:.1f} mm, near edge {plan.obstacle.near_edge_x:.3f} m",
+        "take-off posture theta = (" + ", ".join(f"{v:.3f}" for v in plan.takeoff.theta)
+        + f") rad, inertia matching {plan.takeoff.inertia_matching:.2f} N, "
+          f"jumping angle {plan.takeoff.jumping_angle:.3f} rad",
+        "touchdown posture theta = (" + ", ".join(f"{v:.3f}" for v in fl.spec.touchdown)
+        + ") rad, k = (" + ", ".join(f"{v:g}" for v in fl.spec.k) + ")",
+        f"stance {st.duration * 1000:.1f} ms, flight {fl.duration * 1000:.1f} ms, "
+        f"launch {plan.launch.duration * 1000:.1f} ms; COG apex rise "
+        f"{(fl.cog[:, 1].max() - fl.cog[0, 1]) * 1000:.1f} mm; landing at "
+        f"{fl.landing_x:.3f} m",
+        f"angular momentum about the COG {fl.momentum:.4f} kg m^2/s "
+        f"({fl.iterations} attitude iterations)",
+    ]
+    for j, name in enumerate(JOINTS):
+        tau = max(np.abs(ph.torque[:, j]).max() for ph in (st, fl, plan.launch))
+        spd = max(np.abs(ph.servo_dot[:, j]).max() for ph in (st, fl, plan.launch))
+        lines.append(f"  {name:5s}: peak torque {tau:5.2f} / {r.stall_torque:.2f} N m, "
+                     f"peak speed {spd:5.2f} / {r.max_speed:.2f} rad/s")
+    clear = [c for c in plan.checks if c.name.startswith("clearance_")]
+    worst = min(clear, key=lambda c: c.value)
+    lines.append(f"clearance {worst.value * 1000:.1f} mm ({worst.name[10:]}), "
+                 f"margin {plan.options.margin * 1000:.1f} mm")
+    failed = plan.failed
+    if failed:
+        lines.append(f"{len(failed)} failed check(s):")
+        lines.extend("  " + c.describe() for c in failed)
+    else:
+        lines.append(f"all {len(plan.checks)} checks pass")
+    return "\n".join(lines)
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    robot = load_robot(args.robot)
+    plan = plan_hop(robot, args.obstacle_height, args.obstacle_length, _options(args))
+    print(summary(plan))
+    if args.output:
+        write_plan(plan, args.output)
+        print(f"plan written to {args.output}")
+    return EXIT_VIOLATIONS if plan.failed else EXIT_OK
+
+
+def cmd_limits(args: argparse.Namespace) -> int:
+    from .limits import highest_obstacle
+    robot = load_robot(args.robot)
+    result = highest_obstacle(robot, args.obstacle_length, _options(args),
+                              tolerance=args.tolerance)
+    print(result.describe())
+    return EXIT_OK
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from .report import write_report
+    paths = write_report(args.plan, args.output)
+    for p in paths:
+        print(p)
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hopbot", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("plan", help="plan a hop over an obstacle")
+    _add_plan_args(p)
+    p.add_argument("--obstacle-height", type=_positive, default=0.01, metavar="M")
+    p.add_argument("-o", "--output", help="write the plan JSON here")
+    p.set_defaults(func=cmd_plan)
+    p = sub.add_parser("limits", help="the highest obstacle the robot can clear")
+    _add_plan_args(p)
+    p.add_argument("--tolerance", type=_positive, default=0.002, metavar="M")
+    p.set_defaults(func=cmd_limits)
+    p = sub.add_parser("report", help="figures of a plan")
+    p.add_argument("plan")
+    p.add_argument("-o", "--output", default="out", metavar="DIR")
+    p.set_defaults(func=cmd_report)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (RobotConfigError, PlanFileError, ValueError) as exc:
+        if isinstance(exc, PlanError):
+            print(f"hopbot: infeasible: {exc}", file=sys.stderr)
+            return EXIT_INFEASIBLE
+        print(f"hopbot: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())
