@@ -37,7 +37,7 @@ def stance_mass(robot: Robot, theta: np.ndarray) -> np.ndarray:
 def stance_coriolis(robot: Robot, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
     """H_s(theta, theta') of eq 3 (Christoffel form), shape (..., 3, 3)."""
     theta_dot = np.asarray(theta_dot, float)
-    return robot.mass_products * np.sin(-_diff(theta)) * theta_dot[..., None, :]
+    return robot.mass_products * np.sin(_diff(theta)) * theta_dot[..., None, :]
 
 
 def stance_gravity(robot: Robot, theta: np.ndarray) -> np.ndarray:
