@@ -16,9 +16,11 @@ venv: $(STAMP)
 
 demo: $(STAMP)
 	mkdir -p out
+	# Exit 1 means "plan written, some limit broken": the summary lists them.
 	$(HOPBOT) plan -o out/plan.json; status=$$?; \
 	  if [ $$status -gt 1 ]; then exit $$status; fi
-	$(HOPBOT) report out/plan.json -o out
+	$(HOPBOT) plan --method paper -o out/plan-paper.json; status=$$?; \
+	  if [ $$status -gt 1 ]; then exit $$status; fi
 
 test: $(STAMP)
 	$(PY) -m pytest -q tests

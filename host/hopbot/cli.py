@@ -1,4 +1,4 @@
-"""The hopbot command line: plan, limits, report."""
+"""The hopbot command line: plan a hop over an obstacle."""
 
 from __future__ import annotations
 
@@ -107,23 +107,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return EXIT_VIOLATIONS if plan.failed else EXIT_OK
 
 
-def cmd_limits(args: argparse.Namespace) -> int:
-    from .limits import highest_obstacle
-    robot = load_robot(args.robot)
-    result = highest_obstacle(robot, args.obstacle_length, _options(args),
-                              tolerance=args.tolerance)
-    print(result.describe())
-    return EXIT_OK
-
-
-def cmd_report(args: argparse.Namespace) -> int:
-    from .report import write_report
-    paths = write_report(args.plan, args.output)
-    for p in paths:
-        print(p)
-    return EXIT_OK
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hopbot", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -132,14 +115,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--obstacle-height", type=_positive, default=0.01, metavar="M")
     p.add_argument("-o", "--output", help="write the plan JSON here")
     p.set_defaults(func=cmd_plan)
-    p = sub.add_parser("limits", help="the highest obstacle the robot can clear")
-    _add_plan_args(p)
-    p.add_argument("--tolerance", type=_positive, default=0.002, metavar="M")
-    p.set_defaults(func=cmd_limits)
-    p = sub.add_parser("report", help="figures of a plan")
-    p.add_argument("plan")
-    p.add_argument("-o", "--output", default="out", metavar="DIR")
-    p.set_defaults(func=cmd_report)
     return parser
 
 

@@ -42,6 +42,7 @@ class PlanOptions:
     method: str = "optimal"
     touchdown: tuple[float, float, float] = PAPER_TOUCHDOWN
     takeoff_band: float = 0.10
+    takeoff_shift: float = 0.40
     touchdown_band: float = 0.15
     k: tuple[float, float, float, float] = (0.0, 0.2, 0.0, 0.0)
     margin: float = 0.005
@@ -286,9 +287,11 @@ def _plan_optimal(robot, height, length, opts, takeoff, t_f0, landing) -> Plan:
             return cache[key]
         t_f, t_s, t_l = x[0], x[7], x[11]
         td = td0 + x[1:4]
+        to = np.asarray(takeoff.theta) + x[15:18]
+        k = (x[18], x[19], opts.k[2], opts.k[3])
         try:
             flight = plan_flight(robot, FlightSpec(
-                duration=t_f, takeoff=takeoff.theta, touchdown=tuple(td), k=opts.k,
+                duration=t_f, takeoff=tuple(to), touchdown=tuple(td), k=k,
                 shape=tuple(x[4:7] / (0.5 * t_f) ** 6)))
             stance = _impact_and_stance(robot, flight, t_s, tuple(x[8:11] / (0.5 * t_s) ** 6))
             launch = plan_stance(robot, _rest_state(stand_posture(robot, td)),
@@ -331,11 +334,13 @@ def _plan_optimal(robot, height, length, opts, takeoff, t_f0, landing) -> Plan:
         return np.concatenate(parts)
 
     band = opts.touchdown_band
-    x0 = np.array([t_f0 * 1.6, 0, 0, 0, 0, 0, 0, 0.18, 0, 0, 0, 0.30, 0, 0, 0])
-    lo = [t_f0, -band, -band, -band, -1, -1, -1, STANCE_TIME_RANGE[0], -1, -1, -1,
-          STANCE_TIME_RANGE[0], -1, -1, -1]
+    tb = opts.takeoff_shift
+    x0 = np.array([t_f0, 0, 0, 0, 0, 0, 0, 0.18, 0, 0, 0, 0.30, 0, 0, 0, 0, 0, 0,
+                   opts.k[0], opts.k[1]])
+    lo = [0.5 * t_f0, -band, -band, -band, -1, -1, -1, STANCE_TIME_RANGE[0], -1, -1, -1,
+          STANCE_TIME_RANGE[0], -1, -1, -1, -tb, -tb, -tb, 0.0, 0.0]
     hi = [0.6, band, band, band, 1, 1, 1, STANCE_TIME_RANGE[1], 1, 1, 1,
-          1.0, 1, 1, 1]
+          1.0, 1, 1, 1, tb, tb, tb, 1.0, 1.0]
     z0 = np.concatenate([[2.0], x0])
     size = [0]
     size[0] = len(constraints(z0))
@@ -349,12 +354,15 @@ def _plan_optimal(robot, height, length, opts, takeoff, t_f0, landing) -> Plan:
         raise PlanError("the optimizer found no flight that reaches the touchdown posture")
     flight, stance, launch = built
     td = td0 + z[2:5]
+    takeoff = replace(takeoff, theta=tuple(float(v) for v in flight.spec.takeoff))
     obstacle = _centred_obstacle(robot, height, length, flight.landing_x, opts)
     checks = evaluate_checks(robot, obstacle, flight, stance, launch, margin)
     choices = {"flight_time": float(z[1]), "touchdown": [float(v) for v in td],
                "flight_shape_rad": [float(v) for v in z[5:8]],
                "stance_time": float(z[8]), "stance_shape_rad": [float(v) for v in z[9:12]],
                "launch_time": float(z[12]), "launch_shape_rad": [float(v) for v in z[13:16]],
+               "takeoff_shift_from_eq13": [float(v) for v in z[16:19]],
+               "k": [float(v) for v in flight.spec.k],
                "peak_servo_use": float(z[0]), "optimizer": res.message,
                "optimizer_success": bool(res.success)}
     return Plan(robot, obstacle, opts, takeoff, flight, stance, launch,
