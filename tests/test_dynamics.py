@@ -414,8 +414,16 @@ def test_mass_dot_minus_two_coriolis_is_skew(robot, theta, theta_dot):
         np.testing.assert_allclose(n + n.T, 0.0, atol=1e-8)
 
 
+MAX_RHS_CALLS = 20_000  # a sound model needs under 2,000; a broken one must fail, not hang
+
+
 def simulate_flight(robot, q0, v0, torque_fn, t_end=0.5):
+    calls = [0]
+
     def rhs(t, y):
+        calls[0] += 1
+        if calls[0] > MAX_RHS_CALLS:
+            raise AssertionError("flight integration does not converge (dynamics unstable?)")
         return np.concatenate([y[5:], dyn.flight_forward(robot, y[:5], y[5:], torque_fn(t))])
 
     t = np.linspace(0.0, t_end, 26)
