@@ -17,7 +17,7 @@ from functools import lru_cache
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import given, settings
+from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.integrate import solve_ivp
@@ -43,7 +43,9 @@ def _odd_robot():
 
 ROBOTS = pytest.mark.parametrize("robot", [ROBOT, _odd_robot()], ids=["table1", "odd"])
 EXAMPLES = settings(max_examples=50, deadline=None)
-FEW = settings(max_examples=4, deadline=None)
+# ODE tests: few examples and no shrinking, so a broken model fails in seconds.
+FEW = settings(max_examples=4, deadline=None,
+               phases=[Phase.explicit, Phase.reuse, Phase.generate])
 TOL = 1e-9
 
 # q_pin = T_F q_abs (flight), q_pin = T_S theta (stance).
@@ -414,7 +416,7 @@ def test_mass_dot_minus_two_coriolis_is_skew(robot, theta, theta_dot):
         np.testing.assert_allclose(n + n.T, 0.0, atol=1e-8)
 
 
-MAX_RHS_CALLS = 20_000  # a sound model needs under 2,000; a broken one must fail, not hang
+MAX_RHS_CALLS = 8_000  # a sound model needs under 2,500; a broken one must fail, not hang
 
 
 def simulate_flight(robot, q0, v0, torque_fn, t_end=0.5):
