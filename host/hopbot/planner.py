@@ -22,7 +22,6 @@ import numpy as np
 from scipy.optimize import brentq, minimize, minimize_scalar, root
 
 from . import checks as chk
-from . import dynamics as dyn
 from . import kinematics as kin
 from .flight import Flight, FlightError, FlightSpec, plan_flight
 from .model import Robot
@@ -74,7 +73,7 @@ class Plan:
         return [c for c in self.checks if not c.ok]
 
 
-def _landing_min(robot: Robot, height: float, length: float, opts: PlanOptions) -> float:
+def _landing_min(robot: Robot, length: float, opts: PlanOptions) -> float:
     """The nearest landing past the obstacle (eq 15): toe, obstacle, heel and margins."""
     if opts.obstacle_distance is not None:
         return opts.obstacle_distance + length + opts.margin + robot.heel
@@ -210,7 +209,7 @@ def plan_hop(robot: Robot, height: float = 0.01, length: float = 0.01,
                         f"{robot.toe + options.margin:.3f} m")
     td = np.asarray(options.touchdown, float)
     rise = height + options.margin
-    landing = _landing_min(robot, height, length, options)
+    landing = _landing_min(robot, length, options)
     try:
         takeoff, t_f = _takeoff_for_landing(robot, td, rise, landing, options)
     except (FlightError, np.linalg.LinAlgError) as exc:
