@@ -21,6 +21,8 @@ demo: $(STAMP)
 	  if [ $$status -gt 1 ]; then exit $$status; fi
 	$(HOPBOT) plan --method paper -o out/plan-paper.json; status=$$?; \
 	  if [ $$status -gt 1 ]; then exit $$status; fi
+	$(HOPBOT) report out/plan.json -o out/figures
+	$(HOPBOT) report out/plan-paper.json -o out/figures-paper
 
 test: $(STAMP)
 	$(PY) -m pytest -q tests

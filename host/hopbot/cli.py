@@ -8,7 +8,8 @@ import sys
 import numpy as np
 
 from .model import JOINTS, RobotConfigError, load_robot
-from .planfile import PlanFileError, write_plan
+from . import simulate
+from .planfile import PlanFileError, read_plan, write_plan
 from .planner import PAPER_TOUCHDOWN, Plan, PlanError, PlanOptions, plan_hop
 from .posture import Interpretation
 
@@ -99,12 +100,46 @@ def summary(plan: Plan) -> str:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
-    plan = plan_hop(robot, args.obstacle_height, args.obstacle_length, _options(args))
+    try:
+        plan = plan_hop(robot, args.obstacle_height, args.obstacle_length, _options(args))
+    except PlanError as exc:
+        if exc.plan is not None and args.output:
+            # Keep the best attempt for inspection; the exit code still says "no plan".
+            write_plan(exc.plan, args.output)
+            print(f"best infeasible attempt written to {args.output}", file=sys.stderr)
+        raise
     print(summary(plan))
     if args.output:
         write_plan(plan, args.output)
         print(f"plan written to {args.output}")
     return EXIT_VIOLATIONS if plan.failed else EXIT_OK
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    """Write the paper's figures of a plan JSON into a directory (report.py)."""
+    # Imported here so that `hopbot plan` does not pay for loading matplotlib.
+    from .planfile import read_plan
+    from .report import write_report
+
+    data = read_plan(args.plan)
+    try:
+        entries = write_report(data, args.output)
+    except KeyError as exc:
+        raise PlanFileError(f"{args.plan} is not a complete hopbot plan: no {exc}") from exc
+    except OSError as exc:
+        raise PlanFileError(f"cannot write the report to {args.output}: {exc}") from exc
+    print(f"{len(entries)} figures and index.md written to {args.output}")
+    return EXIT_OK
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    """Forward-simulate a plan JSON; exit 0 only if every hop clears and lands."""
+    result = simulate.simulate_plan(read_plan(args.plan), hops=args.hops, start=args.start)
+    print(simulate.summary(result))
+    if args.output:
+        simulate.write_result(result, args.output)
+        print(f"simulation written to {args.output}")
+    return EXIT_OK if result.ok else EXIT_VIOLATIONS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -115,6 +150,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--obstacle-height", type=_positive, default=0.01, metavar="M")
     p.add_argument("-o", "--output", help="write the plan JSON here")
     p.set_defaults(func=cmd_plan)
+    p = sub.add_parser("report", help="PNG figures of a plan (the paper's Figs 3-13)")
+    p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
+    p.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="directory for the figures, index.md and report.json")
+    p.set_defaults(func=_cmd_report)
+    p = sub.add_parser("simulate", help="forward-simulate a plan under ideal servos")
+    p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
+    p.add_argument("--hops", type=int, default=3, metavar="N",
+                   help="consecutive hops to simulate (default 3)")
+    p.add_argument("--start", choices=("cycle", "launch"), default="cycle",
+                   help="start at the plan's stance after impact (cycle) or from "
+                        "standing with the launch phase")
+    p.add_argument("-o", "--output", help="write the simulation JSON here")
+    p.set_defaults(func=_cmd_simulate)
     return parser
 
 

@@ -42,6 +42,7 @@ class FlightSpec:
     touchdown: tuple[float, float, float]
     k: tuple[float, float, float, float] = (0.0, 0.2, 0.0, 0.0)
     shape: tuple[float, float, float] = (0.0, 0.0, 0.0)   # ankle, knee, hip sextic c
+    cog_vx: float | None = None   # take-off COG speed forward; None: along FG (paper)
 
 
 @dataclass(frozen=True)
@@ -93,11 +94,14 @@ def takeoff_cog_velocity(robot: Robot, spec: FlightSpec) -> np.ndarray:
     """COG velocity at take-off along the jumping angle (eq 17).
 
     Y_G rises from its take-off height to the touchdown posture's COG height
-    in T_f; the horizontal part follows from the jumping angle FG.
+    in T_f; the horizontal part follows from the jumping angle FG, or is
+    given (``spec.cog_vx``) when the planner decouples the two.
     """
     th_to, th_td, t_f = np.array(spec.takeoff), np.array(spec.touchdown), spec.duration
     y_to, y_td = kin.cog(robot, th_to)[1], kin.cog(robot, th_td)[1]
     vy = (y_td - y_to + 0.5 * robot.gravity * t_f ** 2) / t_f
+    if spec.cog_vx is not None:
+        return np.array([spec.cog_vx, vy])
     beta = kin.jumping_angle(robot, th_to)
     if not 0.05 < beta < np.pi - 0.05:
         raise FlightError(f"jumping angle {beta:.3f} rad of the take-off posture is too flat")
@@ -141,8 +145,8 @@ def _attitude(robot: Robot, t: np.ndarray, q: np.ndarray, q_dot: np.ndarray,
     return theta3, rate
 
 
-def _grid(duration: float) -> np.ndarray:
-    n = max(int(np.ceil(duration / SAMPLE_DT)), 8)
+def _grid(duration: float, sample_dt: float) -> np.ndarray:
+    n = max(int(np.ceil(duration / sample_dt)), 8)
     return np.linspace(0.0, duration, n + 1)
 
 
@@ -165,7 +169,8 @@ def _simulate(robot: Robot, spec: FlightSpec, body_rate: float, t: np.ndarray):
     return start, end, mu, v_to, foot_v, coeffs, theta3, rate3
 
 
-def _solve_body_rate(robot: Robot, spec: FlightSpec, t: np.ndarray, iteration: str):
+def _solve_body_rate(robot: Robot, spec: FlightSpec, t: np.ndarray, iteration: str,
+                     rate: float = 0.0):
     """Find the take-off body rate that lands theta3 on its touchdown value.
 
     ``iteration="paper"`` repeats eq 24 until the tolerance; it converges
@@ -173,7 +178,7 @@ def _solve_body_rate(robot: Robot, spec: FlightSpec, t: np.ndarray, iteration: s
     secant steps on the same residual theta3_td - theta3(T_f).
     """
     target = spec.touchdown[2]
-    rate, out = 0.0, _simulate(robot, spec, 0.0, t)
+    out = _simulate(robot, spec, rate, t)
     err = target - out[6][-1]
     prev: tuple[float, float] | None = None
     for count in range(1, MAX_ITERATIONS + 1):
@@ -190,15 +195,39 @@ def _solve_body_rate(robot: Robot, spec: FlightSpec, t: np.ndarray, iteration: s
     return rate, err, out, MAX_ITERATIONS
 
 
-def plan_flight(robot: Robot, spec: FlightSpec, iteration: str = "secant") -> Flight:
-    """Plan one flight (eqs 15-24), iterating the take-off body rate (eq 24)."""
+def plan_flight(robot: Robot, spec: FlightSpec, iteration: str = "secant",
+                sample_dt: float = SAMPLE_DT, body_rate: float = 0.0) -> Flight:
+    """Plan one flight (eqs 15-24), iterating the take-off body rate (eq 24).
+
+    ``body_rate`` is the first guess of the iteration (eq 24 starts at 0).
+    """
     if spec.duration <= 0:
         raise FlightError(f"flight time must be positive, got {spec.duration}")
-    t = _grid(spec.duration)
-    body_rate, err, out, iterations = _solve_body_rate(robot, spec, t, iteration)
+    t = _grid(spec.duration, sample_dt)
+    body_rate, err, out, iterations = _solve_body_rate(robot, spec, t, iteration, body_rate)
     if not np.isfinite(err) or abs(err) > 1e-8:
         raise FlightError(f"body attitude iteration (eq 24) did not converge: "
                           f"theta3 misses its touchdown value by {err:.3g} rad")
+    return _assemble(robot, spec, t, body_rate, out, err, iterations)
+
+
+def flight_for_body_rate(robot: Robot, spec: FlightSpec, body_rate: float,
+                         sample_dt: float = SAMPLE_DT) -> Flight:
+    """One flight for a given take-off body rate, without the eq 24 iteration.
+
+    ``theta3_error`` then says how far theta3 lands from ``spec.touchdown[2]``;
+    an optimizer can hold it at zero as an equality constraint instead of
+    iterating inside every evaluation.
+    """
+    if spec.duration <= 0:
+        raise FlightError(f"flight time must be positive, got {spec.duration}")
+    t = _grid(spec.duration, sample_dt)
+    out = _simulate(robot, spec, body_rate, t)
+    return _assemble(robot, spec, t, body_rate, out, spec.touchdown[2] - out[6][-1], 0)
+
+
+def _assemble(robot: Robot, spec: FlightSpec, t: np.ndarray, body_rate: float, out,
+              err: float, iterations: int) -> Flight:
     start, end, mu, v_to, foot_v, coeffs, theta3, rate3 = out
     s, sd, sdd = poly.states(coeffs, t)
     q, q_dot, q_ddot = s[:, 1:], sd[:, 1:], sdd[:, 1:]

@@ -23,6 +23,13 @@ def _phase(name: str, duration: float, ends: str, coeffs: np.ndarray) -> dict[st
             "servo_coeffs": _list(coeffs)}
 
 
+def _segments(name: str, stance) -> list[dict[str, Any]]:
+    """One entry per polynomial segment; consecutive entries form one phase."""
+    coeffs = np.asarray(stance.coeffs).reshape(-1, 3, 7)
+    durations = stance.durations or (stance.duration,)
+    return [_phase(name, d, "time", c) for d, c in zip(durations, coeffs)]
+
+
 def plan_to_dict(plan: Plan) -> dict[str, Any]:
     """Everything downstream needs: summary values, phase polynomials, samples, checks."""
     st, fl = plan.stance, plan.flight
@@ -55,15 +62,14 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
                    "iterations": fl.iterations, "body_rate_takeoff": fl.body_rate_takeoff,
                    "apex_rise": float(fl.cog[:, 1].max() - fl.cog[0, 1]),
                    "foot_apex": float(fl.foot[:, 1].max()),
-                   "landing_x": fl.landing_x, "shape": list(fl.spec.shape)},
+                   "landing_x": fl.landing_x, "shape": list(fl.spec.shape),
+                   "cog_vx": fl.spec.cog_vx},
         "stance": {"duration": st.duration, "shape": list(st.shape)},
         "launch": {"duration": plan.launch.duration, "shape": list(plan.launch.shape),
                    "stand_theta": list(plan.stand)},
-        "phases": [
-            _phase("launch", plan.launch.duration, "time", plan.launch.coeffs),
-            _phase("flight", fl.duration, "touchdown", fl.coeffs),
-            _phase("stance", st.duration, "time", st.coeffs),
-        ],
+        "phases": (_segments("launch", plan.launch)
+                   + [_phase("flight", fl.duration, "touchdown", fl.coeffs)]
+                   + _segments("stance", st)),
         "hold": {"servo": _list(fl.servo[-1])},
         "stand": {"servo": _list(plan.launch.servo[0])},
         "choices": plan.choices,

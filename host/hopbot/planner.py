@@ -23,36 +23,51 @@ from scipy.optimize import brentq, minimize, minimize_scalar, root
 
 from . import checks as chk
 from . import kinematics as kin
-from .flight import Flight, FlightError, FlightSpec, plan_flight
+from .flight import Flight, FlightError, FlightSpec, flight_for_body_rate, plan_flight
 from .model import Robot
-from .posture import Interpretation, Posture, PostureError, optimize_takeoff
-from .stance import Stance, plan_stance, post_impact_state, zero_ankle_residual
+from .posture import (Interpretation, Posture, PostureError, inertia_matching,
+                      optimize_takeoff)
+from .stance import (SAMPLE_DT as SAMPLE_STEP, Stance, plan_stance, plan_stance_segments,
+                     post_impact_state, zero_ankle_residual)
 
 PAPER_TOUCHDOWN = (1.35, 2.15, 1.40)
 STANCE_TIME_RANGE = (0.04, 0.60)
 
 
 class PlanError(ValueError):
-    """No plan within the limits; the message names the binding limit."""
+    """No plan within the limits; the message names the binding limit.
+
+    ``plan`` holds the best plan found, when there is one, so a caller can
+    still write it out for inspection.
+    """
+
+    def __init__(self, message: str, plan: "Plan | None" = None) -> None:
+        super().__init__(message)
+        self.plan = plan
 
 
 @dataclass(frozen=True)
 class PlanOptions:
     method: str = "optimal"
     touchdown: tuple[float, float, float] = PAPER_TOUCHDOWN
-    takeoff_band: float = 0.10
-    takeoff_shift: float = 0.40
-    touchdown_band: float = 0.15
+    takeoff_band: float = 0.10     # eq 13: theta3 within this of pi/2
+    body_band: float = 0.50        # optimal: theta3 at take-off within this of pi/2
+    touchdown_band: float = 0.50
+    stance_segments: int = 2
+    launch_segments: int = 2
     k: tuple[float, float, float, float] = (0.0, 0.2, 0.0, 0.0)
     margin: float = 0.005
     interpretation: Interpretation = Interpretation()
     obstacle_distance: float | None = None
+    seed: tuple[float, ...] | None = None   # optimizer start (a previous solution)
 
     def __post_init__(self) -> None:
         if self.method not in ("optimal", "paper"):
             raise ValueError(f"method must be 'optimal' or 'paper', got {self.method!r}")
         if self.margin < 0:
             raise ValueError(f"clearance margin must be >= 0, got {self.margin}")
+        if self.stance_segments < 1 or self.launch_segments < 1:
+            raise ValueError("stance and launch need at least one polynomial segment")
 
 
 @dataclass(frozen=True)
@@ -207,6 +222,8 @@ def plan_hop(robot: Robot, height: float = 0.01, length: float = 0.01,
         raise PlanError(f"obstacle distance {options.obstacle_distance} m puts it under the "
                         f"take-off foot: it must be at least toe + margin = "
                         f"{robot.toe + options.margin:.3f} m")
+    if options.method == "optimal":
+        return _plan_optimal(robot, height, length, options)
     td = np.asarray(options.touchdown, float)
     rise = height + options.margin
     landing = _landing_min(robot, length, options)
@@ -214,9 +231,7 @@ def plan_hop(robot: Robot, height: float = 0.01, length: float = 0.01,
         takeoff, t_f = _takeoff_for_landing(robot, td, rise, landing, options)
     except (FlightError, np.linalg.LinAlgError) as exc:
         raise PlanError(str(exc)) from exc
-    if options.method == "paper":
-        return _plan_paper(robot, height, length, options, takeoff, t_f)
-    return _plan_optimal(robot, height, length, options, takeoff, t_f, landing)
+    return _plan_paper(robot, height, length, options, takeoff, t_f)
 
 
 def _plan_paper(robot, height, length, opts, takeoff, t_f) -> Plan:
@@ -260,109 +275,325 @@ def _plan_paper(robot, height, length, opts, takeoff, t_f) -> Plan:
 
 
 # --- optimal method ---------------------------------------------------------
+#
+# One hop cycle (flight, impact, stance back to the same take-off) is an NLP
+# in a flat vector x; SLSQP minimizes the peak servo use s (epigraph form)
+# with every limit of docs/design.md as an inequality at _NODES instants per
+# phase or segment. The take-off body rate is a variable and theta3 landing
+# on its touchdown value an equality, so no eq 24 iteration runs inside the
+# optimizer; the final flight is re-planned with the iteration at full rate.
+# The launch from standing is a second, smaller NLP once the cycle is fixed.
 
-_NODES = 80   # the optimizer sees each phase at 80 instants; the final checks use all
+_NODES = 30                                    # per flight
+_STANCE_NODES = 30                             # per stance segment (Chebyshev)
+_KNOT_SCALE = np.array([1.0, 10.0, 100.0])   # theta, theta', theta'' of a knot
+_CONTACT_MARGIN = 0.02                         # of the weight, for N and friction
+# The final checks sample every 0.5 ms, the optimizer only at its nodes:
+# these keep the optimizer's solution inside the limits between the nodes.
+_COP_MARGIN = 0.005                            # m inside each end of the sole
+_RANGE_MARGIN = 0.01                           # rad inside each joint range
+_CLEAR_MARGIN = 0.0015                         # m beyond the clearance margin
+_SEED = {"flight_time": 0.167, "cog_vx": 0.10, "takeoff": (1.09, 2.08, 1.46),
+         "touchdown_shift": (0.35, -0.40, -0.50), "k2": 1.0, "stance_time": 0.67}
 
 
-def _nodes(a: np.ndarray, drop_last: bool = False) -> np.ndarray:
-    n = len(a) - (2 if drop_last else 1)
-    return a[np.round(np.linspace(0, n, _NODES)).astype(int)]
+def _grid_dt(duration: float) -> float:
+    """A sample step that gives exactly _NODES intervals (fixed constraint count)."""
+    return duration / (_NODES - 0.5)
 
 
-def _utilization(robot: Robot, servo_dot: np.ndarray, torque: np.ndarray) -> np.ndarray:
-    return np.concatenate([(np.abs(_nodes(torque)) / robot.stall_torque).ravel(),
-                           (np.abs(_nodes(servo_dot)) / robot.max_speed).ravel()])
+class _Vector:
+    """Named slices of the optimizer's flat vector."""
+
+    def __init__(self, sizes: dict[str, int]) -> None:
+        self.slices, start = {}, 0
+        for name, n in sizes.items():
+            self.slices[name] = slice(start, start + n)
+            start += n
+        self.size = start
+
+    def get(self, x: np.ndarray, name: str) -> np.ndarray:
+        return x[self.slices[name]]
+
+    def pack(self, values: dict[str, Any]) -> np.ndarray:
+        x = np.zeros(self.size)
+        for name, v in values.items():
+            x[self.slices[name]] = v
+        return x
 
 
-def _plan_optimal(robot, height, length, opts, takeoff, t_f0, landing) -> Plan:
-    td0 = np.asarray(opts.touchdown, float)
-    stand0 = stand_posture(robot, td0)
-    margin = opts.margin
-    cache: dict[bytes, Any] = {}
+def _servo_rows(robot: Robot, s: float, servo: np.ndarray, servo_dot: np.ndarray,
+                torque: np.ndarray) -> list[np.ndarray]:
+    return [s - np.abs(servo_dot).ravel() / robot.max_speed,
+            s - np.abs(torque).ravel() / robot.stall_torque,
+            (servo - robot.range_min - _RANGE_MARGIN).ravel(),
+            (robot.range_max - _RANGE_MARGIN - servo).ravel()]
 
-    def build(x: np.ndarray):
+
+def _contact_rows(robot: Robot, st: Stance) -> list[np.ndarray]:
+    """N > 0, friction cone and centre of pressure on the sole, inside the stance."""
+    weight = robot.total_mass * robot.gravity
+    grf, ankle = st.grf[1:-1], st.torque[1:-1, 0]
+    n = grf[:, 1]
+    return [n / weight - _CONTACT_MARGIN,
+            (robot.friction * n - np.abs(grf[:, 0])) / weight - _CONTACT_MARGIN,
+            ((robot.toe - _COP_MARGIN) * n + ankle) / weight / robot.toe,
+            ((robot.heel - _COP_MARGIN) * n - ankle) / weight / robot.heel]
+
+
+def _knot_states(knots: np.ndarray) -> list:
+    return [tuple(k.T) for k in knots.reshape(-1, 3, 3) * _KNOT_SCALE]
+
+
+def _initial_knots(start, end, segments: int) -> np.ndarray:
+    """Knots on the straight line between the end states, at rest."""
+    out = []
+    for i in range(1, segments):
+        a = i / segments
+        th = (1 - a) * np.asarray(start[0]) + a * np.asarray(end[0])
+        out.append(np.stack([th, np.zeros(3), np.zeros(3)], axis=-1) / _KNOT_SCALE)
+    return np.array(out).ravel()
+
+
+def _solve(fun_ineq, fun_eq, x0: np.ndarray, bounds, maxiter: int = 300, restarts: int = 3):
+    """SLSQP on (s, x): minimize the peak servo use s.
+
+    SLSQP on this non-convex problem sometimes stops on a failed line search;
+    it is restarted from where it stopped, up to ``restarts`` times, until it
+    reports success with every inequality met.
+    """
+    z = np.concatenate([[2.0], x0])
+    cons = [{"type": "ineq", "fun": fun_ineq}]
+    if fun_eq is not None:
+        cons.append({"type": "eq", "fun": fun_eq})
+    nit = 0
+    for _ in range(restarts + 1):
+        res = minimize(lambda v: v[0], z, method="SLSQP", bounds=[(0.0, 10.0)] + bounds,
+                       constraints=cons, options={"maxiter": maxiter, "ftol": 1e-7})
+        nit += res.nit
+        z = res.x
+        if res.success and fun_ineq(z).min() > -1e-6:
+            break
+    res.nit = nit
+    return res
+
+
+class _Cycle:
+    """Flight + impact + stance of a steady hop as a function of x."""
+
+    def __init__(self, robot: Robot, height: float, length: float, opts: PlanOptions):
+        self.robot, self.height, self.length, self.opts = robot, height, length, opts
+        self.seg = opts.stance_segments
+        self.v = _Vector({"flight_time": 1, "cog_vx": 1, "takeoff": 3, "touchdown": 3,
+                          "k2": 1, "flight_shape": 3, "body_rate": 1, "stance_time": 1,
+                          "knots": 9 * (self.seg - 1), "stance_shape": 3 * self.seg})
+        self._cache: dict[bytes, Any] = {}
+
+    def spec(self, x: np.ndarray) -> FlightSpec:
+        g = lambda n: self.v.get(x, n)   # noqa: E731
+        t_f = float(g("flight_time")[0])
+        k = (self.opts.k[0], float(g("k2")[0]), self.opts.k[2], self.opts.k[3])
+        return FlightSpec(duration=t_f, takeoff=tuple(g("takeoff")), touchdown=tuple(g("touchdown")),
+                          k=k, shape=tuple(g("flight_shape") / (0.5 * t_f) ** 6),
+                          cog_vx=float(g("cog_vx")[0]))
+
+    def stance(self, x: np.ndarray, flight: Flight, sample_dt: float | None = None) -> Stance:
+        g = lambda n: self.v.get(x, n)   # noqa: E731
+        start = post_impact_state(self.robot, np.asarray(flight.spec.touchdown),
+                                  flight.touchdown_q_dot, flight.torque[-1])
+        states = [start] + _knot_states(g("knots")) + [_takeoff_state(self.robot, flight)]
+        d = float(g("stance_time")[0]) / self.seg
+        shapes = g("stance_shape").reshape(self.seg, 3) / (0.5 * d) ** 6
+        if sample_dt is None:
+            return plan_stance_segments(self.robot, states, [d] * self.seg, shapes, nodes=_STANCE_NODES)
+        return plan_stance_segments(self.robot, states, [d] * self.seg, shapes, sample_dt)
+
+    def build(self, x: np.ndarray):
         key = x.tobytes()
-        if key in cache:
-            return cache[key]
-        t_f, t_s, t_l = x[0], x[7], x[11]
-        td = td0 + x[1:4]
-        to = np.asarray(takeoff.theta) + x[15:18]
-        k = (x[18], x[19], opts.k[2], opts.k[3])
-        try:
-            flight = plan_flight(robot, FlightSpec(
-                duration=t_f, takeoff=tuple(to), touchdown=tuple(td), k=k,
-                shape=tuple(x[4:7] / (0.5 * t_f) ** 6)))
-            stance = _impact_and_stance(robot, flight, t_s, tuple(x[8:11] / (0.5 * t_s) ** 6))
-            launch = plan_stance(robot, _rest_state(stand_posture(robot, td)),
-                                 _takeoff_state(robot, flight), t_l,
-                                 tuple(x[12:15] / (0.5 * t_l) ** 6))
-            out = (flight, stance, launch)
-        except (FlightError, np.linalg.LinAlgError, ValueError):
-            out = None
-        cache[key] = out
-        return out
+        if key not in self._cache:
+            try:
+                spec = self.spec(x)
+                rate = 10.0 * float(self.v.get(x, "body_rate")[0])
+                flight = flight_for_body_rate(self.robot, spec, rate, _grid_dt(spec.duration))
+                self._cache[key] = (flight, self.stance(x, flight))
+            except (FlightError, np.linalg.LinAlgError, ValueError):
+                self._cache[key] = None
+        return self._cache[key]
 
-    def constraints(z: np.ndarray) -> np.ndarray:
-        s, x = z[0], z[1:]
-        built = build(x)
+    def obstacle(self, flight: Flight) -> chk.Obstacle:
+        return _centred_obstacle(self.robot, self.height, self.length, flight.landing_x,
+                                 self.opts)
+
+    def rows(self, z: np.ndarray) -> np.ndarray:
+        built = self.build(z[1:])
         if built is None:
-            return np.full(size[0], -10.0)
-        flight, stance, launch = built
-        obstacle = _centred_obstacle(robot, height, length, flight.landing_x, opts)
-        parts = [s - _utilization(robot, flight.servo_dot, flight.torque)]
-        for ph in (stance, launch):
-            parts.append(s - _utilization(robot, ph.servo_dot, ph.torque))
-            grf, ankle = _nodes(ph.grf, True), _nodes(ph.torque, True)[:, 0]
-            weight = robot.total_mass * robot.gravity
-            parts.append(grf[:, 1] / weight)
-            parts.append((robot.friction * grf[:, 1] - np.abs(grf[:, 0])) / weight)
-            parts.append((robot.toe * grf[:, 1] + ankle) / weight / robot.toe)
-            parts.append((robot.heel * grf[:, 1] - ankle) / weight / max(robot.heel, 1e-3))
-            parts.append(np.concatenate([_nodes(ph.servo) - robot.range_min,
-                                         robot.range_max - _nodes(ph.servo)]).ravel())
-        parts.append(np.concatenate([_nodes(flight.servo) - robot.range_min,
-                                     robot.range_max - _nodes(flight.servo)]).ravel())
-        segs = chk.body_segments(robot, flight.theta, flight.foot, flight.foot_angle)
+            return np.full(self.n_rows, -10.0)
+        s, (flight, stance), r = z[0], built, self.robot
+        obstacle = self.obstacle(flight)
+        parts = _servo_rows(r, s, flight.servo, flight.servo_dot, flight.torque)
+        parts += _servo_rows(r, s, stance.servo, stance.servo_dot, stance.torque)
+        parts += _contact_rows(r, stance)
+        segs = chk.body_segments(r, flight.theta, flight.foot, flight.foot_angle)
         clear = [chk.segment_clearance(a, b, obstacle).min() for a, b in segs.values()]
-        parts.append((np.array(clear) - margin) / 0.01)
+        margin = self.opts.margin
+        parts.append((np.array(clear) - margin - _CLEAR_MARGIN) / 0.01)
         inner = slice(1, -1)
-        parts.append(_nodes(np.minimum(flight.foot[inner, 1], segs["sole"][1][inner, 1]))
-                     / 0.01)
-        parts.append(np.array([(flight.landing_x - robot.heel - obstacle.far_edge_x - margin),
-                               obstacle.near_edge_x - robot.toe - margin]) / 0.01)
+        parts.append(np.minimum(flight.foot[inner, 1], segs["sole"][1][inner, 1]) / 0.01)
+        parts.append(np.array([flight.landing_x - r.heel - obstacle.far_edge_x - margin,
+                               obstacle.near_edge_x - r.toe - margin]) / 0.01)
         return np.concatenate(parts)
 
-    band = opts.touchdown_band
-    tb = opts.takeoff_shift
-    x0 = np.array([t_f0, 0, 0, 0, 0, 0, 0, 0.18, 0, 0, 0, 0.30, 0, 0, 0, 0, 0, 0,
-                   opts.k[0], opts.k[1]])
-    lo = [0.5 * t_f0, -band, -band, -band, -1, -1, -1, STANCE_TIME_RANGE[0], -1, -1, -1,
-          STANCE_TIME_RANGE[0], -1, -1, -1, -tb, -tb, -tb, 0.0, 0.0]
-    hi = [0.6, band, band, band, 1, 1, 1, STANCE_TIME_RANGE[1], 1, 1, 1,
-          1.0, 1, 1, 1, tb, tb, tb, 1.0, 1.0]
-    z0 = np.concatenate([[2.0], x0])
-    size = [0]
-    size[0] = len(constraints(z0))
-    bounds = [(0.0, 10.0)] + list(zip(lo, hi))
-    res = minimize(lambda z: z[0], z0, method="SLSQP", bounds=bounds,
-                   constraints=[{"type": "ineq", "fun": constraints}],
-                   options={"maxiter": 300, "ftol": 1e-6})
-    z = res.x
-    built = build(z[1:])
+    def attitude(self, z: np.ndarray) -> float:
+        built = self.build(z[1:])
+        return 1.0 if built is None else built[0].theta3_error
+
+    def bounds(self) -> list[tuple[float | None, float | None]]:
+        o, r = self.opts, self.robot
+        half = np.pi / 2
+        td = np.asarray(o.touchdown)
+        out: dict[str, list] = {
+            "flight_time": [(0.05, 0.6)], "cog_vx": [(0.0, 2.0)],
+            "takeoff": [(0.2, 2.9), (0.2, np.pi), (half - o.body_band, half + o.body_band)],
+            "touchdown": [(v - o.touchdown_band, v + o.touchdown_band) for v in td],
+            "k2": [(0.0, 1.0)], "flight_shape": [(-1.0, 1.0)] * 3, "body_rate": [(-5.0, 5.0)],
+            "stance_time": [(0.05, 1.0)], "knots": [(None, None)] * 9 * (self.seg - 1),
+            "stance_shape": [(-1.0, 1.0)] * 3 * self.seg}
+        del r
+        return [b for name in self.v.slices for b in out[name]]
+
+    def seed(self) -> np.ndarray:
+        """A start from the nominal gait (module _SEED), clipped into the bounds."""
+        o = self.opts
+        td = np.asarray(o.touchdown) + np.clip(_SEED["touchdown_shift"], -o.touchdown_band,
+                                               o.touchdown_band)
+        to = np.array(_SEED["takeoff"])
+        to[2] = np.clip(to[2], np.pi / 2 - o.body_band, np.pi / 2 + o.body_band)
+        spec = FlightSpec(_SEED["flight_time"], tuple(to), tuple(td),
+                          (o.k[0], _SEED["k2"], o.k[2], o.k[3]), cog_vx=_SEED["cog_vx"])
+        try:
+            flight = plan_flight(self.robot, spec, sample_dt=_grid_dt(spec.duration))
+            rate = flight.body_rate_takeoff
+            start = post_impact_state(self.robot, td, flight.touchdown_q_dot, flight.torque[-1])
+            knots = _initial_knots(start, _takeoff_state(self.robot, flight), self.seg)
+        except FlightError:
+            rate, knots = 0.0, _initial_knots((td,), (to,), self.seg)
+        return self.v.pack({"flight_time": spec.duration, "cog_vx": spec.cog_vx,
+                            "takeoff": to, "touchdown": td, "k2": _SEED["k2"],
+                            "body_rate": rate / 10.0, "stance_time": _SEED["stance_time"],
+                            "knots": knots})
+
+
+class _Launch:
+    """The push-off from standing at rest to a given take-off state."""
+
+    def __init__(self, robot: Robot, end, opts: PlanOptions):
+        self.robot, self.end, self.seg = robot, end, opts.launch_segments
+        self.v = _Vector({"stand": 3, "launch_time": 1, "knots": 9 * (self.seg - 1),
+                          "shape": 3 * self.seg})
+        self._cache: dict[bytes, Any] = {}
+
+    def build(self, x: np.ndarray, sample_dt: float | None = None) -> Stance | None:
+        key = x.tobytes()
+        if sample_dt is None and key in self._cache:
+            return self._cache[key]
+        g = lambda n: self.v.get(x, n)   # noqa: E731
+        d = float(g("launch_time")[0]) / self.seg
+        states = [_rest_state(g("stand"))] + _knot_states(g("knots")) + [self.end]
+        try:
+            shapes = g("shape").reshape(self.seg, 3) / (0.5 * d) ** 6
+            if sample_dt is None:
+                out = plan_stance_segments(self.robot, states, [d] * self.seg, shapes,
+                                           nodes=_STANCE_NODES)
+            else:
+                out = plan_stance_segments(self.robot, states, [d] * self.seg, shapes,
+                                           sample_dt)
+        except (np.linalg.LinAlgError, ValueError):
+            out = None
+        if sample_dt is None:
+            self._cache[key] = out
+        return out
+
+    def rows(self, z: np.ndarray) -> np.ndarray:
+        st = self.build(z[1:])
+        if st is None:
+            return np.full(self.n_rows, -10.0)
+        r = self.robot
+        stand_x = kin.cog(r, self.v.get(z[1:], "stand"))[0]
+        parts = _servo_rows(r, z[0], st.servo, st.servo_dot, st.torque) + _contact_rows(r, st)
+        # Standing still: the COG over the sole, with the margin of the contact rows.
+        parts.append(np.array([r.toe - stand_x, stand_x + r.heel]) / 0.01 - 0.5)
+        return np.concatenate(parts)
+
+    def bounds(self) -> list:
+        out = {"stand": [(0.2, 2.9), (0.2, np.pi), (0.2, np.pi)],
+               "launch_time": [(0.1, 1.5)], "knots": [(None, None)] * 9 * (self.seg - 1),
+               "shape": [(-1.0, 1.0)] * 3 * self.seg}
+        return [b for name in self.v.slices for b in out[name]]
+
+    def seed(self, stand: np.ndarray) -> np.ndarray:
+        return self.v.pack({"stand": stand, "launch_time": 0.6,
+                            "knots": _initial_knots((stand,), self.end, self.seg)})
+
+
+def _binding(checks: tuple[chk.Check, ...]) -> str:
+    """The worst failed check, worded for an error message."""
+    failed = [c for c in checks if not c.ok]
+    if not failed:
+        return ""
+    worst = max(failed, key=lambda c: abs(c.value - c.limit) / max(abs(c.limit), 1e-9))
+    return (f"{worst.name} is {worst.value:.4g} against its limit {worst.limit:.4g} "
+            f"at t = {worst.at_time:.3f} s")
+
+
+def _plan_optimal(robot, height, length, opts) -> Plan:
+    cycle = _Cycle(robot, height, length, opts)
+    x0 = cycle.seed() if opts.seed is None else np.asarray(opts.seed, float)
+    cycle.n_rows = len(cycle.rows(np.concatenate([[2.0], x0])))
+    res = _solve(cycle.rows, cycle.attitude, x0, cycle.bounds())
+    x = res.x[1:]
+    built = cycle.build(x)
     if built is None:
-        raise PlanError("the optimizer found no flight that reaches the touchdown posture")
-    flight, stance, launch = built
-    td = td0 + z[2:5]
-    takeoff = replace(takeoff, theta=tuple(float(v) for v in flight.spec.takeoff))
-    obstacle = _centred_obstacle(robot, height, length, flight.landing_x, opts)
-    checks = evaluate_checks(robot, obstacle, flight, stance, launch, margin)
-    choices = {"flight_time": float(z[1]), "touchdown": [float(v) for v in td],
-               "flight_shape_rad": [float(v) for v in z[5:8]],
-               "stance_time": float(z[8]), "stance_shape_rad": [float(v) for v in z[9:12]],
-               "launch_time": float(z[12]), "launch_shape_rad": [float(v) for v in z[13:16]],
-               "takeoff_shift_from_eq13": [float(v) for v in z[16:19]],
+        raise PlanError("the optimizer found no flight that reaches the touchdown posture "
+                        f"({res.message})")
+    rough = cycle.build(x)[0]
+    flight = plan_flight(robot, cycle.spec(x), body_rate=rough.body_rate_takeoff)
+    stance = cycle.stance(x, flight, SAMPLE_STEP)
+
+    launch_problem = _Launch(robot, _takeoff_state(robot, flight), opts)
+    stand0 = stand_posture(robot, np.asarray(flight.spec.touchdown))
+    y0 = launch_problem.seed(stand0)
+    launch_problem.n_rows = len(launch_problem.rows(np.concatenate([[2.0], y0])))
+    lres = _solve(launch_problem.rows, None, y0, launch_problem.bounds())
+    launch = launch_problem.build(lres.x[1:], SAMPLE_STEP)
+    if launch is None:
+        raise PlanError(f"no launch from standing reaches the take-off state ({lres.message})")
+    stand = launch_problem.v.get(lres.x[1:], "stand")
+
+    obstacle = cycle.obstacle(flight)
+    checks = evaluate_checks(robot, obstacle, flight, stance, launch, opts.margin)
+    post = Posture(theta=tuple(float(v) for v in flight.spec.takeoff),
+                   inertia_matching=float(inertia_matching(
+                       robot, np.asarray(flight.spec.takeoff),
+                       flight.cog_vel_takeoff / np.linalg.norm(flight.cog_vel_takeoff),
+                       opts.interpretation)),
+                   jumping_angle=float(np.arctan2(*flight.cog_vel_takeoff[::-1])),
+                   interpretation=opts.interpretation)
+    g = lambda n: cycle.v.get(x, n)   # noqa: E731
+    choices = {"flight_time": flight.duration, "cog_vx": float(g("cog_vx")[0]),
+               "touchdown": [float(v) for v in flight.spec.touchdown],
                "k": [float(v) for v in flight.spec.k],
-               "peak_servo_use": float(z[0]), "optimizer": res.message,
-               "optimizer_success": bool(res.success)}
-    return Plan(robot, obstacle, opts, takeoff, flight, stance, launch,
-                tuple(float(v) for v in stand_posture(robot, td)), checks, choices)
+               "flight_shape_rad": [float(v) for v in g("flight_shape")],
+               "stance_time": stance.duration, "stance_segments": cycle.seg,
+               "stance_shape_rad": [float(v) for v in g("stance_shape")],
+               "launch_time": launch.duration, "launch_segments": launch_problem.seg,
+               "peak_servo_use": float(res.x[0]), "launch_peak_servo_use": float(lres.x[0]),
+               "optimizer": str(res.message), "optimizer_iterations": int(res.nit),
+               "launch_optimizer": str(lres.message), "solution": [float(v) for v in x]}
+    plan = Plan(robot, obstacle, opts, post, flight, stance, launch,
+                tuple(float(v) for v in stand), checks, choices)
+    if plan.failed:
+        raise PlanError(f"no hop over the {height * 1000:.1f} x {length * 1000:.1f} mm "
+                        f"obstacle within the limits: {_binding(checks)} "
+                        f"({len(plan.failed)} checks fail; optimizer: {res.message})",
+                        plan)
+    return plan

@@ -45,7 +45,8 @@ class Stance:
     torque: np.ndarray
     grf: np.ndarray
     cog: np.ndarray
-    coeffs: np.ndarray        # (3, 7) servo-angle sextics in local time
+    coeffs: np.ndarray        # (segments, 3, 7) servo-angle sextics in local time
+    durations: tuple[float, ...] = ()   # of the segments
 
 
 State = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -64,22 +65,46 @@ def post_impact_state(robot: Robot, theta: np.ndarray, q_dot_minus: np.ndarray,
 def plan_stance(robot: Robot, start: State, end: State, duration: float,
                 shape: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Stance:
     """Sextic stance trajectories theta_i(t) (eq 29) with torques and GRF."""
-    if duration <= 0:
-        raise ValueError(f"stance time must be positive, got {duration}")
-    bc0 = np.stack(start, axis=-1)
-    bc1 = np.stack(end, axis=-1)
-    theta_coeffs = poly.sextic(duration, bc0, bc1, np.asarray(shape, float))
-    n = max(int(np.ceil(duration / SAMPLE_DT)), 8)
-    t = np.linspace(0.0, duration, n + 1)
-    th, thd, thdd = poly.states(theta_coeffs, t)
-    torque = dyn.stance_torques(robot, th, thd, thdd)
-    grf = dyn.stance_grf(robot, th, thd, thdd)
+    return plan_stance_segments(robot, [start, end], [duration], [shape])
+
+
+def plan_stance_segments(robot: Robot, states: list[State], durations: list[float],
+                         shapes: list[tuple[float, float, float]] | np.ndarray,
+                         sample_dt: float = SAMPLE_DT, nodes: int | None = None) -> Stance:
+    """Stance as consecutive sextics (eq 29) through knot states, C2 at the knots.
+
+    ``states`` has one (theta, theta', theta'') per knot, the first the
+    stance start and the last the take-off; segment i joins knots i and i+1
+    in ``durations[i]`` with shape coefficient ``shapes[i]``.
+    """
+    if len(states) != len(durations) + 1 or len(shapes) != len(durations):
+        raise ValueError("a stance needs one more knot state than segments")
+    if min(durations) <= 0:
+        raise ValueError(f"stance segment times must be positive, got {list(durations)}")
+    coeffs, ts, parts = [], [], []
+    t0 = 0.0
+    for i, (d, c) in enumerate(zip(durations, shapes)):
+        tc = poly.sextic(d, np.stack(states[i], axis=-1), np.stack(states[i + 1], axis=-1),
+                         np.asarray(c, float))
+        if nodes is None:
+            n = max(int(np.ceil(d / sample_dt)), 8)
+            local = np.linspace(0.0, d, n + 1)
+        else:
+            local = 0.5 * d * (1.0 - np.cos(np.linspace(0.0, np.pi, nodes + 1)))
+        local = local[(1 if i else 0):]
+        parts.append(poly.states(tc, local))
+        ts.append(t0 + local)
+        coeffs.append(SERVO_FROM_THETA @ tc)
+        t0 += d
+    th, thd, thdd = (np.concatenate([p[k] for p in parts]) for k in range(3))
+    shape0 = tuple(float(v) for v in np.asarray(shapes[0], float))
     return Stance(
-        duration=float(duration), shape=tuple(float(s) for s in shape), t=t,
+        duration=float(t0), shape=shape0, t=np.concatenate(ts),
         theta=th, theta_dot=thd, theta_ddot=thdd,
         servo=th @ SERVO_FROM_THETA.T, servo_dot=thd @ SERVO_FROM_THETA.T,
-        torque=torque, grf=grf, cog=kin.cog(robot, th),
-        coeffs=SERVO_FROM_THETA @ theta_coeffs)
+        torque=dyn.stance_torques(robot, th, thd, thdd),
+        grf=dyn.stance_grf(robot, th, thd, thdd), cog=kin.cog(robot, th),
+        coeffs=np.stack(coeffs), durations=tuple(float(d) for d in durations))
 
 
 def zero_ankle_residual(robot: Robot, stance: Stance) -> float:

@@ -1,0 +1,594 @@
+"""Figures of a plan, numbered as in the paper: `hopbot report plan.json -o DIR`.
+
+Paper figure -> file (and the data function that computes what it plots):
+  Fig 3   5th-order joint polynomial, before/after a changed boundary
+          condition                                 fig03_quintic.png  (polynomial_orders)
+  Fig 4   6th-order polynomial, same change         fig04_sextic.png   (polynomial_orders)
+  Fig 6   stick diagram of consecutive hops         fig06_stick.png    (stick_hops)
+  Fig 7   inertia matching vs take-off posture      fig07_inertia_matching.png
+                                                                       (inertia_matching_curve)
+  Fig 9   ground reaction force in stance           fig09_grf.png      (ground_reaction)
+  Fig 10  angular momentum (COG; foot in stance)    fig10_angular_momentum.png
+                                                                       (angular_momentum)
+  Fig 11  joint (servo) angles and their ranges     fig11_joint_angles.png (joint_angles)
+  Fig 12  joint torques and the servo stall torque  fig12_torques.png  (joint_torques)
+  Fig 13  foot height with/without the foot-lift
+          correction over the obstacle (eqs 25-28)  fig13_foot_height.png (foot_lift)
+
+Data flows plan JSON -> report: the numbers come from the plan's samples
+except where the plan cannot hold them, which are recomputed from the
+plan's own parameters: the polynomial comparison (Figs 3-4), the inertia
+matching sweep (Fig 7) and the flight without the correction (Fig 13).
+Drawing uses matplotlib ``Figure`` objects, never pyplot, so no figure
+state outlives a call. Fig 9 of the paper varies the take-off posture; that
+needs re-planning, so here it is the plan's own stance.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+from numpy.polynomial import polynomial as P
+from scipy.integrate import trapezoid
+
+from . import dynamics as dyn
+from . import kinematics as kin
+from . import poly
+from . import posture
+from .flight import FlightSpec, plan_flight
+from .model import JOINTS, Robot, robot_from_dict
+
+PlanDict = dict[str, Any]
+
+# Figs 3-4: the changed boundary condition is the touchdown foot velocity
+# factor k2 (eq 16), raised by 0.8 of the COG's sink speed: large enough to
+# move the joints' touchdown velocities by several rad/s, yet a foot that
+# still lands no faster than the COG for the paper's k2 = 0.2.
+K2_STEP = 0.8
+STICK_HOPS = 3
+STICK_EVERY = 0.04     # s between drawn postures (Fig 6)
+SWEEP_POINTS = 321     # theta1 grid of Fig 7
+DPI = 100              # keeps each PNG well under 150 KB
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """One hop cycle of the plan's samples (docs/plan-format.md): stance, then flight."""
+
+    t: np.ndarray
+    stance: np.ndarray          # bool mask of the stance samples
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    servo: np.ndarray
+    foot: np.ndarray
+    cog: np.ndarray
+    torque: np.ndarray
+    grf: np.ndarray
+
+    @property
+    def takeoff_index(self) -> int:
+        """The last stance sample is the take-off instant (the flight's t = 0)."""
+        return int(np.nonzero(self.stance)[0][-1])
+
+    @property
+    def stance_duration(self) -> float:
+        return float(self.t[self.takeoff_index])
+
+
+def cycle(plan: PlanDict) -> Cycle:
+    s = plan["samples"]
+    arr = {k: np.asarray(s[k], float) for k in
+           ("t", "theta", "theta_dot", "servo", "foot", "cog", "torque", "grf")}
+    return Cycle(stance=np.asarray(s["phase"]) == "stance", **arr)
+
+
+def flight_spec(plan: PlanDict) -> FlightSpec:
+    """The plan's flight parameters (eqs 15-28) as a :class:`FlightSpec`."""
+    return FlightSpec(duration=float(plan["flight"]["duration"]),
+                      takeoff=tuple(plan["takeoff"]["theta"]),
+                      touchdown=tuple(plan["touchdown"]["theta"]),
+                      k=tuple(plan["touchdown"]["k"]),
+                      shape=tuple(plan["flight"]["shape"]),
+                      cog_vx=plan["flight"].get("cog_vx"))
+
+
+def _flight_coeffs(plan: PlanDict) -> np.ndarray:
+    phase = next(p for p in plan["phases"] if p["name"] == "flight")
+    return np.asarray(phase["servo_coeffs"], float)
+
+
+def _ends(coeffs: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """(x, v, a) of each polynomial at t = 0 and t = T, shapes (..., 3)."""
+    ends = np.array([0.0, duration])
+    x, v, a = poly.states(coeffs, ends)
+    start, end = np.stack([x, v, a], axis=-1)
+    return start, end
+
+
+# --- Figs 3-4: quintic vs sextic ------------------------------------------------
+
+@dataclass(frozen=True)
+class PolynomialOrders:
+    """Knee and hip (q1, q2) flight polynomials before and after a changed condition.
+
+    ``quintic`` (2, 2, 6) and ``sextic`` (2, 2, 7): [before/after, knee/hip,
+    ascending coefficients] in local time on [0, duration]. The sextic before
+    is the plan's; after the change its t^3 (T - t)^3 coefficient is chosen
+    to stay closest (least squares over the flight) to the trajectory before.
+    """
+
+    duration: float
+    k_before: tuple[float, ...]
+    k_after: tuple[float, ...]
+    quintic: np.ndarray
+    sextic: np.ndarray
+    range_min: np.ndarray
+    range_max: np.ndarray
+
+
+def _integral(c: np.ndarray, duration: float) -> float:
+    """Exact integral over [0, duration] of the polynomial with ascending coefficients c."""
+    return float(P.polyval(duration, P.polyint(c)))
+
+
+def polynomial_orders(plan: PlanDict, robot: Robot, k2_step: float = K2_STEP) -> PolynomialOrders:
+    """Figs 3-4 (eqs 21-22): the same change of k2 (eq 16) for both polynomial orders.
+
+    The quintic is fixed by the six boundary conditions, so a changed
+    condition moves the whole trajectory. The sextic adds c t^3 (T - t)^3
+    (poly.py): its c can absorb the change, here by minimizing the squared
+    distance to the before-change trajectory, c = <s_before - quintic_after, b> / <b, b>.
+    """
+    spec = flight_spec(plan)
+    k_after = (spec.k[0], spec.k[1] + k2_step, spec.k[2], spec.k[3])
+    changed = plan_flight(robot, replace(spec, k=k_after))
+    t_f = spec.duration
+    before, after = _flight_coeffs(plan)[1:], changed.coeffs[1:]
+    quintics = np.stack([poly.quintic(t_f, *_ends(c, t_f)) for c in (before, after)])
+    bump = poly.bump(t_f)
+    b2 = _integral(P.polymul(bump, bump), t_f)
+    pad = np.concatenate([quintics[1], np.zeros((2, 1))], axis=-1)
+    shape = np.array([_integral(P.polymul(P.polysub(s, q), bump), t_f) / b2
+                      for s, q in zip(before, pad)])
+    sextics = np.stack([before, pad + shape[:, None] * bump])
+    return PolynomialOrders(t_f, tuple(spec.k), k_after, quintics, sextics,
+                            robot.range_min[1:], robot.range_max[1:])
+
+
+def _draw_orders(data: PolynomialOrders, which: str) -> Figure:
+    coeffs = data.quintic if which == "quintic" else data.sextic
+    order = 5 if which == "quintic" else 6
+    t = np.linspace(0.0, data.duration, 301)
+    fig = Figure(figsize=(6.4, 4.6), layout="constrained")
+    axes = fig.subplots(2, 1, sharex=True)
+    for j, ax in enumerate(axes):
+        for c, style, label in ((coeffs[0, j], "-", f"k2 = {data.k_before[1]:.2f}"),
+                                (coeffs[1, j], "--", f"k2 = {data.k_after[1]:.2f} (changed)")):
+            ax.plot(t * 1e3, poly.evaluate(c, t), style, label=label)
+        _limits(ax, data.range_min[j], data.range_max[j], "joint range")
+        ax.set_ylabel(f"{JOINTS[j + 1]} q{j + 1} (rad)")
+        ax.legend(fontsize=7, loc="best")
+    axes[-1].set_xlabel("flight time (ms)")
+    fig.suptitle(f"Fig {3 if order == 5 else 4}: {order}th-order flight polynomial "
+                 f"(eq {21 if order == 5 else 22}) under a changed touchdown condition",
+                 fontsize=9)
+    return fig
+
+
+# --- Fig 6: stick diagram ---------------------------------------------------------
+
+@dataclass(frozen=True)
+class Hop:
+    """One hop of Fig 6 in world coordinates: drawn postures and the COG path."""
+
+    t: np.ndarray               # cycle time of each drawn posture
+    flight: np.ndarray          # bool per drawn posture
+    points: np.ndarray          # (m, 4, 2): foot F, knee K, hip H, body tip
+    sole: np.ndarray            # (m, 2, 2): heel, toe
+    cog: np.ndarray             # (n, 2) every sample
+    takeoff_x: float
+    landing_x: float
+    obstacle_x: float           # near edge of this hop's obstacle
+
+
+def stick_hops(plan: PlanDict, robot: Robot, hops: int = STICK_HOPS,
+               every: float = STICK_EVERY) -> list[Hop]:
+    """Fig 6: steady consecutive hopping (eq 29), one cycle repeated end to end.
+
+    Steady hopping repeats the same cycle, so hop i is the plan's cycle moved
+    forward by i strides; postures every ``every`` s plus take-off and touchdown.
+    """
+    cy = cycle(plan)
+    stride = float(cy.foot[-1, 0])
+    picks = np.searchsorted(cy.t, np.arange(0.0, cy.t[-1], every))
+    idx = np.unique(np.concatenate([picks, [cy.takeoff_index, len(cy.t) - 1]]))
+    foot_angle = cy.theta[idx, 0] - cy.servo[idx, 0]
+    out = []
+    for i in range(hops):
+        shift = np.array([i * stride, 0.0])
+        foot = cy.foot[idx] + shift
+        out.append(Hop(t=cy.t[idx], flight=~cy.stance[idx],
+                       points=kin.joints(robot, cy.theta[idx], foot),
+                       sole=kin.sole(robot, foot, foot_angle), cog=cy.cog + shift,
+                       takeoff_x=float(foot[np.searchsorted(idx, cy.takeoff_index), 0]),
+                       landing_x=float(foot[-1, 0]),
+                       obstacle_x=float(plan["obstacle"]["near_edge_x"]) + i * stride))
+    return out
+
+
+def _draw_stick(hops: list[Hop], plan: PlanDict) -> Figure:
+    ob = plan["obstacle"]
+    fig = Figure(figsize=(5.6, 5.0), layout="constrained")
+    ax = fig.add_subplot()
+    for i, hop in enumerate(hops):
+        for pts, sole, fly in zip(hop.points, hop.sole, hop.flight):
+            colour = "C0" if fly else "0.55"
+            ax.plot(pts[:, 0], pts[:, 1], "-", color=colour, lw=0.8)
+            ax.plot(sole[:, 0], sole[:, 1], "-", color=colour, lw=1.5)
+        ax.plot(hop.cog[:, 0], hop.cog[:, 1], ":", color="C3", lw=1.0,
+                label="COG" if i == 0 else None)
+        ax.add_patch(Rectangle((hop.obstacle_x, 0.0), ob["length"], ob["height"],
+                               color="k", label="obstacle" if i == 0 else None))
+    ax.plot([], [], "-", color="0.55", label="stance")
+    ax.plot([], [], "-", color="C0", label="flight")
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
+    ax.set_title(f"Fig 6: {len(hops)} consecutive hops (eq 29), a posture every "
+                 f"{STICK_EVERY * 1e3:.0f} ms", fontsize=9)
+    return fig
+
+
+# --- Fig 7: inertia matching -----------------------------------------------------
+
+@dataclass(frozen=True)
+class MatchingCurve:
+    """A_IM (eq 11) over theta1 at the take-off posture's jumping angle and theta3.
+
+    theta2 is re-solved at each theta1 to keep the jumping angle (NaN where
+    no posture inside the joint ranges has it).
+    """
+
+    theta1: np.ndarray
+    theta2: np.ndarray
+    inertia_matching: np.ndarray
+    theta3: float
+    jumping_angle: float
+    takeoff_theta: np.ndarray
+    takeoff_matching: float
+
+    @property
+    def peak_theta1(self) -> float:
+        return float(self.theta1[np.nanargmax(self.inertia_matching)])
+
+
+def inertia_matching_curve(plan: PlanDict, robot: Robot,
+                           points: int = SWEEP_POINTS) -> MatchingCurve:
+    """Fig 7: eqs 5, 11-13 swept over the ankle angle theta1 (posture.sweep).
+
+    The jumping angle is that of the plan's take-off posture itself, not the
+    recorded eq 13 value: a planner may move the take-off off the eq 13
+    optimum, and the marked take-off must lie on the plotted curve.
+    """
+    interp = posture.Interpretation(**plan["takeoff"]["interpretation"])
+    theta = np.asarray(plan["takeoff"]["theta"], float)
+    jump = float(kin.jumping_angle(robot, theta))
+    theta1 = np.linspace(robot.range_min[0], robot.range_max[0], points)
+    t2, a = posture.sweep(robot, jump, theta1, np.array([theta[2]]), interp)
+    p = np.array([np.cos(jump), np.sin(jump)])
+    return MatchingCurve(theta1, t2[:, 0], a[:, 0], float(theta[2]), jump, theta,
+                         float(posture.inertia_matching(robot, theta, p, interp)))
+
+
+def _draw_matching(data: MatchingCurve) -> Figure:
+    fig = Figure(figsize=(6.4, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot(data.theta1, data.inertia_matching, label="A_IM = sqrt(DM_IM)")
+    ax.plot(data.takeoff_theta[0], data.takeoff_matching, "o", color="C3",
+            label=f"take-off theta = ({', '.join(f'{v:.2f}' for v in data.takeoff_theta)})")
+    ax.set_xlabel("theta1 (rad)")
+    ax.set_ylabel("inertia matching (N)")
+    right = ax.twinx()
+    right.plot(data.theta1, data.theta2, ":", color="0.5")
+    right.set_ylabel("theta2 keeping the jumping angle (rad, dotted)")
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title(f"Fig 7: inertia matching (eqs 5, 11-13), jumping angle "
+                 f"{data.jumping_angle:.3f} rad, theta3 = {data.theta3:.3f} rad", fontsize=9)
+    return fig
+
+
+# --- Figs 9-12: stance forces, momentum, joint series ---------------------------
+
+@dataclass(frozen=True)
+class GroundReaction:
+    """Fig 9: GRF over the stance (eq 3 inverse dynamics), with weight and friction."""
+
+    t: np.ndarray
+    grf: np.ndarray             # (n, 2): tangential, normal
+    weight: float
+    friction: float
+
+    @property
+    def impulse(self) -> np.ndarray:
+        """Integral of GRF minus weight over the stance, N s."""
+        return trapezoid(self.grf - np.array([0.0, self.weight]), self.t, axis=0)
+
+
+def ground_reaction(plan: PlanDict, robot: Robot) -> GroundReaction:
+    cy = cycle(plan)
+    return GroundReaction(cy.t[cy.stance], cy.grf[cy.stance],
+                          robot.total_mass * robot.gravity, robot.friction)
+
+
+def _draw_grf(data: GroundReaction) -> Figure:
+    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    t = data.t * 1e3
+    ax.plot(t, data.grf[:, 1], label="normal N")
+    ax.plot(t, data.grf[:, 0], label="tangential")
+    ax.fill_between(t, -data.friction * data.grf[:, 1], data.friction * data.grf[:, 1],
+                    color="C1", alpha=0.15, label=f"friction cone |F| <= {data.friction:g} N")
+    ax.axhline(data.weight, color="0.4", ls="--", lw=0.8, label="weight M g")
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xlabel("stance time from touchdown (ms)")
+    ax.set_ylabel("ground reaction force (N)")
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title("Fig 9: ground reaction force over the stance", fontsize=9)
+    return fig
+
+
+@dataclass(frozen=True)
+class Momentum:
+    """Fig 10: mu_G (eq 18) over the cycle and mu_F (eq 35) over the stance."""
+
+    t: np.ndarray
+    about_cog: np.ndarray
+    stance_t: np.ndarray
+    about_foot: np.ndarray
+    stance_duration: float
+
+
+def angular_momentum(plan: PlanDict, robot: Robot) -> Momentum:
+    cy = cycle(plan)
+    st = cy.stance
+    return Momentum(cy.t, dyn.angular_momentum_cog(robot, cy.theta, cy.theta_dot),
+                    cy.t[st], dyn.angular_momentum_foot(robot, cy.theta[st], cy.theta_dot[st]),
+                    cy.stance_duration)
+
+
+def _draw_momentum(data: Momentum) -> Figure:
+    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    _shade_stance(ax, data.stance_duration)
+    ax.plot(data.t * 1e3, data.about_cog, label="about the COG, mu_G (eq 18)")
+    ax.plot(data.stance_t * 1e3, data.about_foot, "--", label="about the foot, mu_F (eq 35)")
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xlabel("cycle time from touchdown (ms)")
+    ax.set_ylabel("angular momentum (kg m^2/s)")
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title("Fig 10: angular momentum (constant about the COG in flight)", fontsize=9)
+    return fig
+
+
+@dataclass(frozen=True)
+class JointSeries:
+    """Figs 11-12: one value per joint (ankle, knee, hip) over the cycle, with bounds."""
+
+    t: np.ndarray
+    values: np.ndarray          # (n, 3)
+    lower: np.ndarray           # (3,)
+    upper: np.ndarray
+    stance_duration: float
+
+    @property
+    def margin(self) -> np.ndarray:
+        """Least distance inside the bounds per joint (negative: outside)."""
+        return np.minimum(self.values - self.lower, self.upper - self.values).min(axis=0)
+
+
+def joint_angles(plan: PlanDict, robot: Robot) -> JointSeries:
+    """Fig 11: servo angles (ankle = theta1 - foot angle, q1, q2) against the joint ranges."""
+    cy = cycle(plan)
+    return JointSeries(cy.t, cy.servo, robot.range_min, robot.range_max, cy.stance_duration)
+
+
+def joint_torques(plan: PlanDict, robot: Robot) -> JointSeries:
+    """Fig 12: Gamma_s = (tau_F, tau_K, tau_H) (eq 3) against +-stall torque."""
+    cy = cycle(plan)
+    limit = np.full(3, robot.stall_torque)
+    return JointSeries(cy.t, cy.torque, -limit, limit, cy.stance_duration)
+
+
+def _draw_joints(data: JointSeries, title: str, unit: str, bound: str) -> Figure:
+    fig = Figure(figsize=(6.4, 5.2), layout="constrained")
+    axes = fig.subplots(3, 1, sharex=True)
+    for j, ax in enumerate(axes):
+        _shade_stance(ax, data.stance_duration)
+        ax.plot(data.t * 1e3, data.values[:, j])
+        _limits(ax, data.lower[j], data.upper[j], bound)
+        ax.set_ylabel(f"{JOINTS[j]} ({unit})")
+        ax.legend(fontsize=7, loc="best")
+    axes[-1].set_xlabel("cycle time from touchdown (ms)")
+    fig.suptitle(title, fontsize=9)
+    return fig
+
+
+# --- Fig 13: foot lift -----------------------------------------------------------
+
+@dataclass(frozen=True)
+class FootLift:
+    """Fig 13: the flight with and without the knee/hip t^3 (T - t)^3 terms (eqs 25-28)."""
+
+    t: np.ndarray
+    foot_with: np.ndarray       # (n, 2)
+    foot_without: np.ndarray
+    coeffs_with: np.ndarray     # (3, 7) servo sextics (ankle, knee, hip), local time
+    coeffs_without: np.ndarray
+    shape: np.ndarray           # (3,) the plan's shape coefficients (ankle, knee, hip)
+    obstacle: dict[str, float] = field(default_factory=dict)
+
+    def lowest_over_obstacle(self, foot: np.ndarray) -> float:
+        """Least foot height above the obstacle's top while over its span (NaN: never)."""
+        x0 = self.obstacle["near_edge_x"]
+        over = (foot[:, 0] >= x0) & (foot[:, 0] <= x0 + self.obstacle["length"])
+        return float(foot[over, 1].min() - self.obstacle["height"]) if over.any() else np.nan
+
+
+def foot_lift(plan: PlanDict, robot: Robot) -> FootLift:
+    """Recompute the plan's flight twice: as planned and with knee/hip shape zeroed.
+
+    The plan stores one coefficient per joint for the sextic term and the
+    correction together (poly.py), so zeroing knee and hip removes the
+    foot-lift correction and leaves the quintic (eq 21) for q1, q2; the
+    ankle keeps its term because it only turns the massless foot.
+    """
+    spec = flight_spec(plan)
+    with_c = plan_flight(robot, spec)
+    without = plan_flight(robot, replace(spec, shape=(spec.shape[0], 0.0, 0.0)))
+    return FootLift(with_c.t, with_c.foot, without.foot, with_c.coeffs, without.coeffs,
+                    np.asarray(spec.shape, float), dict(plan["obstacle"]))
+
+
+def _draw_foot(data: FootLift) -> Figure:
+    ob = data.obstacle
+    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot(data.foot_with[:, 0], data.foot_with[:, 1] * 1e3, label="with correction (eq 26)")
+    ax.plot(data.foot_without[:, 0], data.foot_without[:, 1] * 1e3, "--",
+            label="without correction")
+    ax.add_patch(Rectangle((ob["near_edge_x"], 0.0), ob["length"], ob["height"] * 1e3,
+                           color="k", alpha=0.8, label="obstacle"))
+    ax.axhline((ob["height"] + ob.get("margin", 0.0)) * 1e3, color="0.5", ls=":", lw=0.8,
+               label="obstacle + margin")
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xlabel("foot x from the take-off foot (m)")
+    ax.set_ylabel("foot height (mm)")
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title("Fig 13: vertical position of the foot in flight", fontsize=9)
+    return fig
+
+
+# --- shared drawing helpers -------------------------------------------------------
+
+def _limits(ax: Any, lo: float, hi: float, label: str) -> None:
+    ax.axhline(lo, color="C3", ls="--", lw=0.8, label=label)
+    ax.axhline(hi, color="C3", ls="--", lw=0.8)
+
+
+def _shade_stance(ax: Any, duration: float) -> None:
+    ax.axvspan(0.0, duration * 1e3, color="0.9", label="stance")
+
+
+# --- the report ------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class FigureEntry:
+    """One written figure: its file, the paper's figure number, caption, key numbers."""
+
+    file: str
+    paper_figure: int
+    caption: str
+    numbers: dict[str, Any]
+
+
+def _number(value: Any) -> Any:
+    """JSON-safe numbers: arrays to lists, NaN (no value) to None."""
+    arr = np.asarray(value, float)
+    if arr.ndim:
+        return [_number(v) for v in arr]
+    return round(float(arr), 6) if np.isfinite(arr) else None
+
+
+def _entries(plan: PlanDict, robot: Robot) -> list[tuple[FigureEntry, Callable[[], Figure]]]:
+    orders = polynomial_orders(plan, robot)
+    t_mid = np.linspace(0.0, orders.duration, 301)
+
+    def change(coeffs: np.ndarray) -> np.ndarray:
+        """Largest |after - before| per joint over the flight, rad."""
+        return np.abs(poly.evaluate(coeffs[1] - coeffs[0], t_mid)).max(axis=0)
+
+    hops = stick_hops(plan, robot)
+    im = inertia_matching_curve(plan, robot)
+    grf = ground_reaction(plan, robot)
+    mom = angular_momentum(plan, robot)
+    angles, torques = joint_angles(plan, robot), joint_torques(plan, robot)
+    lift = foot_lift(plan, robot)
+    flight_mu = mom.about_cog[~cycle(plan).stance]
+    return [
+        (FigureEntry("fig03_quintic.png", 3,
+                     f"Knee and hip quintics (eq 21) with k2 = {orders.k_before[1]:.2f} and "
+                     f"{orders.k_after[1]:.2f} (eq 16)",
+                     {"max_change_rad_knee_hip": change(orders.quintic)}),
+         lambda: _draw_orders(orders, "quintic")),
+        (FigureEntry("fig04_sextic.png", 4,
+                     "The same change with sextics (eq 22), the t^3 (T - t)^3 term refitted",
+                     {"max_change_rad_knee_hip": change(orders.sextic)}),
+         lambda: _draw_orders(orders, "sextic")),
+        (FigureEntry("fig06_stick.png", 6,
+                     f"Stick diagram of {len(hops)} consecutive hops over the obstacle",
+                     {"stride_m": hops[0].landing_x - hops[0].takeoff_x,
+                      "cycle_s": float(hops[0].t[-1])}),
+         lambda: _draw_stick(hops, plan)),
+        (FigureEntry("fig07_inertia_matching.png", 7,
+                     "Inertia matching over theta1 at the take-off jumping angle",
+                     {"peak_theta1_rad": im.peak_theta1,
+                      "peak_N": float(np.nanmax(im.inertia_matching)),
+                      "takeoff_theta1_rad": float(im.takeoff_theta[0]),
+                      "takeoff_N": im.takeoff_matching}),
+         lambda: _draw_matching(im)),
+        (FigureEntry("fig09_grf.png", 9, "Ground reaction force over the stance",
+                     {"peak_normal_N": float(grf.grf[:, 1].max()),
+                      "least_normal_N": float(grf.grf[:, 1].min()),
+                      "stance_s": float(grf.t[-1])}),
+         lambda: _draw_grf(grf)),
+        (FigureEntry("fig10_angular_momentum.png", 10,
+                     "Angular momentum about the COG (cycle) and the foot (stance)",
+                     {"flight_about_cog": float(flight_mu.mean()),
+                      "flight_spread": float(np.ptp(flight_mu))}),
+         lambda: _draw_momentum(mom)),
+        (FigureEntry("fig11_joint_angles.png", 11, "Servo angles against the joint ranges",
+                     {"least_range_margin_rad": angles.margin}),
+         lambda: _draw_joints(angles, "Fig 11: joint (servo) angles and their ranges",
+                              "rad", "joint range")),
+        (FigureEntry("fig12_torques.png", 12, "Joint torques against the servo stall torque",
+                     {"peak_abs_Nm": np.abs(torques.values).max(axis=0),
+                      "stall_Nm": robot.stall_torque}),
+         lambda: _draw_joints(torques, "Fig 12: joint torques Gamma_s (eq 3) and the "
+                              "servo stall torque", "N m", "stall torque")),
+        (FigureEntry("fig13_foot_height.png", 13,
+                     "Foot height in flight with and without the foot-lift correction",
+                     {"foot_apex_with_m": float(lift.foot_with[:, 1].max()),
+                      "foot_apex_without_m": float(lift.foot_without[:, 1].max()),
+                      "over_obstacle_with_m": lift.lowest_over_obstacle(lift.foot_with),
+                      "over_obstacle_without_m": lift.lowest_over_obstacle(lift.foot_without)}),
+         lambda: _draw_foot(lift)),
+    ]
+
+
+def write_report(plan: PlanDict, out_dir: str | Path) -> list[FigureEntry]:
+    """Write every figure as PNG plus ``report.json`` and ``index.md`` into ``out_dir``."""
+    robot = robot_from_dict(plan["robot"])
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    entries = []
+    for entry, draw in _entries(plan, robot):
+        draw().savefig(out / entry.file, dpi=DPI, format="png")
+        entries.append(replace(entry, numbers={k: _number(v) for k, v in entry.numbers.items()}))
+    (out / "report.json").write_text(json.dumps(
+        {"format": "hopbot-report", "method": plan.get("method"),
+         "figures": [vars(e) for e in entries]}, indent=1))
+    lines = [f"# hopbot report ({plan.get('method')} plan)", "",
+             "Figure numbers are the paper's.", "",
+             "| paper | figure | caption | key numbers |", "| --- | --- | --- | --- |"]
+    lines += [f"| Fig {e.paper_figure} | [{e.file}]({e.file}) | {e.caption} | "
+              + "; ".join(f"{k} = {v}" for k, v in e.numbers.items()) + " |" for e in entries]
+    (out / "index.md").write_text("\n".join(lines) + "\n")
+    return entries

@@ -1,0 +1,194 @@
+"""`hopbot report`: the figures' files and the physics of the numbers they plot."""
+
+import json
+import struct
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+from scipy.integrate import trapezoid
+
+from hopbot import kinematics as kin
+from hopbot import poly, posture, report
+from hopbot.cli import EXIT_INPUT, EXIT_OK, main
+from hopbot.planfile import plan_to_dict
+from hopbot.planner import PlanOptions, plan_hop
+
+PAPER_FIGURES = {3, 4, 6, 7, 9, 10, 11, 12, 13}
+
+
+@pytest.fixture(scope="module")
+def plan(robot):
+    return plan_to_dict(plan_hop(robot, 0.01, 0.01, PlanOptions(method="paper")))
+
+
+@pytest.fixture(scope="module")
+def written(plan, tmp_path_factory):
+    """The CLI run once on the paper plan: (exit code, output directory)."""
+    base = tmp_path_factory.mktemp("report")
+    path = base / "plan.json"
+    path.write_text(json.dumps(plan))
+    out = base / "figures"
+    return main(["report", str(path), "-o", str(out)]), out
+
+
+def _png_size(path):
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR"
+    return struct.unpack(">II", head[16:24])
+
+
+def test_cli_writes_every_paper_figure(written):
+    """Exit 0; one valid, non-blank PNG under 150 KB per paper figure, all indexed."""
+    code, out = written
+    assert code == EXIT_OK
+    index = json.loads((out / "report.json").read_text())
+    assert {f["paper_figure"] for f in index["figures"]} == PAPER_FIGURES
+    md = (out / "index.md").read_text()
+    for fig in index["figures"]:
+        path = out / fig["file"]
+        width, height = _png_size(path)
+        assert width >= 400 and height >= 300
+        assert 5_000 < path.stat().st_size < 150_000
+        rgb = np.round(imread(path)[..., :3] * 255).astype(np.int64)
+        # A drawn plot has many colours (lines, text, antialiasing), not one flat fill.
+        assert len(np.unique(rgb @ np.array([65536, 256, 1]))) > 20
+        assert fig["file"] in md and fig["caption"] in md
+
+
+@pytest.mark.parametrize("content, message", [
+    (None, "cannot read plan"),
+    ("not json", "is not JSON"),
+    ('{"some": "thing"}', "not a hopbot plan"),
+    ('{"format": "hopbot-plan", "version": 1}', "not a complete hopbot plan"),
+])
+def test_bad_input_exits_2(tmp_path, capsys, content, message):
+    """Missing file, not JSON, not a plan, an incomplete plan: exit 2 with a clear message."""
+    path = tmp_path / "plan.json"
+    if content is not None:
+        path.write_text(content)
+    assert main(["report", str(path), "-o", str(tmp_path / "out")]) == EXIT_INPUT
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out" / "index.md").exists()
+
+
+def test_quintic_and_sextic_meet_the_same_boundary_conditions(plan, robot):
+    """Figs 3-4: both orders meet x, x', x'' at both ends; before = the plan's flight."""
+    d = report.polynomial_orders(plan, robot)
+    t_f = d.duration
+    ends = np.array([0.0, t_f])
+    for k in range(3):
+        q = poly.evaluate(d.quintic, ends, k)
+        s = poly.evaluate(d.sextic, ends, k)
+        np.testing.assert_allclose(q, s, atol=1e-9 * max(1.0, t_f ** -k))
+    cy = report.cycle(plan)
+    sv = poly.evaluate(d.sextic[0], ends)
+    np.testing.assert_allclose(sv, cy.servo[[cy.takeoff_index, -1], 1:], atol=1e-9)
+    # The change is real: the touchdown knee/hip velocities move.
+    v_td = poly.evaluate(d.quintic[:, :, :], t_f, 1)
+    assert np.abs(v_td[0] - v_td[1]).max() > 0.5
+
+
+def test_sextic_refit_stays_closest_to_the_trajectory_before(plan, robot):
+    """Fig 4: the refitted t^3 (T - t)^3 term minimizes the change, so it beats the quintic."""
+    d = report.polynomial_orders(plan, robot)
+    t = np.linspace(0.0, d.duration, 2001)
+    bump = poly.evaluate(poly.bump(d.duration), t)[:, None]
+    before = poly.evaluate(d.sextic[0], t)
+    after = poly.evaluate(d.sextic[1], t)
+
+    def dist(curve):
+        return trapezoid((curve - before) ** 2, t, axis=0)
+
+    change_q = poly.evaluate(d.quintic[1], t) - poly.evaluate(d.quintic[0], t)
+    assert np.all(dist(after) <= trapezoid(change_q ** 2, t, axis=0) + 1e-15)
+    eps = 0.01 * np.abs(d.sextic[1, :, -1])
+    assert np.all(dist(after) < dist(after + eps * bump))
+    assert np.all(dist(after) < dist(after - eps * bump))
+
+
+def test_stick_hops_are_laid_end_to_end(plan, robot):
+    """Fig 6: each hop takes off where the previous one landed; the obstacle lies between."""
+    hops = report.stick_hops(plan, robot, hops=4)
+    ob = plan["obstacle"]
+    for prev, hop in zip(hops, hops[1:]):
+        assert hop.points[0, 0, 0] == pytest.approx(prev.points[-1, 0, 0], abs=1e-12)
+        assert hop.takeoff_x == pytest.approx(prev.landing_x, abs=1e-12)
+    for hop in hops:
+        stance = hop.points[~hop.flight, 0]
+        np.testing.assert_allclose(stance, np.broadcast_to(stance[0], stance.shape), atol=1e-12)
+        assert hop.takeoff_x + robot.toe < hop.obstacle_x
+        assert hop.obstacle_x + ob["length"] < hop.landing_x - robot.heel
+        assert hop.flight.any() and (~hop.flight).any()
+
+
+def test_inertia_matching_curve_peaks_at_the_eq13_optimum(plan, robot):
+    """Fig 7: the sweep's maximum sits where posture.optimize_takeoff puts theta1."""
+    d = report.inertia_matching_curve(plan, robot)
+    best = posture.optimize_takeoff(robot, d.jumping_angle)
+    assert best.theta[2] == pytest.approx(d.theta3, abs=1e-6)
+    step = d.theta1[1] - d.theta1[0]
+    assert abs(d.peak_theta1 - best.theta[0]) <= step
+    assert np.nanmax(d.inertia_matching) <= best.inertia_matching * (1 + 1e-9)
+    ok = np.isfinite(d.theta2)
+    th = np.stack([d.theta1[ok], d.theta2[ok], np.full(ok.sum(), d.theta3)], axis=-1)
+    np.testing.assert_allclose(kin.jumping_angle(robot, th), d.jumping_angle, atol=1e-4)
+    assert ok.sum() > 20   # a curve, not a few isolated postures
+
+
+def test_grf_impulse_is_the_stance_momentum_change(plan, robot):
+    """Fig 9: integral of (GRF - M g) over the stance = M (v_G(take-off) - v_G(touchdown+))."""
+    d = report.ground_reaction(plan, robot)
+    cy = report.cycle(plan)
+    th, thd = cy.theta[cy.stance], cy.theta_dot[cy.stance]
+    v = np.einsum("nij,nj->ni", kin.cog_jacobian(robot, th[[0, -1]]), thd[[0, -1]])
+    np.testing.assert_allclose(d.impulse, robot.total_mass * (v[1] - v[0]), atol=1e-4)
+    assert d.weight == pytest.approx(robot.total_mass * robot.gravity)
+
+
+def test_angular_momentum_is_conserved_in_flight_and_balanced_in_stance(plan, robot):
+    """Fig 10: mu_G constant in flight (eq 18); in stance d(mu_F)/dt = -M g X_G - tau_F (eq 3)."""
+    d = report.angular_momentum(plan, robot)
+    cy = report.cycle(plan)
+    flight = d.about_cog[~cy.stance]
+    np.testing.assert_allclose(flight, plan["flight"]["angular_momentum_cog"], atol=1e-9)
+    rate = np.gradient(d.about_foot, d.stance_t)
+    expected = (-robot.total_mass * robot.gravity * cy.cog[cy.stance, 0]
+                - cy.torque[cy.stance, 0])
+    inner = slice(2, -2)
+    scale = np.abs(expected).max()
+    assert np.abs(rate[inner] - expected[inner]).max() < 1e-3 * scale
+
+
+def test_joint_series_agree_with_the_plan_checks(plan, robot):
+    """Figs 11-12: range margins and peak torques match the planner's own checks."""
+    checks = {c["name"]: c for c in plan["checks"]}
+    angles = report.joint_angles(plan, robot)
+    torques = report.joint_torques(plan, robot)
+    for j, name in enumerate(("ankle", "knee", "hip")):
+        margin = min(min(checks[f"{ph}_range_{name}_min"]["value"] - robot.range_min[j],
+                         robot.range_max[j] - checks[f"{ph}_range_{name}_max"]["value"])
+                     for ph in ("stance", "flight"))
+        assert angles.margin[j] == pytest.approx(margin, abs=1e-6)
+        peak = max(checks[f"{ph}_torque_{name}"]["value"] for ph in ("stance", "flight"))
+        assert np.abs(torques.values[:, j]).max() == pytest.approx(peak, abs=1e-6)
+    np.testing.assert_array_equal(torques.upper, -torques.lower)
+    assert torques.upper[0] == robot.stall_torque
+
+
+def test_foot_lift_differs_only_through_the_knee_hip_shape_terms(plan, robot):
+    """Fig 13: the t^6 coefficients differ by exactly the knee/hip shape (eqs 22, 26).
+
+    The rest is the quintic re-solved from the same postures, moved only by
+    the re-iterated take-off body rate (eq 24), so the foot starts and ends alike.
+    """
+    d = report.foot_lift(plan, robot)
+    cy = report.cycle(plan)
+    np.testing.assert_allclose(d.foot_with, cy.foot[cy.takeoff_index:], atol=1e-9)
+    # bump = t^3 (T - t)^3 has t^6 coefficient -1.
+    six = d.coeffs_with[:, 6] - d.coeffs_without[:, 6]
+    np.testing.assert_allclose(six, -np.array([0.0, *d.shape[1:]]), rtol=1e-9, atol=1e-9)
+    assert np.abs(d.shape[1:]).min() > 0
+    np.testing.assert_allclose(d.coeffs_with[:, 0], d.coeffs_without[:, 0], atol=1e-12)
+    np.testing.assert_allclose(d.foot_without[[0, -1]], d.foot_with[[0, -1]], atol=1e-9)
+    assert np.abs(d.foot_with[:, 1] - d.foot_without[:, 1]).max() > 1e-3
