@@ -2,9 +2,23 @@
 
 import pytest
 
+from hopbot import planfile
 from hopbot.model import load_robot
+from hopbot.planner import PlanOptions, plan_hop
 
 
 @pytest.fixture(scope="session")
 def robot():
     return load_robot()
+
+
+@pytest.fixture(scope="session")
+def planned(robot):
+    """The default hop (0.01 x 0.01 m) by each method, as Plan objects."""
+    return {m: plan_hop(robot, 0.01, 0.01, PlanOptions(method=m)) for m in ("optimal", "paper")}
+
+
+@pytest.fixture(scope="session")
+def plan_dicts(planned):
+    """The same plans as their JSON dicts (docs/plan-format.md)."""
+    return {m: planfile.plan_to_dict(p) for m, p in planned.items()}

@@ -142,6 +142,90 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK if result.ok else EXIT_VIOLATIONS
 
 
+def _cmd_pack(args: argparse.Namespace) -> int:
+    """Pack a plan JSON into a firmware trajectory table (pack.py)."""
+    from .pack import PackOptions, c_header, pack_plan
+    from .table import encode
+
+    options = PackOptions(frame_rate=args.frame_rate, idle=args.idle, hops=args.hops,
+                          debounce=args.debounce_ms / 1000.0, blank=args.blank)
+    table, report = pack_plan(read_plan(args.plan), options)
+    data = encode(table)
+    try:
+        with open(args.output, "wb") as f:
+            f.write(data)
+        if args.c_header:
+            with open(args.c_header, "w") as f:
+                f.write(c_header(data, f"hopbot pack {args.plan}", report))
+    except OSError as exc:
+        raise PlanFileError(f"cannot write {exc.filename}: {exc.strerror}") from exc
+    print(report.describe())
+    print(f"table written to {args.output}"
+          + (f", C header to {args.c_header}" if args.c_header else ""))
+    return EXIT_OK
+
+
+def _cmd_expect(args: argparse.Namespace) -> int:
+    """Pulses the firmware emits for a table and a contact timeline (firmware_model.py)."""
+    from . import firmware_model as fm
+    from .table import decode
+
+    try:
+        with open(args.table, "rb") as f:
+            table = decode(f.read())
+    except OSError as exc:
+        raise PlanFileError(f"cannot read table {args.table}: {exc.strerror}") from exc
+    timeline = fm.read_timeline(args.contacts)
+    for hazard in fm.hazards(table, timeline):
+        print(f"hopbot: warning: {hazard}: the firmware may differ by a frame there",
+              file=sys.stderr)
+    run = fm.simulate(table, timeline, frames=args.frames, fault=args.fault)
+    try:
+        with open(args.output, "w") as f:
+            f.write(fm.to_csv(table, run))
+    except OSError as exc:
+        raise PlanFileError(f"cannot write {args.output}: {exc.strerror}") from exc
+    print(f"{len(run.pulses)} frames, {len(run.touchdowns)} touchdowns"
+          + (f", done at frame {run.done_frame}" if run.done_frame is not None else "")
+          + f"; written to {args.output}")
+    return EXIT_OK
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def _cmd_limits(args: argparse.Namespace) -> int:
+    """Search the highest obstacle the robot clears within its limits (limits.py)."""
+    from .limits import highest_obstacle
+
+    robot = load_robot(args.robot)
+    opts = PlanOptions(method="optimal", touchdown=args.touchdown, margin=args.margin)
+    found = highest_obstacle(robot, args.obstacle_length, opts, start=args.start,
+                             tolerance=args.tolerance)
+    for a in found.attempts:
+        print(f"  {a.height * 1000:6.1f} mm: {'plan' if a.feasible else 'no plan'}"
+              f"{'' if not a.feasible else ' (' + a.detail + ')'}")
+    if found.height is None:
+        print(f"no obstacle of length {args.obstacle_length * 1000:.1f} mm is feasible "
+              f"from {args.start * 1000:.1f} mm down: {found.binding}")
+        return EXIT_INFEASIBLE
+    print(f"highest obstacle: {found.height * 1000:.1f} mm high x "
+          f"{args.obstacle_length * 1000:.1f} mm long (no plan found at "
+          f"{(found.upper or 0) * 1000:.1f} mm)")
+    print(f"binding limit above it: {found.binding}")
+    if args.output and found.plan is not None:
+        write_plan(found.plan, args.output)
+        print(f"plan at the limit written to {args.output}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hopbot", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -150,6 +234,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--obstacle-height", type=_positive, default=0.01, metavar="M")
     p.add_argument("-o", "--output", help="write the plan JSON here")
     p.set_defaults(func=cmd_plan)
+    p = sub.add_parser("limits", help="the highest obstacle the robot can clear")
+    p.add_argument("--robot", help="robot TOML (default: the paper's robot)")
+    p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M")
+    p.add_argument("--touchdown", type=_triple, default=PAPER_TOUCHDOWN, metavar="T1,T2,T3")
+    p.add_argument("--margin", type=float, default=0.005, metavar="M")
+    p.add_argument("--start", type=_positive, default=0.01, metavar="M",
+                   help="first height tried (default 0.01 m); it doubles, then bisects")
+    p.add_argument("--tolerance", type=_positive, default=0.002, metavar="M",
+                   help="stop when the bracket is this narrow (default 0.002 m)")
+    p.add_argument("-o", "--output", help="write the plan at the limit here")
+    p.set_defaults(func=_cmd_limits)
     p = sub.add_parser("report", help="PNG figures of a plan (the paper's Figs 3-13)")
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
     p.add_argument("-o", "--output", required=True, metavar="DIR",
@@ -164,6 +259,34 @@ def build_parser() -> argparse.ArgumentParser:
                         "standing with the launch phase")
     p.add_argument("-o", "--output", help="write the simulation JSON here")
     p.set_defaults(func=_cmd_simulate)
+    p = sub.add_parser("pack", help="pack a plan into a firmware trajectory table (.hbt)")
+    p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="table file")
+    p.add_argument("--c-header", metavar="FILE",
+                   help="also write the table as a C header (firmware/default_table.h)")
+    p.add_argument("--frame-rate", type=_positive, default=50.0, metavar="HZ",
+                   help="servo frame rate: 50 analog, up to ~330 digital (default 50)")
+    p.add_argument("--hops", type=_nonnegative_int, default=5, metavar="N",
+                   help="touchdowns before holding the landing posture, 0 = never "
+                        "stop (default 5)")
+    p.add_argument("--idle", type=float, default=1.0, metavar="S",
+                   help="seconds of standing posture before the launch (default 1)")
+    p.add_argument("--debounce-ms", type=_positive, default=2.0, metavar="MS",
+                   help="foot switch must stay closed this long (default 2)")
+    p.add_argument("--blank", type=float, default=0.5, metavar="FRACTION",
+                   help="part of the planned flight that ignores the switch (default 0.5)")
+    p.set_defaults(func=_cmd_pack)
+    p = sub.add_parser("expect", help="per-frame pulses the firmware emits for a table")
+    p.add_argument("table", help="table written by `hopbot pack`")
+    p.add_argument("--contacts", required=True, metavar="TIMELINE",
+                   help="foot switch timeline (docs: shared/trajectory_format/README.md)")
+    p.add_argument("-o", "--output", required=True, metavar="CSV",
+                   help="frame,time_s,ankle,knee,hip,phase (pulses in 0.5 us ticks)")
+    p.add_argument("--frames", type=_nonnegative_int, default=None, metavar="N",
+                   help="frames to model (default: until 10 frames after the last hop)")
+    p.add_argument("--fault", action="store_true",
+                   help="model a boot after a watchdog reset (hold posture)")
+    p.set_defaults(func=_cmd_expect)
     return parser
 
 

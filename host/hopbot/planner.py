@@ -355,7 +355,7 @@ def _initial_knots(start, end, segments: int) -> np.ndarray:
     return np.array(out).ravel()
 
 
-def _solve(fun_ineq, fun_eq, x0: np.ndarray, bounds, maxiter: int = 300, restarts: int = 3):
+def _solve(fun_ineq, fun_eq, x0: np.ndarray, bounds, maxiter: int = 300, restarts: int = 2):
     """SLSQP on (s, x): minimize the peak servo use s.
 
     SLSQP on this non-convex problem sometimes stops on a failed line search;
