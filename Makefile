@@ -4,7 +4,7 @@ PY      := .venv/bin/python
 HOPBOT  := .venv/bin/hopbot
 STAMP   := .venv/.installed
 
-.PHONY: demo test venv clean
+.PHONY: demo test venv clean firmware-deps firmware default-table bench
 
 $(STAMP): host/pyproject.toml
 	python3 -m venv .venv
@@ -24,8 +24,34 @@ demo: $(STAMP)
 	$(HOPBOT) report out/plan.json -o out/figures
 	$(HOPBOT) report out/plan-paper.json -o out/figures-paper
 
-test: $(STAMP)
+test: $(STAMP) firmware-deps
 	$(PY) -m pytest -q tests
+
+# The firmware tests need the AVR toolchain and libsimavr; a fresh CI
+# machine (root, Debian/Ubuntu) gets them here. A host C compiler builds
+# the simavr harness.
+firmware-deps:
+	@if command -v avr-gcc >/dev/null && command -v avr-objcopy >/dev/null \
+	    && command -v simavr >/dev/null && command -v cc >/dev/null \
+	    && [ -f /usr/lib/avr/include/util/crc16.h ] \
+	    && [ -f /usr/include/simavr/sim_avr.h ]; then :; else \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi; \
+	  $$SUDO apt-get update && $$SUDO apt-get install -y gcc-avr avr-libc \
+	    binutils-avr simavr libsimavr-dev gcc libc6-dev; fi
+
+firmware: firmware-deps
+	$(MAKE) -C firmware
+
+# Regenerate the firmware's built-in table from the default plan.
+default-table: $(STAMP)
+	mkdir -p out
+	$(HOPBOT) plan -o out/plan.json; status=$$?; \
+	  if [ $$status -gt 1 ]; then exit $$status; fi
+	$(HOPBOT) pack out/plan.json -o out/plan.hbt --c-header firmware/default_table.h
+
+bench: $(STAMP) firmware-deps
+	$(PY) -m hopbot.bench
+	$(PY) tests/bench_firmware.py
 
 clean:
 	rm -rf out .venv

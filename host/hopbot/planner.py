@@ -23,6 +23,7 @@ from scipy.optimize import brentq, minimize, minimize_scalar, root
 
 from . import checks as chk
 from . import kinematics as kin
+from . import poly
 from .flight import Flight, FlightError, FlightSpec, flight_for_body_rate, plan_flight
 from .model import Robot
 from .posture import (Interpretation, Posture, PostureError, inertia_matching,
@@ -53,7 +54,7 @@ class PlanOptions:
     takeoff_band: float = 0.10     # eq 13: theta3 within this of pi/2
     body_band: float = 0.50        # optimal: theta3 at take-off within this of pi/2
     touchdown_band: float = 0.50
-    stance_segments: int = 2
+    stance_segments: int = 3
     launch_segments: int = 2
     k: tuple[float, float, float, float] = (0.0, 0.2, 0.0, 0.0)
     margin: float = 0.005
@@ -278,14 +279,15 @@ def _plan_paper(robot, height, length, opts, takeoff, t_f) -> Plan:
 #
 # One hop cycle (flight, impact, stance back to the same take-off) is an NLP
 # in a flat vector x; SLSQP minimizes the peak servo use s (epigraph form)
-# with every limit of docs/design.md as an inequality at _NODES instants per
-# phase or segment. The take-off body rate is a variable and theta3 landing
+# with every limit of docs/design.md as an inequality at ``nodes`` instants
+# per phase or segment; where the full-rate checks still find a violation
+# between the nodes, it solves again from there with twice the nodes. The take-off body rate is a variable and theta3 landing
 # on its touchdown value an equality, so no eq 24 iteration runs inside the
 # optimizer; the final flight is re-planned with the iteration at full rate.
 # The launch from standing is a second, smaller NLP once the cycle is fixed.
 
-_NODES = 30                                    # per flight
-_STANCE_NODES = 30                             # per stance segment (Chebyshev)
+_TARGET_USE = 0.97       # peak servo use at which the optimizer may stop
+_NODES = (30, 60)        # per flight and per stance segment, first and refined
 _KNOT_SCALE = np.array([1.0, 10.0, 100.0])   # theta, theta', theta'' of a knot
 _CONTACT_MARGIN = 0.02                         # of the weight, for N and friction
 # The final checks sample every 0.5 ms, the optimizer only at its nodes:
@@ -297,9 +299,9 @@ _SEED = {"flight_time": 0.167, "cog_vx": 0.10, "takeoff": (1.09, 2.08, 1.46),
          "touchdown_shift": (0.35, -0.40, -0.50), "k2": 1.0, "stance_time": 0.67}
 
 
-def _grid_dt(duration: float) -> float:
-    """A sample step that gives exactly _NODES intervals (fixed constraint count)."""
-    return duration / (_NODES - 0.5)
+def _grid_dt(duration: float, nodes: int) -> float:
+    """A sample step that gives exactly ``nodes`` intervals (fixed constraint count)."""
+    return duration / (nodes - 0.5)
 
 
 class _Vector:
@@ -331,9 +333,12 @@ def _servo_rows(robot: Robot, s: float, servo: np.ndarray, servo_dot: np.ndarray
 
 
 def _contact_rows(robot: Robot, st: Stance) -> list[np.ndarray]:
-    """N > 0, friction cone and centre of pressure on the sole, inside the stance."""
+    """N > 0, friction cone and centre of pressure on the sole, up to the take-off.
+
+    The take-off instant itself is left out: there N = 0 by construction.
+    """
     weight = robot.total_mass * robot.gravity
-    grf, ankle = st.grf[1:-1], st.torque[1:-1, 0]
+    grf, ankle = st.grf[:-1], st.torque[:-1, 0]
     n = grf[:, 1]
     return [n / weight - _CONTACT_MARGIN,
             (robot.friction * n - np.abs(grf[:, 0])) / weight - _CONTACT_MARGIN,
@@ -345,34 +350,45 @@ def _knot_states(knots: np.ndarray) -> list:
     return [tuple(k.T) for k in knots.reshape(-1, 3, 3) * _KNOT_SCALE]
 
 
-def _initial_knots(start, end, segments: int) -> np.ndarray:
-    """Knots on the straight line between the end states, at rest."""
-    out = []
-    for i in range(1, segments):
-        a = i / segments
-        th = (1 - a) * np.asarray(start[0]) + a * np.asarray(end[0])
-        out.append(np.stack([th, np.zeros(3), np.zeros(3)], axis=-1) / _KNOT_SCALE)
-    return np.array(out).ravel()
+def _initial_knots(start, end, segments: int, duration: float) -> np.ndarray:
+    """Knots on the single sextic (shape 0) from start to end, so that the
+    segmented start equals the one-piece trajectory of eq 29."""
+    coeffs = poly.sextic(duration, np.stack(start, axis=-1), np.stack(end, axis=-1))
+    t = duration * np.arange(1, segments) / segments
+    th, thd, thdd = poly.states(coeffs, t)
+    return (np.stack([th, thd, thdd], axis=-1) / _KNOT_SCALE).ravel()
 
 
 def _solve(fun_ineq, fun_eq, x0: np.ndarray, bounds, maxiter: int = 300, restarts: int = 2):
-    """SLSQP on (s, x): minimize the peak servo use s.
+    """SLSQP on (s, x): lower the peak servo use s until it is at most _TARGET_USE.
 
-    SLSQP on this non-convex problem sometimes stops on a failed line search;
-    it is restarted from where it stopped, up to ``restarts`` times, until it
-    reports success with every inequality met.
+    It stops at the first iterate that keeps every limit at the nodes with
+    that headroom (the rest of the servo's rating is margin for what the
+    model leaves out), else runs to SLSQP's optimum. On this non-convex
+    problem SLSQP sometimes stops on a failed line search; it is restarted
+    from there, up to ``restarts`` times, unless it stopped inside the limits.
     """
     z = np.concatenate([[2.0], x0])
     cons = [{"type": "ineq", "fun": fun_ineq}]
     if fun_eq is not None:
         cons.append({"type": "eq", "fun": fun_eq})
+
+    def good(v: np.ndarray) -> bool:
+        return bool(v[0] <= _TARGET_USE and fun_ineq(v).min() > -1e-6
+                    and (fun_eq is None or abs(fun_eq(v)) < 1e-6))
+
+    def stop(v: np.ndarray) -> None:
+        if good(v):
+            raise StopIteration
+
     nit = 0
     for _ in range(restarts + 1):
         res = minimize(lambda v: v[0], z, method="SLSQP", bounds=[(0.0, 10.0)] + bounds,
-                       constraints=cons, options={"maxiter": maxiter, "ftol": 1e-7})
+                       constraints=cons, callback=stop,
+                       options={"maxiter": maxiter, "ftol": 1e-7})
         nit += res.nit
         z = res.x
-        if res.success and fun_ineq(z).min() > -1e-6:
+        if good(z) or ((res.success or z[0] <= 1.0) and fun_ineq(z).min() > -1e-6):
             break
     res.nit = nit
     return res
@@ -381,9 +397,10 @@ def _solve(fun_ineq, fun_eq, x0: np.ndarray, bounds, maxiter: int = 300, restart
 class _Cycle:
     """Flight + impact + stance of a steady hop as a function of x."""
 
-    def __init__(self, robot: Robot, height: float, length: float, opts: PlanOptions):
+    def __init__(self, robot: Robot, height: float, length: float, opts: PlanOptions,
+                 nodes: int):
         self.robot, self.height, self.length, self.opts = robot, height, length, opts
-        self.seg = opts.stance_segments
+        self.seg, self.nodes = opts.stance_segments, nodes
         self.v = _Vector({"flight_time": 1, "cog_vx": 1, "takeoff": 3, "touchdown": 3,
                           "k2": 1, "flight_shape": 3, "body_rate": 1, "stance_time": 1,
                           "knots": 9 * (self.seg - 1), "stance_shape": 3 * self.seg})
@@ -405,7 +422,8 @@ class _Cycle:
         d = float(g("stance_time")[0]) / self.seg
         shapes = g("stance_shape").reshape(self.seg, 3) / (0.5 * d) ** 6
         if sample_dt is None:
-            return plan_stance_segments(self.robot, states, [d] * self.seg, shapes, nodes=_STANCE_NODES)
+            return plan_stance_segments(self.robot, states, [d] * self.seg, shapes,
+                                        nodes=self.nodes)
         return plan_stance_segments(self.robot, states, [d] * self.seg, shapes, sample_dt)
 
     def build(self, x: np.ndarray):
@@ -414,7 +432,8 @@ class _Cycle:
             try:
                 spec = self.spec(x)
                 rate = 10.0 * float(self.v.get(x, "body_rate")[0])
-                flight = flight_for_body_rate(self.robot, spec, rate, _grid_dt(spec.duration))
+                flight = flight_for_body_rate(self.robot, spec, rate,
+                                              _grid_dt(spec.duration, self.nodes))
                 self._cache[key] = (flight, self.stance(x, flight))
             except (FlightError, np.linalg.LinAlgError, ValueError):
                 self._cache[key] = None
@@ -471,12 +490,15 @@ class _Cycle:
         spec = FlightSpec(_SEED["flight_time"], tuple(to), tuple(td),
                           (o.k[0], _SEED["k2"], o.k[2], o.k[3]), cog_vx=_SEED["cog_vx"])
         try:
-            flight = plan_flight(self.robot, spec, sample_dt=_grid_dt(spec.duration))
+            flight = plan_flight(self.robot, spec, sample_dt=_grid_dt(spec.duration, self.nodes))
             rate = flight.body_rate_takeoff
             start = post_impact_state(self.robot, td, flight.touchdown_q_dot, flight.torque[-1])
-            knots = _initial_knots(start, _takeoff_state(self.robot, flight), self.seg)
+            knots = _initial_knots(start, _takeoff_state(self.robot, flight), self.seg,
+                                   _SEED["stance_time"])
         except FlightError:
-            rate, knots = 0.0, _initial_knots((td,), (to,), self.seg)
+            rate = 0.0
+            knots = _initial_knots(_rest_state(td), _rest_state(to), self.seg,
+                                   _SEED["stance_time"])
         return self.v.pack({"flight_time": spec.duration, "cog_vx": spec.cog_vx,
                             "takeoff": to, "touchdown": td, "k2": _SEED["k2"],
                             "body_rate": rate / 10.0, "stance_time": _SEED["stance_time"],
@@ -486,8 +508,8 @@ class _Cycle:
 class _Launch:
     """The push-off from standing at rest to a given take-off state."""
 
-    def __init__(self, robot: Robot, end, opts: PlanOptions):
-        self.robot, self.end, self.seg = robot, end, opts.launch_segments
+    def __init__(self, robot: Robot, end, opts: PlanOptions, nodes: int):
+        self.robot, self.end, self.seg, self.nodes = robot, end, opts.launch_segments, nodes
         self.v = _Vector({"stand": 3, "launch_time": 1, "knots": 9 * (self.seg - 1),
                           "shape": 3 * self.seg})
         self._cache: dict[bytes, Any] = {}
@@ -503,7 +525,7 @@ class _Launch:
             shapes = g("shape").reshape(self.seg, 3) / (0.5 * d) ** 6
             if sample_dt is None:
                 out = plan_stance_segments(self.robot, states, [d] * self.seg, shapes,
-                                           nodes=_STANCE_NODES)
+                                           nodes=self.nodes)
             else:
                 out = plan_stance_segments(self.robot, states, [d] * self.seg, shapes,
                                            sample_dt)
@@ -532,7 +554,8 @@ class _Launch:
 
     def seed(self, stand: np.ndarray) -> np.ndarray:
         return self.v.pack({"stand": stand, "launch_time": 0.6,
-                            "knots": _initial_knots((stand,), self.end, self.seg)})
+                            "knots": _initial_knots(_rest_state(stand), self.end, self.seg,
+                                                    0.6)})
 
 
 def _binding(checks: tuple[chk.Check, ...]) -> str:
@@ -545,29 +568,70 @@ def _binding(checks: tuple[chk.Check, ...]) -> str:
             f"at t = {worst.at_time:.3f} s")
 
 
-def _plan_optimal(robot, height, length, opts) -> Plan:
-    cycle = _Cycle(robot, height, length, opts)
-    x0 = cycle.seed() if opts.seed is None else np.asarray(opts.seed, float)
-    cycle.n_rows = len(cycle.rows(np.concatenate([[2.0], x0])))
-    res = _solve(cycle.rows, cycle.attitude, x0, cycle.bounds())
-    x = res.x[1:]
-    built = cycle.build(x)
-    if built is None:
-        raise PlanError("the optimizer found no flight that reaches the touchdown posture "
-                        f"({res.message})")
-    rough = cycle.build(x)[0]
-    flight = plan_flight(robot, cycle.spec(x), body_rate=rough.body_rate_takeoff)
-    stance = cycle.stance(x, flight, SAMPLE_STEP)
+def _met(res, rows) -> bool:
+    """Whether a solution keeps every limit at the optimizer's own nodes."""
+    return bool(res.x[0] <= 1.0 and rows(res.x).min() > -1e-6)
 
-    launch_problem = _Launch(robot, _takeoff_state(robot, flight), opts)
-    stand0 = stand_posture(robot, np.asarray(flight.spec.touchdown))
-    y0 = launch_problem.seed(stand0)
-    launch_problem.n_rows = len(launch_problem.rows(np.concatenate([[2.0], y0])))
-    lres = _solve(launch_problem.rows, None, y0, launch_problem.bounds())
-    launch = launch_problem.build(lres.x[1:], SAMPLE_STEP)
-    if launch is None:
-        raise PlanError(f"no launch from standing reaches the take-off state ({lres.message})")
-    stand = launch_problem.v.get(lres.x[1:], "stand")
+
+def _solve_cycle(robot, height, length, opts):
+    """The hop cycle, refined until the full-rate checks pass or nodes run out.
+
+    Returns the attempt with the fewest failed full-rate checks.
+    """
+    x, best = None, None
+    for nodes in _NODES:
+        cycle = _Cycle(robot, height, length, opts, nodes)
+        if x is None:
+            x = cycle.seed() if opts.seed is None else np.asarray(opts.seed, float)
+        cycle.n_rows = len(cycle.rows(np.concatenate([[2.0], x])))
+        res = _solve(cycle.rows, cycle.attitude, x, cycle.bounds())
+        rough = cycle.build(res.x[1:])
+        if rough is None:
+            break
+        x = res.x[1:]
+        flight = plan_flight(robot, cycle.spec(x), body_rate=rough[0].body_rate_takeoff)
+        stance = cycle.stance(x, flight, SAMPLE_STEP)
+        checks = evaluate_checks(robot, cycle.obstacle(flight), flight, stance, stance,
+                                 opts.margin)
+        failed = sum(not c.ok for c in checks)
+        if best is None or (failed, res.x[0]) < best[0]:
+            best = ((failed, res.x[0]), (cycle, x, res, flight, stance))
+        if not failed or not _met(res, cycle.rows):
+            break   # done, or infeasible even at the nodes: more nodes cannot help
+    if best is None:
+        raise PlanError("the optimizer found no flight that reaches the touchdown "
+                        f"posture ({res.message})")
+    return best[1]
+
+
+def _solve_launch(robot, flight: Flight, opts):
+    """The launch to the cycle's take-off, refined like the cycle."""
+    y = None
+    for nodes in _NODES:
+        problem = _Launch(robot, _takeoff_state(robot, flight), opts, nodes)
+        if y is None:
+            y = problem.seed(stand_posture(robot, np.asarray(flight.spec.touchdown)))
+        problem.n_rows = len(problem.rows(np.concatenate([[2.0], y])))
+        res = _solve(problem.rows, None, y, problem.bounds())
+        y = res.x[1:]
+        launch = problem.build(y, SAMPLE_STEP)
+        if launch is None:
+            raise PlanError(f"no launch from standing reaches the take-off state "
+                            f"({res.message})")
+        t = launch.t
+        ok = all(c.ok for c in chk.servo_checks(robot, t, launch.servo, launch.servo_dot,
+                                                launch.torque))
+        ok = ok and all(c.ok for c in chk.contact_checks(robot, t[:-1], launch.grf[:-1],
+                                                         launch.torque[:-1, 0]))
+        if ok or not _met(res, problem.rows):
+            break
+    return problem, y, res, launch
+
+
+def _plan_optimal(robot, height, length, opts) -> Plan:
+    cycle, x, res, flight, stance = _solve_cycle(robot, height, length, opts)
+    launch_problem, y, lres, launch = _solve_launch(robot, flight, opts)
+    stand = launch_problem.v.get(y, "stand")
 
     obstacle = cycle.obstacle(flight)
     checks = evaluate_checks(robot, obstacle, flight, stance, launch, opts.margin)

@@ -1,0 +1,244 @@
+/* control.c: phase state machine run by the Timer1 frame interrupt. */
+#include "control.h"
+
+#include <avr/interrupt.h>
+#include <avr/io.h>
+
+#include "footswitch.h"
+#include "poly.h"
+#include "pwm.h"
+#include "table.h"
+
+/* Spare pins that frame the work for a scope or the simavr harness:
+ * PC0 high while a frame is computed, PC1 while a touchdown is applied. */
+#define MARK_DDR DDRC
+#define MARK_PORT PORTC
+#define MARK_FRAME PC0
+#define MARK_TOUCHDOWN PC1
+
+enum { Q_IDLE, Q_PHASE, Q_HOLD, Q_DONE, Q_FAULT };
+
+volatile uint8_t ctl_frame_seen;
+uint8_t ctl_phase_id;
+
+/* A phase as the frame interrupt runs it: its fields copied from flash
+ * and one evaluator per joint. Two banks: while one runs, the main loop
+ * stages the phase that follows into the other, so a phase starts by
+ * switching banks instead of reading ~100 bytes of flash in the frame. */
+struct bank {
+    struct poly ev[HBT_JOINTS];
+    uint16_t frames, blank;
+    uint8_t kind, rule, next;
+};
+
+#define NO_PHASE 0xFF
+
+static struct bank banks[2];
+static struct bank *cur = &banks[0];
+static uint8_t staged = NO_PHASE;        /* phase ready in the other bank */
+/* Phase the main loop should stage next (NO_PHASE: nothing to do). */
+static volatile uint8_t stage_request = NO_PHASE;
+
+/* Everything below is touched by interrupts only (and by the main loop
+ * with interrupts off), which do not nest on the AVR: no volatile. */
+static uint16_t lo[HBT_JOINTS], hi[HBT_JOINTS];
+static uint16_t stand[HBT_JOINTS], hold[HBT_JOINTS];
+static uint16_t idle_frames, hops, landed, write_deadline;
+static uint8_t start_phase;
+
+/* The queued frame: the one whose pulses are in the OCR1x buffers. */
+static uint8_t q_state, q_phase, q_eligible;
+static uint16_t q_k;
+
+/* The running frame accepts a touchdown applied at once. */
+static uint8_t armed;
+
+static uint16_t clamp(uint8_t j, int16_t v)
+{
+    if (v < (int16_t)lo[j])
+        return lo[j];
+    if (v > (int16_t)hi[j])
+        return hi[j];
+    return (uint16_t)v;
+}
+
+static void write_eval(void)
+{
+    pwm_write(clamp(0, poly_pulse(&cur->ev[0])),
+              clamp(1, poly_pulse(&cur->ev[1])),
+              clamp(2, poly_pulse(&cur->ev[2])));
+}
+
+static void write_hold(void)
+{
+    pwm_write(hold[0], hold[1], hold[2]);
+}
+
+static void write_stand(void)
+{
+    pwm_write(stand[0], stand[1], stand[2]);
+}
+
+static struct bank *other_bank(void)
+{
+    return cur == &banks[0] ? &banks[1] : &banks[0];
+}
+
+static void fill_bank(struct bank *b, uint8_t p)
+{
+    uint16_t o = tbl_phase(p);
+
+    b->kind = tbl_u8(o + HBT_PHASE_KIND);
+    b->rule = tbl_u8(o + HBT_PHASE_END_RULE);
+    b->next = tbl_u8(o + HBT_PHASE_NEXT);
+    b->frames = tbl_u16(o + HBT_PHASE_FRAMES);
+    b->blank = tbl_u16(o + HBT_PHASE_BLANK_FRAMES);
+    for (uint8_t j = 0; j < HBT_JOINTS; j++)
+        poly_start(&b->ev[j], tbl_u16(o + HBT_PHASE_SEG_OFFSET + 2 * j),
+                   tbl_u16(o + HBT_PHASE_SEG_COUNT + 2 * j));
+}
+
+static void queue_phase(uint8_t p)
+{
+    struct bank *b = other_bank();
+
+    /* Not staged only if the main loop had no chance since the last
+     * phase start; the frame then pays for the flash reads itself. */
+    if (staged != p)
+        fill_bank(b, p);
+    cur = b;
+    staged = NO_PHASE;
+    stage_request = b->next;
+    q_state = Q_PHASE;
+    q_phase = p;
+    q_k = 0;
+    q_eligible = b->rule == HBT_END_TOUCHDOWN && b->blank == 0;
+    ctl_phase_id = b->kind;
+    write_eval();
+}
+
+void control_stage(void)
+{
+    uint8_t p = stage_request;
+
+    if (p == NO_PHASE)
+        return;
+    /* Interrupts off while the idle bank is filled (~35 us): a phase
+     * switch in between would make it the running bank half-written. */
+    cli();
+    if (stage_request == p) {
+        fill_bank(other_bank(), p);
+        staged = p;
+        stage_request = NO_PHASE;
+    }
+    sei();
+}
+
+static void touchdown(void)
+{
+    if (hops != 0 && ++landed >= hops) {
+        q_state = Q_DONE;
+        q_eligible = 0;
+        ctl_phase_id = HBT_STATE_DONE;
+        stage_request = NO_PHASE;
+        write_hold();
+        return;
+    }
+    queue_phase(cur->next);
+}
+
+void control_init(uint8_t fault)
+{
+    for (uint8_t j = 0; j < HBT_JOINTS; j++) {
+        uint16_t o = tbl_joint(j);
+
+        lo[j] = tbl_u16(o + HBT_JOINT_MIN_TICK);
+        hi[j] = tbl_u16(o + HBT_JOINT_MAX_TICK);
+        stand[j] = tbl_u16(o + HBT_JOINT_STAND_TICK);
+        hold[j] = tbl_u16(o + HBT_JOINT_HOLD_TICK);
+    }
+    idle_frames = tbl_u16(HBT_HEADER_IDLE_FRAMES);
+    hops = tbl_u16(HBT_HEADER_HOPS);
+    start_phase = tbl_u8(HBT_HEADER_START_PHASE);
+    write_deadline = tbl_u16(HBT_HEADER_FRAME_TICKS) - HBT_WRITE_GUARD_TICKS;
+    MARK_DDR |= _BV(MARK_FRAME) | _BV(MARK_TOUCHDOWN);
+    if (fault) {
+        q_state = Q_FAULT;
+        ctl_phase_id = HBT_STATE_FAULT;
+        write_hold();
+    } else if (idle_frames == 0) {
+        queue_phase(start_phase);
+    } else {
+        q_state = Q_IDLE;
+        q_k = 0;
+        ctl_phase_id = HBT_STATE_IDLE;
+        stage_request = start_phase;
+        write_stand();
+    }
+    /* The pulses just queued are frame 0's. */
+    pwm_start(tbl_u16(HBT_HEADER_FRAME_TICKS), OCR1A, OCR1B, OCR1C);
+}
+
+/* A new frame has just latched the queued pulses: it becomes the running
+ * frame, and the pulses of the frame after it are computed and written
+ * so the timer latches them at the next frame start. */
+static void frame(void)
+{
+    uint8_t run_eligible = q_eligible;
+
+    armed = 0;
+    switch (q_state) {
+    case Q_IDLE:
+        if (++q_k >= idle_frames)
+            queue_phase(start_phase);
+        return;
+    case Q_PHASE:
+    case Q_HOLD:
+        if (run_eligible && fsw_down) {
+            touchdown();
+            return;
+        }
+        if (q_k != UINT16_MAX)
+            q_k++;
+        if (q_k < cur->frames) {
+            for (uint8_t j = 0; j < HBT_JOINTS; j++)
+                poly_next(&cur->ev[j]);
+            write_eval();
+        } else if (cur->rule == HBT_END_TIME) {
+            queue_phase(cur->next);
+            return;
+        } else if (q_state != Q_HOLD) {
+            /* Touchdown overdue: the flight polynomial would extrapolate,
+             * so hold the landing posture until the foot is down. */
+            q_state = Q_HOLD;
+            ctl_phase_id = HBT_STATE_HOLD;
+            write_hold();
+        }
+        q_eligible = cur->rule == HBT_END_TOUCHDOWN && q_k >= cur->blank;
+        armed = run_eligible;
+        return;
+    default:
+        return;
+    }
+}
+
+ISR(TIMER1_OVF_vect)
+{
+    MARK_PORT |= _BV(MARK_FRAME);
+    frame();
+    ctl_frame_seen = 1;
+    MARK_PORT &= ~_BV(MARK_FRAME);
+}
+
+void control_touchdown(void)
+{
+    /* Too late in the frame (or the frame interrupt is already pending):
+     * the next frame interrupt sees fsw_down and starts the phase one
+     * frame later, so a pulse is never changed while it is latched. */
+    if (!armed || (TIFR & _BV(TOV1)) || TCNT1 >= write_deadline)
+        return;
+    MARK_PORT |= _BV(MARK_TOUCHDOWN);
+    armed = 0;
+    touchdown();
+    MARK_PORT &= ~_BV(MARK_TOUCHDOWN);
+}

@@ -1,0 +1,133 @@
+/* table.c: boot-time validation of the trajectory table (CRC and rules). */
+#include "table.h"
+
+#include <util/crc16.h>
+
+#include "default_table.h"
+
+/* The default table fills the front; the rest stays zero so the harness
+ * and a later uploader can write any table up to the capacity. */
+const uint8_t hb_table[HBT_CAPACITY] PROGMEM = HBT_DEFAULT_TABLE_BYTES;
+uint8_t table_error;
+
+static uint8_t check_header(uint16_t len)
+{
+    uint16_t frame = tbl_u16(HBT_HEADER_FRAME_TICKS);
+    uint16_t db = tbl_u16(HBT_HEADER_DEBOUNCE_TICKS);
+    uint8_t n = tbl_u8(HBT_HEADER_N_PHASES);
+
+    if (tbl_u32(HBT_HEADER_TIMER_HZ) != F_CPU / HBT_PRESCALER)
+        return TABLE_BAD_TIMER;
+    if (frame < HBT_MIN_FRAME_TICKS || db == 0 || db > HBT_MAX_DEBOUNCE_TICKS)
+        return TABLE_BAD_HEADER;
+    if (n == 0 || n > HBT_MAX_PHASES || tbl_u8(HBT_HEADER_START_PHASE) >= n)
+        return TABLE_BAD_HEADER;
+    if (tbl_phase(n) > len - HBT_TRAILER_SIZE)
+        return TABLE_BAD_LENGTH;
+    return TABLE_OK;
+}
+
+static uint8_t check_joints(void)
+{
+    uint16_t frame = tbl_u16(HBT_HEADER_FRAME_TICKS);
+
+    for (uint8_t j = 0; j < HBT_JOINTS; j++) {
+        uint16_t o = tbl_joint(j);
+        uint16_t lo = tbl_u16(o + HBT_JOINT_MIN_TICK);
+        uint16_t hi = tbl_u16(o + HBT_JOINT_MAX_TICK);
+        uint16_t stand = tbl_u16(o + HBT_JOINT_STAND_TICK);
+        uint16_t hold = tbl_u16(o + HBT_JOINT_HOLD_TICK);
+        int8_t dir = (int8_t)tbl_u8(o + HBT_JOINT_DIRECTION);
+
+        /* A pulse as long as the frame would keep the pin high for ever
+         * on hardware (and low in simavr): keep one tick of low time. */
+        if (lo > hi || hi >= frame - 1)
+            return TABLE_BAD_JOINT;
+        if (stand < lo || stand > hi || hold < lo || hold > hi)
+            return TABLE_BAD_JOINT;
+        if (dir != 1 && dir != -1)
+            return TABLE_BAD_JOINT;
+    }
+    return TABLE_OK;
+}
+
+/* Every joint's segments must lie inside the table and cover exactly the
+ * phase's frames, so the control loop never runs off a segment list. */
+static uint8_t check_segments(uint16_t o, uint16_t frames, uint16_t len)
+{
+    uint16_t first = tbl_phase(tbl_u8(HBT_HEADER_N_PHASES));
+    uint16_t end = len - HBT_TRAILER_SIZE;
+
+    for (uint8_t j = 0; j < HBT_JOINTS; j++) {
+        uint16_t s = tbl_u16(o + HBT_PHASE_SEG_OFFSET + 2 * j);
+        uint16_t count = tbl_u16(o + HBT_PHASE_SEG_COUNT + 2 * j);
+        uint16_t covered = 0;
+
+        if (count == 0 || s < first || s > end)
+            return TABLE_BAD_SEGMENT;
+        if (count > (end - s) / HBT_SEGMENT_SIZE)
+            return TABLE_BAD_SEGMENT;
+        for (uint16_t i = 0; i < count; i++, s += HBT_SEGMENT_SIZE) {
+            uint8_t n = tbl_u8(s + HBT_SEGMENT_FRAMES);
+
+            if (n == 0 || tbl_u8(s + HBT_SEGMENT_SHIFT) > HBT_MAX_SHIFT)
+                return TABLE_BAD_SEGMENT;
+            if ((uint16_t)(covered + n) < covered)
+                return TABLE_BAD_SEGMENT;
+            covered += n;
+        }
+        if (covered != frames)
+            return TABLE_BAD_SEGMENT;
+    }
+    return TABLE_OK;
+}
+
+static uint8_t check_phases(uint16_t len)
+{
+    uint8_t n = tbl_u8(HBT_HEADER_N_PHASES);
+
+    for (uint8_t p = 0; p < n; p++) {
+        uint16_t o = tbl_phase(p);
+        uint8_t kind = tbl_u8(o + HBT_PHASE_KIND);
+        uint8_t rule = tbl_u8(o + HBT_PHASE_END_RULE);
+        uint16_t frames = tbl_u16(o + HBT_PHASE_FRAMES);
+        uint8_t st;
+
+        if (kind < HBT_KIND_LAUNCH || kind > HBT_KIND_STANCE)
+            return TABLE_BAD_PHASE;
+        if (rule != HBT_END_TIME && rule != HBT_END_TOUCHDOWN)
+            return TABLE_BAD_PHASE;
+        if (tbl_u8(o + HBT_PHASE_NEXT) >= n || frames == 0)
+            return TABLE_BAD_PHASE;
+        if (tbl_u16(o + HBT_PHASE_BLANK_FRAMES) > frames)
+            return TABLE_BAD_PHASE;
+        st = check_segments(o, frames, len);
+        if (st != TABLE_OK)
+            return st;
+    }
+    return TABLE_OK;
+}
+
+uint8_t table_check(void)
+{
+    uint16_t len = tbl_u16(HBT_HEADER_LENGTH);
+    uint16_t crc = 0;
+    uint8_t st;
+
+    if (tbl_u32(HBT_HEADER_MAGIC) != HBT_MAGIC)
+        return table_error = TABLE_BAD_MAGIC;
+    if (tbl_u16(HBT_HEADER_VERSION) != HBT_VERSION)
+        return table_error = TABLE_BAD_VERSION;
+    if (len < HBT_HEADER_SIZE + HBT_TRAILER_SIZE || len > HBT_CAPACITY)
+        return table_error = TABLE_BAD_LENGTH;
+    for (uint16_t i = 0; i < len - HBT_TRAILER_SIZE; i++)
+        crc = _crc_xmodem_update(crc, tbl_u8(i));
+    if (crc != tbl_u16(len - HBT_TRAILER_SIZE + HBT_TRAILER_CRC))
+        return table_error = TABLE_BAD_CRC;
+    st = check_header(len);
+    if (st == TABLE_OK)
+        st = check_joints();
+    if (st == TABLE_OK)
+        st = check_phases(len);
+    return table_error = st;
+}
