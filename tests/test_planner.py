@@ -10,7 +10,7 @@ import pytest
 
 from hopbot import cli, dynamics as dyn, kinematics as kin
 from hopbot.limits import highest_obstacle
-from hopbot.planner import PlanOptions
+from hopbot.planner import PlanOptions, plan_hop
 from hopbot.poly import evaluate
 from hopbot.simulate import simulate_plan
 
@@ -18,6 +18,13 @@ from hopbot.simulate import simulate_plan
 def test_default_plan_passes_every_check(planned):
     plan = planned["optimal"]
     assert plan.checks and not plan.failed, [c.describe() for c in plan.failed]
+
+
+def test_cold_start_finds_a_plan_too(robot):
+    """Without the stored nominal cycle the optimizer still finds a hop."""
+    plan = plan_hop(robot, 0.01, 0.01, PlanOptions(warm_start=False))
+    assert not plan.failed, [c.describe() for c in plan.failed]
+    assert plan.choices["optimizer_iterations"] > 0
 
 
 def test_servo_limits_hold_on_the_samples(robot, plan_dicts):

@@ -35,14 +35,18 @@ def _row(name: str, times: list[float]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--repeat", type=int, default=9)
     args = parser.parse_args(argv)
     robot = load_robot()
     rows = []
-    for method in ("optimal", "paper"):
-        opts = PlanOptions(method=method)
-        rows.append(_row(f"plan ({method}), 0.01 x 0.01 m",
-                         _times(lambda: plan_hop(robot, 0.01, 0.01, opts), args.repeat)))
+    cases = [("plan (optimal, warm start from the stored nominal cycle)", PlanOptions(),
+              args.repeat),
+             ("plan (optimal, cold start from the rule-based seed)",
+              PlanOptions(warm_start=False), max(1, args.repeat // 3)),
+             ("plan (paper)", PlanOptions(method="paper"), args.repeat)]
+    for name, opts, repeat in cases:
+        rows.append(_row(f"{name}, 0.01 x 0.01 m",
+                         _times(lambda: plan_hop(robot, 0.01, 0.01, opts), repeat)))
     plan = planfile.plan_to_dict(plan_hop(robot, 0.01, 0.01, PlanOptions()))
     rows.append(_row("simulate 3 hops (optimal plan)",
                      _times(lambda: simulate_plan(plan, hops=3), args.repeat)))

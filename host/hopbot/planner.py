@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq, minimize, minimize_scalar, root
+from scipy.optimize import OptimizeResult, brentq, minimize, minimize_scalar, root
 
 from . import checks as chk
 from . import kinematics as kin
@@ -61,6 +61,7 @@ class PlanOptions:
     interpretation: Interpretation = Interpretation()
     obstacle_distance: float | None = None
     seed: tuple[float, ...] | None = None   # optimizer start (a previous solution)
+    warm_start: bool = True        # start from the stored nominal cycle if it fits
 
     def __post_init__(self) -> None:
         if self.method not in ("optimal", "paper"):
@@ -297,6 +298,30 @@ _RANGE_MARGIN = 0.01                           # rad inside each joint range
 _CLEAR_MARGIN = 0.0015                         # m beyond the clearance margin
 _SEED = {"flight_time": 0.167, "cog_vx": 0.10, "takeoff": (1.09, 2.08, 1.46),
          "touchdown_shift": (0.35, -0.40, -0.50), "k2": 1.0, "stance_time": 0.67}
+# A solved cycle of the default robot and obstacle (3 stance segments), the
+# optimizer's start when ``PlanOptions.warm_start``: the plan is still solved
+# and checked in full, this only saves the search from the rule-based start.
+_NOMINAL = (
+    0.17361238788803943, 0.09853177186999172, 1.0375537830480739, 2.146769686792,
+    1.4914991028369198, 1.6808286861770705, 1.7989823093589914, 0.9000000000000004,
+    0.9999999999999994, -0.0840763397028145, 0.15373704202585134, -0.16855172625190243,
+    0.30557205407817456, 0.6789062166133094, 1.0664776323193577, -0.26246569707813266,
+    0.4100513667616108, 2.567640181045407, 0.32518406997422883, -0.14647786223641987,
+    0.9656621209978695, 0.3665312509692592, -1.7753880897736756, 0.869650150774838,
+    -0.07078506501911465, -0.39429824287985626, 2.853174605020428, -0.11131238736962065,
+    -0.46274630188301136, 0.8894901320217491, 0.2502437993268015, 2.7053654337532294,
+    -0.03439539702708373, 0.007481661168737539, 0.10046494664869311,
+    0.023795884624678968, 0.01661134577330547, -0.13753104158221366,
+    0.03322231532298535, -0.026446060041928496, -0.04415887023485995
+)
+_NOMINAL_LAUNCH = (
+    0.8506666425009761, 2.839139843148247, 0.8672334848007588, 0.27973010262883535,
+    0.8664712067485673, 0.03419112413920157, -0.03607215395367908, 2.6755601555923905,
+    -0.23466843838290655, -0.06408650989588768, 0.9724923918509565, 0.1692956289933345,
+    0.47712931202600456, -0.007467648523179847, -0.010415673083215381,
+    0.051536918571937006, 0.010028558588814105, -0.020200826007388914,
+    0.029724465063454563
+)
 
 
 def _grid_dt(duration: float, nodes: int) -> float:
@@ -368,7 +393,12 @@ def _solve(fun_ineq, fun_eq, x0: np.ndarray, bounds, maxiter: int = 300, restart
     problem SLSQP sometimes stops on a failed line search; it is restarted
     from there, up to ``restarts`` times, unless it stopped inside the limits.
     """
-    z = np.concatenate([[2.0], x0])
+    # Start s at the peak use of x0 (the rows that move with s), so that a
+    # start already inside the limits is recognised at once.
+    r0, r1 = fun_ineq(np.concatenate([[0.0], x0])), fun_ineq(np.concatenate([[1.0], x0]))
+    moved = r1 - r0 > 0.5
+    s0 = float(np.clip(-r0[moved].min(), 0.0, 10.0)) if moved.any() else 2.0
+    z = np.concatenate([[s0], x0])
     cons = [{"type": "ineq", "fun": fun_ineq}]
     if fun_eq is not None:
         cons.append({"type": "eq", "fun": fun_eq})
@@ -382,6 +412,8 @@ def _solve(fun_ineq, fun_eq, x0: np.ndarray, bounds, maxiter: int = 300, restart
             raise StopIteration
 
     nit = 0
+    if good(z):
+        return OptimizeResult(x=z, nit=0, success=True, message="the start keeps every limit")
     for _ in range(restarts + 1):
         res = minimize(lambda v: v[0], z, method="SLSQP", bounds=[(0.0, 10.0)] + bounds,
                        constraints=cons, callback=stop,
@@ -481,7 +513,15 @@ class _Cycle:
         return [b for name in self.v.slices for b in out[name]]
 
     def seed(self) -> np.ndarray:
-        """A start from the nominal gait (module _SEED), clipped into the bounds."""
+        """The optimizer's start: the stored nominal cycle (``_NOMINAL``) when it
+        has this problem's size and lies inside its bounds, else one built
+        from the nominal gait parameters (``_SEED``)."""
+        if self.opts.warm_start and len(_NOMINAL) == self.v.size:
+            x = np.array(_NOMINAL)
+            inside = all((lo is None or v >= lo) and (hi is None or v <= hi)
+                         for v, (lo, hi) in zip(x, self.bounds()))
+            if inside:
+                return x
         o = self.opts
         td = np.asarray(o.touchdown) + np.clip(_SEED["touchdown_shift"], -o.touchdown_band,
                                                o.touchdown_band)
@@ -552,7 +592,10 @@ class _Launch:
                "shape": [(-1.0, 1.0)] * 3 * self.seg}
         return [b for name in self.v.slices for b in out[name]]
 
-    def seed(self, stand: np.ndarray) -> np.ndarray:
+    def seed(self, stand: np.ndarray, warm: bool) -> np.ndarray:
+        """The stored nominal launch when it fits, else a rest-to-take-off start."""
+        if warm and len(_NOMINAL_LAUNCH) == self.v.size:
+            return np.array(_NOMINAL_LAUNCH)
         return self.v.pack({"stand": stand, "launch_time": 0.6,
                             "knots": _initial_knots(_rest_state(stand), self.end, self.seg,
                                                     0.6)})
@@ -610,7 +653,8 @@ def _solve_launch(robot, flight: Flight, opts):
     for nodes in _NODES:
         problem = _Launch(robot, _takeoff_state(robot, flight), opts, nodes)
         if y is None:
-            y = problem.seed(stand_posture(robot, np.asarray(flight.spec.touchdown)))
+            y = problem.seed(stand_posture(robot, np.asarray(flight.spec.touchdown)),
+                             opts.warm_start)
         problem.n_rows = len(problem.rows(np.concatenate([[2.0], y])))
         res = _solve(problem.rows, None, y, problem.bounds())
         y = res.x[1:]
@@ -652,7 +696,8 @@ def _plan_optimal(robot, height, length, opts) -> Plan:
                "launch_time": launch.duration, "launch_segments": launch_problem.seg,
                "peak_servo_use": float(res.x[0]), "launch_peak_servo_use": float(lres.x[0]),
                "optimizer": str(res.message), "optimizer_iterations": int(res.nit),
-               "launch_optimizer": str(lres.message), "solution": [float(v) for v in x]}
+               "launch_optimizer": str(lres.message), "solution": [float(v) for v in x],
+               "launch_solution": [float(v) for v in y]}
     plan = Plan(robot, obstacle, opts, post, flight, stance, launch,
                 tuple(float(v) for v in stand), checks, choices)
     if plan.failed:
