@@ -85,6 +85,8 @@ def test_simulation_clears_the_obstacle(plan_dicts):
         assert hop.liftoff_time - hop.start_time == pytest.approx(plan["stance"]["duration"],
                                                                  abs=1e-3)
         assert hop.flight_time == pytest.approx(plan["flight"]["duration"], abs=1e-3)
+        # The planned stance starts in the simulated post-impact state (eqs 30-34).
+        assert np.abs(hop.impact.rate_jump).max() < 1e-5
 
 
 def test_too_high_an_obstacle_names_the_binding_limit(robot, capsys):

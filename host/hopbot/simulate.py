@@ -440,6 +440,9 @@ def _switch(robot: Robot, y: np.ndarray, t: float, before: _Piece, after: _Piece
     return out
 
 
+TOUCHDOWN_TIE = 1e-7   # m: foot height that counts as down where a command ends
+
+
 def _touchdown_event(t: float, y: np.ndarray) -> float:
     return float(y[2])
 
@@ -483,6 +486,10 @@ def _flight(robot: Robot, sched: _Schedule, t_lo: float, y0: np.ndarray) -> tupl
             return t_stop, y, chunks
         if b >= t_max:
             return None, y, chunks
+        if y[2] <= TOUCHDOWN_TIE and y[5] < 0.0:
+            # A plan lands as its flight command ends: the foot is down (to the
+            # integrator's tolerance) before the hold could start.
+            return b, y, chunks
         nxt = sched.piece_at(b)
         y = _switch(robot, y, b, piece, nxt)
         piece, a = nxt, b
