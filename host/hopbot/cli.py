@@ -17,6 +17,12 @@ EXIT_OK = 0
 EXIT_VIOLATIONS = 1      # a plan was written but some limit is broken
 EXIT_INPUT = 2           # bad arguments or robot file
 EXIT_INFEASIBLE = 3      # no plan exists within the limits
+# Serial link commands (upload, status, start, stop; link.py)
+EXIT_PORT = 4            # no such serial port, or it cannot be opened
+EXIT_NO_ANSWER = 5       # the board does not answer
+EXIT_VERSION = 6         # firmware protocol / table format differs: reflash
+EXIT_REFUSED = 7         # the board refused the table (reason printed)
+EXIT_DEVICE = 8          # any other error the board reports (e.g. busy)
 
 
 def _triple(text: str) -> tuple[float, float, float]:
@@ -80,6 +86,16 @@ def summary(plan: Plan) -> str:
         f"angular momentum about the COG {fl.momentum:.4f} kg m^2/s "
         f"({fl.iterations} attitude iterations)",
     ]
+    ch = plan.choices
+    if plan.options.method == "optimal":
+        lines.append(
+            f"chosen: take-off COG forward speed {ch['cog_vx']:.3f} m/s, k2 {fl.spec.k[1]:.2f}, "
+            f"{ch['stance_segments']} stance and {ch['launch_segments']} launch segments; "
+            f"peak servo use {ch['peak_servo_use']:.3f} "
+            f"({ch['optimizer_iterations']} optimizer iterations)")
+    else:
+        lines.append(f"stance time rule: {ch['stance_time_rule']}; foot-lift correction "
+                     f"{'converged' if ch['correction_converged'] else 'did not converge'}")
     for j, name in enumerate(JOINTS):
         tau = max(np.abs(ph.torque[:, j]).max() for ph in (st, fl, plan.launch))
         spd = max(np.abs(ph.servo_dot[:, j]).max() for ph in (st, fl, plan.launch))
@@ -226,6 +242,205 @@ def _cmd_limits(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _sil_plan(args: argparse.Namespace, fw=None) -> dict:
+    """The plan JSON, servo-compensated with --compensate or --tune (servocomp.py)."""
+    data = read_plan(args.plan)
+    if args.tune:
+        from .servocomp import compensate, tune_first_hop
+        tuning = tune_first_hop(data, fw, evaluations=args.tune)
+        print(f"tuned the launch and flight compensation in the loop: cost "
+              f"{tuning.start_cost:.2f} -> {tuning.cost:.2f} in {tuning.evaluations} runs; "
+              f"{tuning.compensation}")
+        return compensate(data, comp=tuning.compensation)
+    if args.compensate:
+        from .servocomp import Compensation, compensate
+        data = compensate(data, comp=Compensation(lead=args.lead_ms / 1000.0))
+    return data
+
+
+def _cmd_sil(args: argparse.Namespace) -> int:
+    """Firmware in simavr in lockstep with MuJoCo (sil.py); exit 0 if N hops clear and land."""
+    from . import sil
+
+    fw = sil.build_firmware(args.build_dir, args.firmware)
+    data = _sil_plan(args, fw)
+    result = sil.run_sil(data, fw, sil.SilOptions(hops=args.hops))
+    print(sil.summary(result))
+    if args.output:
+        from .sil_report import write_outputs
+        # The reference: the plan as planned (not its compensated commands), ideal servos.
+        ideal = simulate.simulate_plan(read_plan(args.plan), hops=args.hops, start="launch")
+        files = write_outputs(result, ideal, args.output, gif=not args.no_gif)
+        print(f"{len(files)} files written to {args.output}")
+    return EXIT_OK if result.ok else EXIT_VIOLATIONS
+
+
+def _cmd_robustness(args: argparse.Namespace) -> int:
+    """Monte Carlo of the closed loop (robustness.py)."""
+    import json
+    from pathlib import Path
+
+    from . import sil
+    from .robustness import monte_carlo
+
+    fw = sil.build_firmware(args.build_dir, args.firmware)
+    data = _sil_plan(args, fw)
+    res = monte_carlo(data, fw, args.trials, hops=args.hops, seed=args.seed,
+                      workers=args.workers)
+    for t in res.trials:
+        print(f"  trial {t['index']}: speed x{t['servo_speed']:.3f}, delay "
+              f"{t['switch_delay'] * 1000:.2f} ms: {t['ok_hops']}/{t['requested']} hops clear "
+              f"and land{' (fell)' if t['fell'] else ''}")
+    print(f"{res.share * 100:.1f} % of {args.trials * args.hops} hops clear the obstacle and "
+          f"land; {res.all_ok_share * 100:.1f} % of trials do all {args.hops}")
+    if args.output:
+        from .sil_report import plot_robustness
+        out = Path(args.output)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "robustness.json").write_text(json.dumps(
+            {"share": res.share, "all_ok_share": res.all_ok_share, "hops": res.hops,
+             "trials": list(res.trials)}, indent=1))
+        plot_robustness(res.trials, out / "robustness.png")
+        print(f"robustness.json and robustness.png written to {args.output}")
+    return EXIT_OK
+
+
+def _add_sil_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
+    p.add_argument("--hops", type=int, default=3, metavar="N",
+                   help="hops after the launch (the table's hop count; default 3)")
+    p.add_argument("--compensate", action="store_true",
+                   help="add the servo lead and torque feedforward (servocomp.py)")
+    p.add_argument("--lead-ms", type=float, default=0.0, metavar="MS",
+                   help="with --compensate: command lead in ms (default 0)")
+    p.add_argument("--tune", type=int, default=0, metavar="EVALS",
+                   help="tune the launch/flight compensation in the loop first "
+                        "(Nelder-Mead, EVALS loop runs; ~0.4 s each)")
+    p.add_argument("--firmware", default=None, metavar="DIR",
+                   help="firmware source directory (default: the repo's firmware/)")
+    p.add_argument("--build-dir", default=None, metavar="DIR",
+                   help="firmware build directory (default: DIR/build)")
+
+
+def _link_errors(fn):
+    """Serial link errors -> a message on stderr and a distinct exit code."""
+    def run(args: argparse.Namespace) -> int:
+        from . import link
+
+        try:
+            return fn(args)
+        except link.PortError as exc:
+            print(f"hopbot: {exc}", file=sys.stderr)
+            return EXIT_PORT
+        except link.NoAnswer as exc:
+            print(f"hopbot: {exc}", file=sys.stderr)
+            return EXIT_NO_ANSWER
+        except link.VersionMismatch as exc:
+            print(f"hopbot: {exc}", file=sys.stderr)
+            return EXIT_VERSION
+        except link.Refused as exc:
+            print(f"hopbot: {exc}", file=sys.stderr)
+            return EXIT_REFUSED
+        except link.LinkError as exc:
+            print(f"hopbot: {exc}", file=sys.stderr)
+            return EXIT_DEVICE
+    run.__doc__ = fn.__doc__
+    return run
+
+
+def _connect(args: argparse.Namespace):
+    """Open the port and check protocol version and table format."""
+    from . import link
+
+    client = link.Client(link.SerialTransport(args.port, args.baud), timeout=args.timeout)
+    return client, client.handshake()
+
+
+def _table_bytes(path: str) -> bytes:
+    """A .hbt file as is, or a plan JSON packed with the default options."""
+    from . import table_layout as L
+    from .pack import pack_plan
+    from .table import decode, encode
+
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError as exc:
+        raise PlanFileError(f"cannot read {path}: {exc.strerror}") from exc
+    if data[:4] == L.MAGIC.to_bytes(4, "little"):
+        decode(data)             # refuse a broken file before the board does
+        return data
+    table, report = pack_plan(read_plan(path))
+    print(f"packed {path}: {report.table_bytes} bytes, {report.segments} segments",
+          file=sys.stderr)
+    return encode(table)
+
+
+def _progress(done: int, total: int) -> None:
+    width = 30
+    fill = width * done // total
+    print(f"\rupload [{'#' * fill}{'.' * (width - fill)}] {done}/{total} bytes",
+          end="\n" if done == total else "", file=sys.stderr, flush=True)
+
+
+@_link_errors
+def _cmd_upload(args: argparse.Namespace) -> int:
+    """Upload a table (or plan JSON), verify it by read-back, optionally start."""
+    import time
+
+    data = _table_bytes(args.table)
+    client, ident = _connect(args)
+    t0 = time.perf_counter()
+    client.upload(data, ident.capacity, progress=_progress)
+    took = time.perf_counter() - t0
+    if client.read_table(len(data)) != data:
+        from .link import LinkError
+        raise LinkError("read-back differs from the uploaded table")
+    st = client.status()
+    print(f"table uploaded, verified and active: {len(data)} bytes in {took * 1000:.0f} ms, "
+          f"id {st.table_id}, CRC {st.table_crc:#06x}; robot stopped (holding)")
+    if args.start is not None:
+        client.start(args.start)
+        print(f"started: {args.start or 'continuous'} hops")
+    return EXIT_OK
+
+
+@_link_errors
+def _cmd_status(args: argparse.Namespace) -> int:
+    """Print the board's state, active table and link statistics."""
+    client, ident = _connect(args)
+    print(f"board: protocol {ident.proto_version}, table format {ident.format_version} "
+          f"(hash {ident.format_hash:#010x}), upload capacity {ident.capacity} bytes")
+    print(client.status().describe())
+    return EXIT_OK
+
+
+@_link_errors
+def _cmd_start(args: argparse.Namespace) -> int:
+    """Start hopping from a stop: the table's hops, or --hops N (0 = continuous)."""
+    client, _ = _connect(args)
+    client.start(args.hops)
+    print("started")
+    return EXIT_OK
+
+
+@_link_errors
+def _cmd_stop(args: argparse.Namespace) -> int:
+    """Hold the landing posture now, whatever the robot is doing."""
+    client, _ = _connect(args)
+    client.stop()
+    print("stopped: holding the landing posture")
+    return EXIT_OK
+
+
+def _add_link_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--port", required=True, help="serial port, e.g. /dev/ttyUSB0")
+    p.add_argument("--baud", type=int, default=250_000,
+                   help="line rate the firmware was built for (default 250000)")
+    p.add_argument("--timeout", type=_positive, default=0.25, metavar="S",
+                   help="seconds before a request is sent again (default 0.25)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hopbot", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -287,6 +502,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fault", action="store_true",
                    help="model a boot after a watchdog reset (hold posture)")
     p.set_defaults(func=_cmd_expect)
+    p = sub.add_parser("sil", help="firmware (simavr) in the loop with a MuJoCo robot")
+    _add_sil_args(p)
+    p.add_argument("-o", "--output", metavar="DIR", help="figures, GIF, JSON and CSV here")
+    p.add_argument("--no-gif", action="store_true", help="skip the stick-figure GIF")
+    p.set_defaults(func=_cmd_sil)
+    p = sub.add_parser("robustness", help="Monte Carlo of the closed loop")
+    _add_sil_args(p)
+    p.add_argument("--trials", type=int, default=20, metavar="N")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes (default: one per CPU)")
+    p.add_argument("-o", "--output", metavar="DIR", help="robustness.json and .png here")
+    p.set_defaults(func=_cmd_robustness)
+    p = sub.add_parser("upload", help="send a table to the board over the serial link")
+    p.add_argument("table", help="table from `hopbot pack` (.hbt), or a plan JSON")
+    _add_link_args(p)
+    p.add_argument("--start", type=_nonnegative_int, default=None, metavar="N",
+                   help="then start N hops (0 = continuous)")
+    p.set_defaults(func=_cmd_upload)
+    p = sub.add_parser("status", help="state, active table and link statistics")
+    _add_link_args(p)
+    p.set_defaults(func=_cmd_status)
+    p = sub.add_parser("start", help="start hopping (from stop, done or fault)")
+    _add_link_args(p)
+    p.add_argument("--hops", type=_nonnegative_int, default=None, metavar="N",
+                   help="hops, 0 = continuous (default: the table's)")
+    p.set_defaults(func=_cmd_start)
+    p = sub.add_parser("stop", help="hold the landing posture now")
+    _add_link_args(p)
+    p.set_defaults(func=_cmd_stop)
     return parser
 
 
