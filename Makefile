@@ -4,7 +4,7 @@ PY      := .venv/bin/python
 HOPBOT  := .venv/bin/hopbot
 STAMP   := .venv/.installed
 
-.PHONY: demo test venv clean firmware-deps firmware default-table bench
+.PHONY: demo test venv clean firmware-deps firmware default-table bench bench-link fuzz
 
 $(STAMP): host/pyproject.toml
 	python3 -m venv .venv
@@ -29,15 +29,22 @@ test: $(STAMP) firmware-deps
 
 # The firmware tests need the AVR toolchain and libsimavr; a fresh CI
 # machine (root, Debian/Ubuntu) gets them here. A host C compiler builds
-# the simavr harness.
+# the simavr harness; clang with libFuzzer (Debian 12: clang-14 needs
+# libclang-rt-14-dev for libclang_rt.fuzzer) builds the link fuzzer.
+FUZZ_PROBE := echo 'int LLVMFuzzerTestOneInput(const char *d, unsigned long n) \
+	{ (void)d; (void)n; return 0; }' | clang -x c -fsanitize=fuzzer - \
+	-o /dev/null 2>/dev/null
 firmware-deps:
 	@if command -v avr-gcc >/dev/null && command -v avr-objcopy >/dev/null \
 	    && command -v simavr >/dev/null && command -v cc >/dev/null \
+	    && command -v clang >/dev/null && $(FUZZ_PROBE) \
 	    && [ -f /usr/lib/avr/include/util/crc16.h ] \
 	    && [ -f /usr/include/simavr/sim_avr.h ]; then :; else \
 	  if [ "$$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi; \
 	  $$SUDO apt-get update && $$SUDO apt-get install -y gcc-avr avr-libc \
-	    binutils-avr simavr libsimavr-dev gcc libc6-dev; fi
+	    binutils-avr simavr libsimavr-dev gcc libc6-dev clang \
+	    && { $(FUZZ_PROBE) || $$SUDO apt-get install -y \
+	      "libclang-rt-$$(clang -dumpversion | cut -d. -f1)-dev"; }; fi
 
 firmware: firmware-deps
 	$(MAKE) -C firmware
@@ -52,6 +59,15 @@ default-table: $(STAMP)
 bench: $(STAMP) firmware-deps
 	$(PY) -m hopbot.bench
 	$(PY) tests/bench_firmware.py
+	$(PY) tests/bench_link.py
+
+bench-link: $(STAMP) firmware-deps
+	$(PY) tests/bench_link.py
+
+# libFuzzer on the link/store/validator for FUZZ_SECONDS (default 600);
+# `make test` runs it for 60 s (tests/test_fuzz.py).
+fuzz: firmware-deps
+	$(MAKE) -C firmware fuzz FUZZ_SECONDS=$(or $(FUZZ_SECONDS),600)
 
 clean:
 	rm -rf out .venv

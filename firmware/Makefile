@@ -1,6 +1,11 @@
 # firmware/Makefile: ATmega128 firmware, its simavr harness, flash and fuses.
 #   make -C firmware                 ELF + hex, prints avr-size
 #   make -C firmware sim             host harness (needs libsimavr-dev)
+#   make -C firmware lockstep        liblockstep.so for hopbot sil (ctypes)
+#   make -C firmware linksim         UART-to-pty bridge (sim/link_sim.c)
+#   make -C firmware hostlib         link/store/validator for the host tests
+#   make -C firmware fuzz [FUZZ_SECONDS=600]   libFuzzer run (needs clang)
+#   make -C firmware BAUD=500000     another exact U2X baud rate
 #   make -C firmware flash PORT=/dev/ttyUSB0 PROGRAMMER=avrisp2
 #   make -C firmware fuses PORT=... PROGRAMMER=...
 # BUILD=dir puts every output there (the tests build into a temp dir).
@@ -17,17 +22,20 @@ HFUSE    := 0xC9
 EFUSE    := 0xFF
 
 CC       := avr-gcc
-CFLAGS   := -std=c99 -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -Wall -Wextra -Werror \
+BAUD     ?= 250000
+CFLAGS   := -std=c99 -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DHB_BAUD=$(BAUD)UL \
+            -Os -Wall -Wextra -Werror \
             -ffunction-sections -fdata-sections -I/usr/include/simavr/avr
 # The .mmcu section (simavr's part/clock tag) must sit outside flash, or it
 # lands between .text and .data and the initialised data loads wrong.
 LDFLAGS  := -mmcu=$(MCU) -Wl,--gc-sections \
             -Wl,--undefined=_mmcu,--section-start=.mmcu=0x910000
-SRCS     := main.c pwm.c control.c poly.c footswitch.c table.c watchdog.c
+SRCS     := main.c pwm.c control.c poly.c footswitch.c table.c watchdog.c \
+            active.c store.c frame.c link.c uart.c
 OBJS     := $(SRCS:%.c=$(BUILD)/%.o)
 HEADERS  := $(wildcard *.h)
 
-.PHONY: all sim flash fuses clean
+.PHONY: all sim lockstep linksim hostlib fuzz fuzzer flash fuses clean
 
 all: $(BUILD)/hopbot.hex
 	avr-size --format=avr --mcu=$(MCU) $(BUILD)/hopbot.elf
@@ -46,9 +54,45 @@ $(BUILD)/hopbot.hex: $(BUILD)/hopbot.elf
 
 sim: $(BUILD)/harness
 
-$(BUILD)/harness: sim/harness.c | $(BUILD)
+$(BUILD)/harness: sim/harness.c sim/simutil.h | $(BUILD)
 	cc -std=c99 -O2 -Wall -Wextra -Werror -I/usr/include/simavr $< \
 	   -o $@ -lsimavr -lm
+
+lockstep: $(BUILD)/liblockstep.so
+
+$(BUILD)/liblockstep.so: sim/lockstep.c sim/simutil.h | $(BUILD)
+	cc -std=c99 -O2 -fPIC -shared -Wall -Wextra -Werror -I/usr/include/simavr $< \
+	   -o $@ -lsimavr
+
+linksim: $(BUILD)/link_sim
+
+$(BUILD)/link_sim: sim/link_sim.c sim/simutil.h | $(BUILD)
+	cc -std=c99 -O2 -Wall -Wextra -Werror -I/usr/include/simavr $< \
+	   -o $@ -lsimavr
+
+# The link, store and validator sources built for the host (host/).
+HOST_SRCS := host/host_port.c frame.c link.c store.c table.c active.c
+HOST_DEPS := $(HOST_SRCS) $(HEADERS) host/host_port.h
+HOST_FLAGS := -std=c99 -DF_CPU=$(F_CPU) -Wall -Wextra -Werror
+
+hostlib: $(BUILD)/liblinkhost.so
+
+$(BUILD)/liblinkhost.so: $(HOST_DEPS) | $(BUILD)
+	cc $(HOST_FLAGS) -O2 -fPIC -shared $(HOST_SRCS) -o $@
+
+FUZZ_SECONDS ?= 600
+fuzzer: $(BUILD)/fuzz_link
+
+$(BUILD)/fuzz_link: fuzz/fuzz_link.c $(HOST_DEPS) | $(BUILD)
+	clang $(HOST_FLAGS) -g -O1 -fsanitize=fuzzer,address,undefined \
+	   -fno-sanitize-recover=undefined fuzz/fuzz_link.c $(HOST_SRCS) -o $@
+
+# Crash inputs land in fuzz/crashes/; keep them as regression tests in
+# fuzz/regressions/ (tests/test_fuzz.py replays that directory).
+fuzz: $(BUILD)/fuzz_link
+	mkdir -p $(BUILD)/corpus fuzz/crashes
+	$(BUILD)/fuzz_link -max_total_time=$(FUZZ_SECONDS) \
+	   -artifact_prefix=fuzz/crashes/ $(BUILD)/corpus fuzz/corpus
 
 flash: $(BUILD)/hopbot.hex
 	avrdude -p m128 -c $(PROGRAMMER) -P $(PORT) -U flash:w:$<:i

@@ -7,7 +7,9 @@
 #include "footswitch.h"
 #include "poly.h"
 #include "pwm.h"
-#include "table.h"
+#include "active.h"
+#include "link_proto.h"
+#include "port.h"
 
 /* Spare pins that frame the work for a scope or the simavr harness:
  * PC0 high while a frame is computed, PC1 while a touchdown is applied. */
@@ -16,7 +18,7 @@
 #define MARK_FRAME PC0
 #define MARK_TOUCHDOWN PC1
 
-enum { Q_IDLE, Q_PHASE, Q_HOLD, Q_DONE, Q_FAULT };
+enum { Q_IDLE, Q_PHASE, Q_HOLD, Q_DONE, Q_FAULT, Q_STOP };
 
 volatile uint8_t ctl_frame_seen;
 uint8_t ctl_phase_id;
@@ -44,7 +46,7 @@ static volatile uint8_t stage_request = NO_PHASE;
 static uint16_t lo[HBT_JOINTS], hi[HBT_JOINTS];
 static uint16_t stand[HBT_JOINTS], hold[HBT_JOINTS];
 static uint16_t idle_frames, hops, landed, write_deadline;
-static uint8_t start_phase;
+static uint8_t start_phase, booted_fault;
 
 /* The queued frame: the one whose pulses are in the OCR1x buffers. */
 static uint8_t q_state, q_phase, q_eligible;
@@ -147,7 +149,8 @@ static void touchdown(void)
     queue_phase(cur->next);
 }
 
-void control_init(uint8_t fault)
+/* Limits, postures and timing of the active table into RAM. */
+static void load_table(void)
 {
     for (uint8_t j = 0; j < HBT_JOINTS; j++) {
         uint16_t o = tbl_joint(j);
@@ -161,12 +164,13 @@ void control_init(uint8_t fault)
     hops = tbl_u16(HBT_HEADER_HOPS);
     start_phase = tbl_u8(HBT_HEADER_START_PHASE);
     write_deadline = tbl_u16(HBT_HEADER_FRAME_TICKS) - HBT_WRITE_GUARD_TICKS;
-    MARK_DDR |= _BV(MARK_FRAME) | _BV(MARK_TOUCHDOWN);
-    if (fault) {
-        q_state = Q_FAULT;
-        ctl_phase_id = HBT_STATE_FAULT;
-        write_hold();
-    } else if (idle_frames == 0) {
+}
+
+/* Idle posture, then the start phase (interrupts off or not started). */
+static void begin_run(void)
+{
+    landed = 0;
+    if (idle_frames == 0) {
         queue_phase(start_phase);
     } else {
         q_state = Q_IDLE;
@@ -174,6 +178,20 @@ void control_init(uint8_t fault)
         ctl_phase_id = HBT_STATE_IDLE;
         stage_request = start_phase;
         write_stand();
+    }
+}
+
+void control_init(uint8_t fault)
+{
+    load_table();
+    booted_fault = fault;
+    MARK_DDR |= _BV(MARK_FRAME) | _BV(MARK_TOUCHDOWN);
+    if (fault) {
+        q_state = Q_FAULT;
+        ctl_phase_id = HBT_STATE_FAULT;
+        write_hold();
+    } else {
+        begin_run();
     }
     /* The pulses just queued are frame 0's. */
     pwm_start(tbl_u16(HBT_HEADER_FRAME_TICKS), OCR1A, OCR1B, OCR1C);
@@ -241,4 +259,72 @@ void control_touchdown(void)
     armed = 0;
     touchdown();
     MARK_PORT &= ~_BV(MARK_TOUCHDOWN);
+}
+
+uint8_t control_state(void)
+{
+    return ctl_phase_id;
+}
+
+uint16_t control_hops_landed(void)
+{
+    return landed;
+}
+
+uint8_t control_fault(void)
+{
+    return booted_fault;
+}
+
+void control_stop(void)
+{
+    /* From here on the frame interrupt writes nothing and reads no table
+     * bytes; the hold pulses latch at the next frame start. */
+    cli();
+    q_state = Q_STOP;
+    q_eligible = 0;
+    armed = 0;
+    stage_request = NO_PHASE;
+    staged = NO_PHASE;
+    ctl_phase_id = LINK_STATE_STOPPED;
+    write_hold();
+    sei();
+}
+
+uint8_t control_start(uint16_t n)
+{
+    uint8_t ok = 0;
+
+    cli();
+    if (q_state == Q_STOP || q_state == Q_DONE || q_state == Q_FAULT) {
+        hops = n == LINK_HOPS_TABLE ? tbl_u16(HBT_HEADER_HOPS) : n;
+        staged = NO_PHASE;
+        begin_run();
+        ok = 1;
+    }
+    sei();
+    return ok;
+}
+
+void control_reload(void)
+{
+    uint16_t top = tbl_u16(HBT_HEADER_FRAME_TICKS) - 1;
+
+    /* ICR1 is not double-buffered in mode 14: change it early in a frame
+     * (TCNT1 well below any TOP) so the counter never runs past it. The
+     * same frame period needs no wait. */
+    for (;;) {
+        cli();
+        if (ICR1 == top || (TCNT1 < 1000 && !(TIFR & _BV(TOV1))))
+            break;
+        sei();
+        /* Not cli() right after sei(): a pending frame interrupt needs
+         * the instruction slot in between to run. */
+        port_service();
+    }
+    ICR1 = top;
+    load_table();
+    footswitch_set_debounce(tbl_u16(HBT_HEADER_DEBOUNCE_TICKS));
+    write_hold();
+    sei();
 }

@@ -25,4 +25,20 @@ void control_stage(void);
  * to write the pulses before it. */
 void control_touchdown(void);
 
+/* Link commands (main loop). control_state is ctl_phase_id. */
+uint8_t control_state(void);
+uint16_t control_hops_landed(void);     /* touchdowns since the start */
+uint8_t control_fault(void);            /* 1: booted after a watchdog reset */
+
+/* Hold posture in every state; the table is no longer read. */
+void control_stop(void);
+
+/* From stop, done or fault: idle posture, then hop n times (0 = never
+ * stop, LINK_HOPS_TABLE = the table's hops). 0 if the robot moves. */
+uint8_t control_start(uint16_t n);
+
+/* After a table swap while stopped: limits, postures, frame period and
+ * debounce of the new table; holds its hold posture. */
+void control_reload(void);
+
 #endif

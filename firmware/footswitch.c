@@ -27,6 +27,11 @@ void footswitch_init(uint16_t debounce_ticks)
     EIMSK |= _BV(INT4);
 }
 
+void footswitch_set_debounce(uint16_t debounce_ticks)
+{
+    debounce = debounce_ticks;
+}
+
 ISR(INT4_vect)
 {
     if (FSW_CLOSED()) {

@@ -12,4 +12,7 @@ extern uint8_t fsw_down;
  * running at 0.5 us as the debounce clock. */
 void footswitch_init(uint16_t debounce_ticks);
 
+/* A new table's debounce time (interrupts off). */
+void footswitch_set_debounce(uint16_t debounce_ticks);
+
 #endif

@@ -1,7 +1,7 @@
 /* poly.c: segment loading and the forward-difference step of a joint. */
 #include "poly.h"
 
-#include "table.h"
+#include "active.h"
 
 /* Flash reads with LPM post-increment: one pass over a segment record
  * instead of recomputing an address for every field. */
@@ -32,10 +32,27 @@ typedef char seg_shift_second[HBT_SEGMENT_SHIFT == 1 ? 1 : -1];
 typedef char seg_d_third[HBT_SEGMENT_D == 2 ? 1 : -1];
 typedef char seven_diffs[HBT_DIFFS == 7 ? 1 : -1];
 
+static __attribute__((noinline)) void load_ram(struct poly *e)
+{
+    const uint8_t *p = tbl_ram + e->seg;
+    const uint32_t *s = (const uint32_t *)(p + HBT_SEGMENT_D);
+    uint32_t *d = (uint32_t *)e->d;
+
+    e->left = p[HBT_SEGMENT_FRAMES];
+    e->shift = p[HBT_SEGMENT_SHIFT];
+    for (uint8_t i = 0; i < HBT_DIFFS; i++)
+        d[i] = s[i];
+}
+
 static void load(struct poly *e)
 {
     const uint8_t *p = hb_table + e->seg;
     uint32_t *d = (uint32_t *)e->d;
+
+    if (tbl_in_ram) {
+        load_ram(e);
+        return;
+    }
 
     e->left = lpm_u8_inc(&p);
     e->shift = lpm_u8_inc(&p);

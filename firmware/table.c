@@ -1,14 +1,28 @@
-/* table.c: boot-time validation of the trajectory table (CRC and rules). */
+/* table.c: validation of a trajectory table (CRC and rules), any store. */
 #include "table.h"
 
-#include <util/crc16.h>
+#include "port.h"
 
-#include "default_table.h"
-
-/* The default table fills the front; the rest stays zero so the harness
- * and a later uploader can write any table up to the capacity. */
-const uint8_t hb_table[HBT_CAPACITY] PROGMEM = HBT_DEFAULT_TABLE_BYTES;
 uint8_t table_error;
+
+/* The table being checked, read through the caller's reader (flash,
+ * EEPROM slot or the fuzzer's buffer). */
+static table_reader rd;
+
+static uint8_t tbl_u8(uint16_t off)
+{
+    return rd(off);
+}
+
+static uint16_t tbl_u16(uint16_t off)
+{
+    return rd(off) | (uint16_t)rd(off + 1) << 8;
+}
+
+static uint32_t tbl_u32(uint16_t off)
+{
+    return tbl_u16(off) | (uint32_t)tbl_u16(off + 2) << 16;
+}
 
 static uint8_t check_header(uint16_t len)
 {
@@ -27,7 +41,7 @@ static uint8_t check_header(uint16_t len)
     return TABLE_OK;
 }
 
-static uint8_t check_joints(void)
+static uint8_t check_joints(uint8_t strict)
 {
     uint16_t frame = tbl_u16(HBT_HEADER_FRAME_TICKS);
 
@@ -47,6 +61,9 @@ static uint8_t check_joints(void)
             return TABLE_BAD_JOINT;
         if (dir != 1 && dir != -1)
             return TABLE_BAD_JOINT;
+        /* Uploaded tables must keep the servos in their hardware range. */
+        if (strict && (lo < HB_PULSE_MIN_TICKS || hi > HB_PULSE_MAX_TICKS))
+            return TABLE_BAD_PULSE;
     }
     return TABLE_OK;
 }
@@ -108,25 +125,35 @@ static uint8_t check_phases(uint16_t len)
     return TABLE_OK;
 }
 
-uint8_t table_check(void)
+uint8_t table_validate(table_reader reader, uint16_t capacity,
+                       uint8_t flags, uint16_t crc_done)
 {
-    uint16_t len = tbl_u16(HBT_HEADER_LENGTH);
+    uint16_t len;
     uint16_t crc = 0;
     uint8_t st;
+
+    rd = reader;
+    len = tbl_u16(HBT_HEADER_LENGTH);
 
     if (tbl_u32(HBT_HEADER_MAGIC) != HBT_MAGIC)
         return table_error = TABLE_BAD_MAGIC;
     if (tbl_u16(HBT_HEADER_VERSION) != HBT_VERSION)
         return table_error = TABLE_BAD_VERSION;
-    if (len < HBT_HEADER_SIZE + HBT_TRAILER_SIZE || len > HBT_CAPACITY)
+    if (len < HBT_HEADER_SIZE + HBT_TRAILER_SIZE || len > capacity)
         return table_error = TABLE_BAD_LENGTH;
-    for (uint16_t i = 0; i < len - HBT_TRAILER_SIZE; i++)
-        crc = _crc_xmodem_update(crc, tbl_u8(i));
+    if (flags & TABLE_CRC_DONE)
+        crc = crc_done;
+    else
+        for (uint16_t i = 0; i < len - HBT_TRAILER_SIZE; i++) {
+            crc = _crc_xmodem_update(crc, tbl_u8(i));
+            if ((i & 63) == 63)
+                port_service();
+        }
     if (crc != tbl_u16(len - HBT_TRAILER_SIZE + HBT_TRAILER_CRC))
         return table_error = TABLE_BAD_CRC;
     st = check_header(len);
     if (st == TABLE_OK)
-        st = check_joints();
+        st = check_joints(flags & TABLE_STRICT);
     if (st == TABLE_OK)
         st = check_phases(len);
     return table_error = st;

@@ -1,13 +1,13 @@
-/* table.h: the trajectory table in flash, its boot check and field reads. */
+/* table.h: trajectory table validation (CRC and rules) and record offsets. */
 #ifndef HB_TABLE_H
 #define HB_TABLE_H
 
 #include <stdint.h>
-#include <avr/pgmspace.h>
 #include "table_layout.h"
 
-/* Why the table was rejected (0 = valid); kept in table_error for a
- * debugger or the harness. */
+/* Why a table was rejected (0 = valid); the last result stays in
+ * table_error for a debugger or the harness, and a refused upload
+ * reports it over the link (docs/protocol.md). */
 enum table_status {
     TABLE_OK = 0,
     TABLE_BAD_MAGIC,
@@ -18,32 +18,30 @@ enum table_status {
     TABLE_BAD_HEADER,
     TABLE_BAD_JOINT,
     TABLE_BAD_PHASE,
-    TABLE_BAD_SEGMENT
+    TABLE_BAD_SEGMENT,
+    TABLE_BAD_PULSE,      /* a clamp outside the servo hardware range */
+    TABLE_BAD_SLOT        /* EEPROM slot header missing or inconsistent */
 };
 
-/* The table lives in the low 64 KiB of flash so 16-bit LPM reads reach
- * it; the harness overwrites it there to run other tables. */
-extern const uint8_t hb_table[HBT_CAPACITY] PROGMEM;
+/* Servo pulse range of the hardware (500..2500 us), enforced on uploads:
+ * docs/hardware.md. */
+#define HB_PULSE_MIN_TICKS 1000
+#define HB_PULSE_MAX_TICKS 5000
+
 extern uint8_t table_error;
 
-/* Checks magic, version, length, CRC and every structural rule of
- * shared/trajectory_format/README.md; returns enum table_status. */
-uint8_t table_check(void);
+/* Byte off of the table being checked. */
+typedef uint8_t (*table_reader)(uint16_t off);
 
-static inline uint8_t tbl_u8(uint16_t off)
-{
-    return pgm_read_byte(hb_table + off);
-}
+#define TABLE_STRICT 1        /* also the servo range (uploads) */
+#define TABLE_CRC_DONE 2      /* the caller computed the CRC: crc_done */
 
-static inline uint16_t tbl_u16(uint16_t off)
-{
-    return pgm_read_word(hb_table + off);
-}
-
-static inline uint32_t tbl_u32(uint16_t off)
-{
-    return pgm_read_dword(hb_table + off);
-}
+/* Checks magic, version, length (<= capacity), CRC and every structural
+ * rule of shared/trajectory_format/README.md. With TABLE_CRC_DONE the
+ * CRC is not recomputed but crc_done must equal the table's CRC field.
+ * Returns enum table_status. */
+uint8_t table_validate(table_reader reader, uint16_t capacity,
+                       uint8_t flags, uint16_t crc_done);
 
 static inline uint16_t tbl_joint(uint8_t j)
 {

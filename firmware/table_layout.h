@@ -28,6 +28,8 @@
 #define HBT_STATE_HOLD 17
 #define HBT_STATE_DONE 18
 #define HBT_STATE_FAULT 19
+/* SHA-256 of the canonical layout, first 4 bytes: serial handshake */
+#define HBT_FORMAT_HASH 0xd05162d2UL
 
 #define HBT_HEADER_MAGIC 0
 #define HBT_HEADER_VERSION 4

@@ -17,6 +17,7 @@ import numpy as np
 
 from hopbot import firmware_model as fm
 from hopbot import table_layout as L
+from hopbot.elf import symbol_address
 from hopbot.table import Table
 
 REPO = Path(__file__).resolve().parents[1]
@@ -48,16 +49,6 @@ class SimRun:
     stderr: str
 
 
-def _symbol(elf: Path, name: str) -> int:
-    out = subprocess.run(["avr-nm", str(elf)], check=True, capture_output=True,
-                         text=True).stdout
-    for line in out.splitlines():
-        parts = line.split()
-        if len(parts) == 3 and parts[2] == name:
-            return int(parts[0], 16)
-    raise RuntimeError(f"symbol {name} not in {elf}")
-
-
 def build(build_dir: Path) -> Firmware:
     missing = [t for t in TOOLS if shutil.which(t) is None]
     if missing or not Path("/usr/include/simavr/sim_avr.h").exists():
@@ -69,8 +60,8 @@ def build(build_dir: Path) -> Firmware:
         raise RuntimeError(f"firmware build failed:\n{res.stdout}\n{res.stderr}")
     elf = build_dir / "hopbot.elf"
     return Firmware(elf=elf, harness=build_dir / "harness",
-                    table_addr=_symbol(elf, "hb_table"),
-                    phase_addr=_symbol(elf, "ctl_phase_id") - 0x800000,
+                    table_addr=symbol_address(elf, "hb_table"),
+                    phase_addr=symbol_address(elf, "ctl_phase_id") - 0x800000,
                     size_report=res.stdout)
 
 

@@ -57,7 +57,9 @@ def check_against_model(fw, table, data, kind, seed, load=True):
 def test_size_and_build(firmware):
     assert "Program:" in firmware.size_report and "Data:" in firmware.size_report
     data = int(re.search(r"Data:\s+(\d+) bytes", firmware.size_report).group(1))
-    assert data < 512
+    # 2040-byte RAM copy of an uploaded table + link buffers (docs/protocol.md);
+    # at least 1 KiB of the 4 KiB stays free for the stack.
+    assert data <= 4096 - 1024
 
 
 @pytest.mark.parametrize("kind", fs.KINDS)

@@ -34,21 +34,8 @@
 #include <avr_ioport.h>
 #include <avr_extint.h>
 
-/* ATmega128 data-space addresses (I/O address + 0x20, datasheet). */
-#define A_OCR1AL 0x4A
-#define A_OCR1AH 0x4B
-#define A_OCR1BL 0x48
-#define A_OCR1BH 0x49
-#define A_OCR1CL 0x78
-#define A_OCR1CH 0x79
-#define A_ICR1L 0x46
-#define A_ICR1H 0x47
-#define A_TCNT1L 0x4C
-#define A_TCNT1H 0x4D
-#define A_TCCR1A 0x4F
-#define A_TCCR1B 0x4E
-#define A_DDRB 0x37
-#define A_MCUCSR 0x54
+#include "simutil.h"
+
 
 #define CPU_HZ 16000000.0
 #define PRESCALER 8
@@ -298,24 +285,19 @@ static int read_timeline(const char *path)
 
 static long load_table(const char *path, uint32_t addr)
 {
-    FILE *f = fopen(path, "rb");
-    long n;
+    uint8_t *buf;
+    size_t n;
 
-    if (!f) {
-        perror(path);
+    if (sim_load_file(path, &buf, &n))
         return -1;
-    }
-    fseek(f, 0, SEEK_END);
-    n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    if (n <= 0 || addr + (uint32_t)n > H.avr->flashend + 1 ||
-        fread(H.avr->flash + addr, 1, (size_t)n, f) != (size_t)n) {
+    if (n == 0 || addr + n > (size_t)H.avr->flashend + 1) {
         fprintf(stderr, "harness: cannot place %s at %#x\n", path, addr);
-        fclose(f);
+        free(buf);
         return -1;
     }
-    fclose(f);
-    return n;
+    memcpy(H.avr->flash + addr, buf, n);
+    free(buf);
+    return (long)n;
 }
 
 int main(int argc, char **argv)

@@ -176,6 +176,11 @@ def _cmd_pack(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise PlanFileError(f"cannot write {exc.filename}: {exc.strerror}") from exc
     print(report.describe())
+    from .link import UPLOAD_CAPACITY
+    if len(data) > UPLOAD_CAPACITY:
+        print(f"hopbot: warning: {len(data)} bytes exceed the {UPLOAD_CAPACITY} bytes "
+              "`hopbot upload` can send; it fits the built-in flash table (--c-header)",
+              file=sys.stderr)
     print(f"table written to {args.output}"
           + (f", C header to {args.c_header}" if args.c_header else ""))
     return EXIT_OK
@@ -344,6 +349,10 @@ def _link_errors(fn):
         except link.LinkError as exc:
             print(f"hopbot: {exc}", file=sys.stderr)
             return EXIT_DEVICE
+        except KeyboardInterrupt:
+            print("hopbot: interrupted; an unfinished upload is never activated, the "
+                  "board keeps its table", file=sys.stderr)
+            return 130
     run.__doc__ = fn.__doc__
     return run
 
@@ -390,6 +399,10 @@ def _cmd_upload(args: argparse.Namespace) -> int:
 
     data = _table_bytes(args.table)
     client, ident = _connect(args)
+    if len(data) > ident.capacity:
+        raise PlanFileError(f"{args.table}: the table needs {len(data)} bytes, the board "
+                            f"takes {ident.capacity} over the link: pack it with a lower "
+                            "--frame-rate, or build it in (hopbot pack --c-header)")
     t0 = time.perf_counter()
     client.upload(data, ident.capacity, progress=_progress)
     took = time.perf_counter() - t0

@@ -25,6 +25,8 @@ STATE_IDLE = 16
 STATE_HOLD = 17
 STATE_DONE = 18
 STATE_FAULT = 19
+# SHA-256 of the canonical layout, first 4 bytes: serial handshake
+FORMAT_HASH = 0xd05162d2
 
 # record -> ((field, type, count, offset), ...)
 RECORDS = {

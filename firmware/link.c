@@ -1,0 +1,354 @@
+/* link.c: serial protocol commands: identify, upload, read, status, run. */
+#include "link.h"
+
+#include "active.h"
+#include "control.h"
+#include "port.h"
+#include "store.h"
+#include "table.h"
+
+struct frame_stats link_stats;
+static struct frame_rx rx;
+
+/* The upload in progress: slot, announced length and CRC, bytes so far. */
+static uint8_t up_slot = STORE_NONE;
+static uint16_t up_len, up_crc, up_have;
+/* CRC of the staged bytes as read back, valid while chunks came in order
+ * (run_ok); commit then skips a second pass over the EEPROM. */
+static uint16_t run_crc;
+static uint8_t run_ok;
+static uint8_t last_refusal;     /* table_status of the last refused commit */
+
+/* Duplicate suppression: a request with the sequence number, command and
+ * frame CRC of the previous one is a retransmission (its reply was lost);
+ * commands with side effects then get the same reply again instead of
+ * running twice. */
+#define CACHE_MAX 8
+static uint8_t last_seq, last_cmd, have_last;
+static uint16_t last_crc;
+static uint8_t cache[CACHE_MAX], cache_len;
+static uint16_t dups;
+
+/* Silence, in frame periods, after which a partial frame is dropped. */
+static uint8_t gap_ticks, idle_ticks;
+
+void link_init(void)
+{
+    frame_init(&rx);
+    up_slot = STORE_NONE;
+    have_last = 0;
+    last_refusal = 0;
+    dups = 0;
+    link_stats.frames = link_stats.crc_errors = 0;
+    link_stats.len_errors = link_stats.skipped = 0;
+    link_stats.gaps = 0;
+    /* 25 ms (50000 ticks) rounded up, plus one for the phase of the
+     * first tick: run once at boot, not in the control path. */
+    gap_ticks = (uint8_t)(50000UL / active_frame_ticks() + 2);
+    idle_ticks = 0;
+}
+
+void link_tick(void)
+{
+    if (frame_partial(&rx) && ++idle_ticks >= gap_ticks) {
+        frame_init(&rx);
+        link_stats.gaps++;
+        idle_ticks = 0;
+    }
+}
+
+static uint16_t get16(const uint8_t *p)
+{
+    return p[0] | (uint16_t)p[1] << 8;
+}
+
+static void reply(const uint8_t *p, uint8_t n)
+{
+    frame_tx_begin(n, rx.seq, rx.cmd | LINK_REPLY);
+    for (uint8_t i = 0; i < n; i++)
+        frame_tx_byte(p[i]);
+    frame_tx_end();
+}
+
+/* Replies of commands with side effects are short and cached. */
+static void reply_cached(const uint8_t *p, uint8_t n)
+{
+    for (uint8_t i = 0; i < n && i < CACHE_MAX; i++)
+        cache[i] = p[i];
+    cache_len = n < CACHE_MAX ? n : CACHE_MAX;
+    reply(cache, cache_len);
+}
+
+static void reply_status(uint8_t st)
+{
+    reply_cached(&st, 1);
+}
+
+static void put16(uint8_t *p, uint16_t v)
+{
+    p[0] = (uint8_t)v;
+    p[1] = (uint8_t)(v >> 8);
+}
+
+static void put32(uint8_t *p, uint32_t v)
+{
+    put16(p, (uint16_t)v);
+    put16(p + 2, (uint16_t)(v >> 16));
+}
+
+static void cmd_identify(void)
+{
+    uint8_t r[12];
+
+    r[0] = LINK_OK;
+    r[1] = LINK_PROTO_VERSION;
+    put16(r + 2, HBT_VERSION);
+    put32(r + 4, HBT_FORMAT_HASH);
+    put16(r + 8, STORE_CAPACITY);
+    r[10] = LINK_MAX_CHUNK;
+    r[11] = 0;
+    reply(r, sizeof r);
+}
+
+static void cmd_status(void)
+{
+    uint8_t r[28];
+
+    r[0] = LINK_OK;
+    r[1] = control_state();
+    r[2] = active.src;
+    put16(r + 3, active.id);
+    put16(r + 5, active.len);
+    put16(r + 7, active.crc);
+    put16(r + 9, control_hops_landed());
+    r[11] = control_fault();
+    r[12] = last_refusal;
+    put16(r + 13, link_stats.frames);
+    put16(r + 15, link_stats.crc_errors);
+    put16(r + 17, link_stats.len_errors);
+    put16(r + 19, link_stats.skipped);
+    put16(r + 21, link_rx_errors());
+    put16(r + 23, dups);
+    r[25] = up_slot == STORE_NONE ? 0 : 1;
+    put16(r + 26, link_stats.gaps);
+    reply(r, sizeof r);
+}
+
+static void cmd_begin(void)
+{
+    uint16_t len = get16(rx.buf);
+
+    if (rx.len != 4) {
+        reply_status(LINK_E_LENGTH);
+        return;
+    }
+    if (len > STORE_CAPACITY || len < HBT_HEADER_SIZE + HBT_TRAILER_SIZE) {
+        reply_status(LINK_E_TOO_BIG);
+        return;
+    }
+    /* Stage into the slot that is not active (slot 0 if the flash table
+     * runs): the active table stays intact in its slot and in RAM. */
+    up_slot = active.src == LINK_SRC_SLOT0 ? 1 : 0;
+    up_len = len;
+    up_crc = get16(rx.buf + 2);
+    up_have = 0;
+    run_crc = 0;
+    run_ok = 1;
+    store_begin(up_slot);
+    reply_status(LINK_OK);
+}
+
+static void cmd_chunk(void)
+{
+    uint8_t r[3];
+    uint16_t off = get16(rx.buf);
+    uint8_t n = (uint8_t)(rx.len - 2);
+
+    if (rx.len < 2 || n > LINK_MAX_CHUNK) {
+        reply_status(LINK_E_LENGTH);
+        return;
+    }
+    if (up_slot == STORE_NONE) {
+        reply_status(LINK_E_NO_UPLOAD);
+        return;
+    }
+    if (off > up_have || n > up_len || off > up_len - n) {
+        reply_status(LINK_E_OFFSET);
+        return;
+    }
+    uint8_t in_order = off == up_have;
+
+    if (off + n > up_have)
+        up_have = off + n;
+    r[0] = LINK_OK;
+    put16(r + 1, up_have);
+    /* Acknowledge first, then store: the host sends the next chunk while
+     * the EEPROM is written (the receive ring holds a whole frame). A
+     * commit checks every staged byte, so an early ACK risks nothing. */
+    reply_cached(r, sizeof r);
+    store_write(up_slot, off, rx.buf + 2, n);
+    if (in_order) {
+        /* The table's CRC field (last 2 bytes) is not part of its CRC. */
+        uint16_t body = up_len - HBT_TRAILER_SIZE;
+        uint8_t k = off + n <= body ? n
+            : off < body ? (uint8_t)(body - off) : 0;
+
+        run_crc = store_crc_update(up_slot, off, k, run_crc);
+    } else {
+        run_ok = 0;     /* a rewrite: recompute the CRC at commit */
+    }
+}
+
+static void cmd_commit(void)
+{
+    uint8_t r[2];
+    struct slot_info info;
+    uint8_t s = up_slot, st;
+
+    if (rx.len != 2) {
+        reply_status(LINK_E_LENGTH);
+        return;
+    }
+    if (s == STORE_NONE) {
+        reply_status(LINK_E_NO_UPLOAD);
+        return;
+    }
+    if (up_have != up_len) {
+        reply_status(LINK_E_INCOMPLETE);
+        return;
+    }
+    up_slot = STORE_NONE;
+    /* The CRC the host announced, the one it commits and the table's own
+     * CRC field must agree; store_commit then recomputes the CRC over the
+     * staged EEPROM bytes (table_validate) before it writes the header. */
+    if (get16(rx.buf) != up_crc
+        || (uint16_t)(store_read(s, up_len - 2)
+                      | store_read(s, up_len - 1) << 8) != up_crc) {
+        reply_status(LINK_E_CRC);
+        return;
+    }
+    st = store_commit(s, up_len, (uint16_t)(active.id + 1), run_ok, run_crc);
+    /* Read the header back: only a slot whose header names this table is
+     * ever activated. */
+    if (st == TABLE_OK && (store_header(s, &info) || info.len != up_len
+                           || info.crc != up_crc))
+        st = TABLE_BAD_SLOT;
+    if (st != TABLE_OK) {
+        last_refusal = st;
+        r[0] = LINK_E_REFUSED;
+        r[1] = st;
+        reply_cached(r, 2);
+        return;
+    }
+    /* Safe point: stopped, the control loop reads no table bytes. */
+    control_stop();
+    active_from_slot(s, &info);
+    control_reload();
+    gap_ticks = (uint8_t)(50000UL / active_frame_ticks() + 2);
+    reply_status(LINK_OK);
+}
+
+static void cmd_read(void)
+{
+    uint16_t off = get16(rx.buf);
+    uint8_t n = rx.buf[2];
+
+    if (rx.len != 3 || n > LINK_MAX_PAYLOAD - 1) {
+        reply_status(LINK_E_LENGTH);
+        return;
+    }
+    if (off > active.len || n > active.len - off) {
+        reply_status(LINK_E_RANGE);
+        return;
+    }
+    frame_tx_begin(n + 1, rx.seq, rx.cmd | LINK_REPLY);
+    frame_tx_byte(LINK_OK);
+    for (uint8_t i = 0; i < n; i++)
+        frame_tx_byte(active_u8(off + i));
+    frame_tx_end();
+}
+
+static void cmd_start(void)
+{
+    uint16_t hops = LINK_HOPS_TABLE;
+
+    if (rx.len == 2)
+        hops = get16(rx.buf);
+    else if (rx.len != 0) {
+        reply_status(LINK_E_LENGTH);
+        return;
+    }
+    reply_status(control_start(hops) ? LINK_OK : LINK_E_BUSY);
+}
+
+static void handle(void)
+{
+    uint8_t idem = rx.cmd == LINK_CMD_IDENTIFY || rx.cmd == LINK_CMD_STATUS
+        || rx.cmd == LINK_CMD_READ;
+
+    if (!idem && have_last && rx.seq == last_seq && rx.cmd == last_cmd
+        && rx.crc == last_crc) {
+        dups++;
+        reply(cache, cache_len);
+        return;
+    }
+    last_seq = rx.seq;
+    last_cmd = rx.cmd;
+    last_crc = rx.crc;
+    have_last = 1;
+    switch (rx.cmd) {
+    case LINK_CMD_IDENTIFY:
+        cmd_identify();
+        break;
+    case LINK_CMD_STATUS:
+        cmd_status();
+        break;
+    case LINK_CMD_BEGIN:
+        cmd_begin();
+        break;
+    case LINK_CMD_CHUNK:
+        cmd_chunk();
+        break;
+    case LINK_CMD_COMMIT:
+        cmd_commit();
+        break;
+    case LINK_CMD_READ:
+        cmd_read();
+        break;
+    case LINK_CMD_START:
+        cmd_start();
+        break;
+    case LINK_CMD_STOP:
+        control_stop();
+        reply_status(LINK_OK);
+        break;
+    default:
+        reply_status(LINK_E_UNKNOWN);
+        break;
+    }
+}
+
+void link_poll(void)
+{
+    uint8_t b;
+
+    while (port_rx(&b)) {
+        uint8_t r;
+
+        idle_ticks = 0;
+        r = frame_feed(&rx, &link_stats, b);
+
+        if (r == FRAME_OK) {
+            handle();
+        } else if (r == FRAME_BAD) {
+            /* Tell the host at once instead of letting it time out. */
+            frame_tx_begin(1, rx.seq, LINK_CMD_NAK);
+            frame_tx_byte(1);
+            frame_tx_end();
+        }
+        /* Requests (or garbage) may keep coming for longer than the
+         * watchdog waits: feed it and stage phases between frames. */
+        if (r != FRAME_NONE)
+            port_service();
+    }
+}

@@ -1,0 +1,94 @@
+"""Monte Carlo of the closed loop: the robot, servos and switch are not the plan's.
+
+Each trial draws, independently and uniformly: every segment mass and
+inertia within +-``mass_spread`` (the plan keeps the nominal values), the
+servo speed within +-``speed_spread`` and a foot-switch delay in
+[0, ``max_delay``]. Trials run in separate processes (each has its own
+simavr and MuJoCo instance).
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from .servo import ServoParams
+from .sil import FirmwareFiles, SilOptions, run_sil
+from .model import robot_from_dict
+
+
+@dataclass(frozen=True)
+class Spread:
+    mass: float = 0.10
+    inertia: float = 0.10
+    speed: float = 0.20
+    max_delay: float = 0.005     # s
+
+
+@dataclass(frozen=True)
+class Trial:
+    index: int
+    mass_scale: tuple[float, float, float]
+    inertia_scale: tuple[float, float, float]
+    servo_speed: float
+    switch_delay: float
+
+
+def draw_trials(n: int, seed: int = 0, spread: Spread = Spread()) -> list[Trial]:
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        out.append(Trial(
+            index=i,
+            mass_scale=tuple(float(v) for v in rng.uniform(1 - spread.mass, 1 + spread.mass, 3)),
+            inertia_scale=tuple(float(v) for v in
+                                rng.uniform(1 - spread.inertia, 1 + spread.inertia, 3)),
+            servo_speed=float(rng.uniform(1 - spread.speed, 1 + spread.speed)),
+            switch_delay=float(rng.uniform(0.0, spread.max_delay))))
+    return out  # type: ignore[return-value]
+
+
+def run_trial(plan: dict[str, Any], fw: FirmwareFiles, trial: Trial, hops: int,
+              base: SilOptions = SilOptions()) -> dict[str, Any]:
+    robot = robot_from_dict(plan["robot"])
+    servo = (base.servo or ServoParams.of(robot)).scaled_speed(trial.servo_speed)
+    opts = replace(base, hops=hops, servo=servo, mass_scale=trial.mass_scale,
+                   inertia_scale=trial.inertia_scale, switch_delay=trial.switch_delay)
+    r = run_sil(plan, fw, opts)
+    first = r.hops[:hops]
+    good = [bool(h.cleared and h.landed) for h in first]
+    return dict(asdict(trial), requested=hops, ok_hops=int(sum(good)),
+                consecutive_ok=r.consecutive_ok(), cleared=[h.cleared for h in first],
+                landed=[h.landed for h in first], fell=r.fell,
+                min_clearance=[h.min_clearance for h in first],
+                realtime_factor=r.realtime_factor)
+
+
+@dataclass(frozen=True)
+class Robustness:
+    trials: tuple[dict[str, Any], ...]
+    hops: int
+
+    @property
+    def share(self) -> float:
+        """Share of all requested hops that cleared the obstacle and landed."""
+        total = self.hops * len(self.trials)
+        return sum(t["ok_hops"] for t in self.trials) / total if total else 0.0
+
+    @property
+    def all_ok_share(self) -> float:
+        return (sum(t["consecutive_ok"] >= self.hops for t in self.trials) / len(self.trials)
+                if self.trials else 0.0)
+
+
+def monte_carlo(plan: dict[str, Any], fw: FirmwareFiles, trials: int, hops: int = 3,
+                seed: int = 0, workers: int | None = None, spread: Spread = Spread(),
+                base: SilOptions = SilOptions()) -> Robustness:
+    drawn = draw_trials(trials, seed, spread)
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(run_trial, plan, fw, t, hops, base) for t in drawn]
+        results = tuple(f.result() for f in futures)
+    return Robustness(results, hops)

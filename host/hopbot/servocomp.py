@@ -1,0 +1,260 @@
+"""Servo-aware commands: a plan rewritten so a position servo delivers it.
+
+An open-loop plan commands the servo angle it wants the joint to have. A
+hobby servo (servo.py) makes torque only from its position error, sees a
+new command only every frame (50 Hz), once the pulse has ended, and slews
+its setpoint towards it. The plan's torques then come late and short, and
+at the planner's limits (peak servo use ~0.97 for the default hop) the
+joints fall behind (docs/closed-loop.md). This module rewrites a plan's
+``phases`` (and its stand and hold postures) so that each commanded angle is
+
+    c(t) = s(t + lead) + (tau(t + lead) / kp + sign(tau) * deadband)
+
+with s the planned servo angle, tau = -Gamma the planned servo torque on
+its joint (the paper's Gamma acts as B_s Gamma, so the servos' own joint
+torques are -Gamma), kp and deadband the servo's, and ``lead`` the delay the
+frame sampling and the pulse measurement add (about half a frame plus a
+pulse). The torque comes from the plan itself: in stance and launch from
+eq 3 with the foot pinned (dynamics.stance_torques), in flight from the
+plan's samples. Near a phase end the shifted time runs into the next phase
+(launch -> flight -> stance -> flight). Each polynomial piece is refitted
+as a sextic by least squares, so the packer and the firmware are unchanged.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import dynamics as dyn
+from .model import Robot, robot_from_dict
+from .servo import ServoParams
+
+THETA_FROM_SERVO = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, 1.0, 1.0]])
+FIT_NODES = 80
+
+
+@dataclass(frozen=True)
+class Compensation:
+    lead: float = 0.0            # s (0 did best for the default plan: docs/closed-loop.md)
+    torque: bool = True          # add the torque feedforward (else only the lead)
+    torque_scale: float = 1.0    # fraction of tau / kp added
+    # optional per phase ("launch", "flight", "stance"): per-joint scale and lead (s)
+    phase_scale: tuple[tuple[str, tuple[float, float, float]], ...] = ()
+    phase_lead: tuple[tuple[str, float], ...] = ()
+
+    def scale_of(self, phase: str) -> np.ndarray:
+        extra = dict(self.phase_scale).get(phase, (1.0, 1.0, 1.0))
+        return self.torque_scale * np.asarray(extra, float)
+
+    def lead_of(self, phase: str) -> float:
+        return self.lead + dict(self.phase_lead).get(phase, 0.0)
+
+
+@dataclass(frozen=True)
+class _Phase:
+    name: str
+    coeffs: np.ndarray           # (k, 3, 7)
+    starts: np.ndarray           # (k,)
+    durations: np.ndarray        # (k,)
+
+    @property
+    def duration(self) -> float:
+        return float(self.durations.sum())
+
+    def states(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Servo angle, rate and acceleration (n, 3); beyond the end: the last value held."""
+        tau = np.clip(np.asarray(tau, float), 0.0, self.duration)
+        i = np.clip(np.searchsorted(self.starts, tau, side="right") - 1, 0, len(self.starts) - 1)
+        x = tau - self.starts[i]
+        pw = np.arange(7)
+        c = self.coeffs[i]                                       # (n, 3, 7)
+        p = x[:, None] ** pw
+        dp = np.where(pw > 0, pw * x[:, None] ** np.maximum(pw - 1, 0), 0.0)
+        ddp = np.where(pw > 1, pw * (pw - 1) * x[:, None] ** np.maximum(pw - 2, 0), 0.0)
+        return (np.einsum("njk,nk->nj", c, p), np.einsum("njk,nk->nj", c, dp),
+                np.einsum("njk,nk->nj", c, ddp))
+
+
+def _groups(plan: dict[str, Any]) -> list[tuple[_Phase, list[int]]]:
+    """Phases of the plan (consecutive entries of one name joined) and their entry indices."""
+    out: list[tuple[str, list[np.ndarray], list[float], list[int]]] = []
+    for i, ph in enumerate(plan["phases"]):
+        c = np.asarray(ph["servo_coeffs"], float)
+        if c.ndim == 2:
+            cs, ds = [c], [float(ph["duration"])]
+        else:
+            cs, ds = list(c), [float(d) for d in ph["durations"]]
+        if out and out[-1][0] == ph["name"]:
+            out[-1][1].extend(cs)
+            out[-1][2].extend(ds)
+            out[-1][3].append(i)
+        else:
+            out.append((ph["name"], cs, ds, [i]))
+    res = []
+    for name, cs, ds, idx in out:
+        d = np.array(ds)
+        res.append((_Phase(name, np.array(cs), np.concatenate([[0.0], np.cumsum(d)[:-1]]), d),
+                    idx))
+    return res
+
+
+class _Reference:
+    """Planned servo angle and servo torque of every phase, continued across phase ends."""
+
+    def __init__(self, plan: dict[str, Any], robot: Robot) -> None:
+        self.robot = robot
+        self.phases = {ph.name: ph for ph, _ in _groups(plan)}
+        s = plan["samples"]
+        fly = np.array(s["phase"]) == "flight"
+        t = np.asarray(s["t"], float)
+        self.flight_t = t[fly] - t[fly][0]
+        self.flight_tau = -np.asarray(s["torque"], float)[fly]
+
+    def _pinned_torque(self, ph: _Phase, tau: np.ndarray) -> np.ndarray:
+        sv, sd, sdd = ph.states(tau)
+        th, thd, thdd = (v @ THETA_FROM_SERVO.T for v in (sv, sd, sdd))
+        return -dyn.stance_torques(self.robot, th, thd, thdd)
+
+    def at(self, name: str, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(servo angle, servo torque) at local times tau of phase ``name`` (n, 3) each."""
+        tau = np.asarray(tau, float)
+        angle = np.zeros((len(tau), 3))
+        torque = np.zeros((len(tau), 3))
+        ph = self.phases[name]
+        inside = tau <= ph.duration
+        if inside.any():
+            angle[inside] = ph.states(tau[inside])[0]
+            if name == "flight":
+                for j in range(3):
+                    torque[inside, j] = np.interp(tau[inside], self.flight_t,
+                                                  self.flight_tau[:, j])
+            else:
+                torque[inside] = self._pinned_torque(ph, tau[inside])
+        if (~inside).any():
+            nxt = "stance" if name == "flight" else "flight"
+            a, q = self.at(nxt, tau[~inside] - ph.duration)
+            angle[~inside], torque[~inside] = a, q
+        return angle, torque
+
+
+def _deadband(params: ServoParams, robot: Robot) -> np.ndarray:
+    return np.array([params.deadband_us / c.us_per_rad for c in robot.calibration])
+
+
+def compensate(plan: dict[str, Any], params: ServoParams | None = None,
+               comp: Compensation = Compensation()) -> dict[str, Any]:
+    """A copy of the plan whose servo commands carry the lead and the torque feedforward."""
+    robot = robot_from_dict(plan["robot"])
+    params = params or ServoParams.of(robot)
+    ref = _Reference(plan, robot)
+    db = _deadband(params, robot)
+    out = copy.deepcopy(plan)
+
+    def command(angle: np.ndarray, torque: np.ndarray, phase: str = "stance") -> np.ndarray:
+        if not comp.torque:
+            return angle
+        ff = comp.scale_of(phase) * (torque / params.kp + np.sign(torque) * db)
+        return angle + ff
+
+    for ph, idx in _groups(plan):
+        new = []
+        for k in range(len(ph.durations)):
+            d = float(ph.durations[k])
+            x = 0.5 * d * (1 - np.cos(np.linspace(0.0, np.pi, FIT_NODES)))
+            a, q = ref.at(ph.name, ph.starts[k] + x + comp.lead_of(ph.name))
+            c = command(a, q, ph.name)
+            v = x[:, None] ** np.arange(7)
+            coef, *_ = np.linalg.lstsq(v, c, rcond=None)      # (7, 3)
+            new.append(coef.T)
+        if len(idx) == len(new):
+            for i, cf in zip(idx, new):
+                out["phases"][i]["servo_coeffs"] = cf.tolist()
+        else:                      # one entry holding k pieces
+            out["phases"][idx[0]]["servo_coeffs"] = [cf.tolist() for cf in new]
+    stand_theta = np.asarray(plan["launch"]["stand_theta"], float)
+    static = -dyn.stance_torques(robot, stand_theta, np.zeros(3), np.zeros(3))
+    out["stand"] = dict(out["stand"], servo=command(
+        np.asarray(plan["stand"]["servo"], float)[None], static[None], "launch")[0].tolist())
+    touchdown = np.asarray(plan["touchdown"]["theta"], float)
+    hold_static = -dyn.stance_torques(robot, touchdown, np.zeros(3), np.zeros(3))
+    out["hold"] = dict(out["hold"], servo=command(
+        np.asarray(plan["hold"]["servo"], float)[None], hold_static[None])[0].tolist())
+    out["servo_compensation"] = {"lead": comp.lead, "torque": comp.torque,
+                                 "torque_scale": comp.torque_scale, "kp": params.kp,
+                                 "deadband_us": params.deadband_us,
+                                 "phase_scale": dict(comp.phase_scale),
+                                 "phase_lead": dict(comp.phase_lead)}
+    return out
+
+
+
+# --- tuning the compensation in the loop ----------------------------------------------
+
+@dataclass(frozen=True)
+class Tuning:
+    """The compensation of the launch and flight tuned in the closed loop."""
+
+    compensation: Compensation
+    cost: float
+    start_cost: float
+    evaluations: int
+
+
+def _first_hop_cost(plan: dict[str, Any], result: Any) -> float:
+    """How far the loop's first flight is from the plan's (dimensionless).
+
+    Angular momentum about the COG at lift-off (0.005 kg m^2/s), landing x
+    (10 mm), foot angle at touchdown (0.02 rad), COG apex rise (5 mm) and a
+    clearance below 4 mm (2 mm); a run without a flight of >= 80 ms costs 100,
+    and extra short flights before it 5 each.
+    """
+    s = result.series
+    big = [h for h in result.hops if h.flight_time > 0.08]
+    if not big:
+        return 100.0
+    h = big[0]
+    i = int(np.clip(np.searchsorted(s.t, h.liftoff_time), 3, len(s.t) - 4))
+    j = min(int(np.searchsorted(s.t, h.touchdown_time)), len(s.t) - 1)
+    rate = (s.theta[i + 3] - s.theta[i - 3]) / (s.t[i + 3] - s.t[i - 3])
+    mu = float(dyn.angular_momentum_cog(result.robot, s.theta[i], rate))
+    e = h.errors()
+    mu_plan = float(plan["flight"]["angular_momentum_cog"])
+    return float(((mu - mu_plan) / 0.005) ** 2 + (e["landing_x"] / 0.01) ** 2
+                 + (s.foot_angle[j] / 0.02) ** 2 + (e["apex_rise"] / 0.005) ** 2
+                 + (max(0.0, 0.004 - h.min_clearance) / 0.002) ** 2 + 5.0 * h.index)
+
+
+def _tuned(x: np.ndarray) -> Compensation:
+    return Compensation(phase_scale=(("launch", (float(x[0]), float(x[1]), float(x[2]))),
+                                     ("flight", (float(x[4]), float(x[5]), float(x[6])))),
+                        phase_lead=(("launch", float(x[3]) * 0.01),
+                                    ("flight", float(x[7]) * 0.01)))
+
+
+def tune_first_hop(plan: dict[str, Any], fw: Any, evaluations: int = 150,
+                   params: ServoParams | None = None) -> Tuning:
+    """Per-joint feedforward scales and leads of launch and flight, by Nelder-Mead on the loop.
+
+    Each evaluation runs the firmware in the loop for the launch and the
+    first flight (sil.run_sil) and scores it with :func:`_first_hop_cost`.
+    """
+    from scipy.optimize import minimize
+
+    from .sil import SilOptions, run_sil
+
+    opts = SilOptions(hops=1, after=0.25, servo=params)
+
+    def cost(x: np.ndarray) -> float:
+        return _first_hop_cost(plan, run_sil(compensate(plan, params, _tuned(x)), fw, opts))
+
+    x0 = np.array([1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0])
+    c0 = cost(x0)
+    simplex = np.vstack([x0, x0 + 0.25 * np.eye(len(x0))])
+    res = minimize(cost, x0, method="Nelder-Mead",
+                   options={"maxfev": evaluations, "initial_simplex": simplex})
+    best = res.x if res.fun <= c0 else x0
+    return Tuning(_tuned(best), float(min(res.fun, c0)), c0, int(res.nfev) + 1)

@@ -1,0 +1,483 @@
+"""Software in the loop: the firmware ELF in simavr, in lockstep with MuJoCo.
+
+The plan is packed (pack.py) into a trajectory table, the table is written
+over the firmware's flash table area and the firmware runs in simavr
+(firmware/sim/lockstep.c, loaded with ctypes). Every physics step of
+``ModelOptions.timestep``:
+
+1. the foot switch pin PE4 gets MuJoCo's contact state (closed while a
+   sole sphere touches the floor), ``switch_delay`` late;
+2. the firmware runs to the end of the step; each frame start latches
+   OCR1A/B/C (the hardware double buffer);
+3. each servo takes a latched pulse once it has ended (frame start + pulse
+   width), slews its setpoint and applies its torque (servo.py);
+4. MuJoCo steps.
+
+Time 0 is the AVR's reset. Before the first pulse the servos hold the
+plan's standing posture (on the bench: the robot is held until it stands).
+Hops are read off the contact itself (not the switch): a flight is contact
+lost for at least ``MIN_FLIGHT``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import subprocess
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import checks as chk
+from .elf import symbol_address
+from . import kinematics as kin
+from . import mjmodel as mm
+from . import table_layout as L
+from .model import Robot, robot_from_dict
+from .pack import PackOptions, pack_plan
+from .servo import ServoBank, ServoParams
+from .table import encode
+
+REPO = Path(__file__).resolve().parents[2]
+FIRMWARE_DIR = REPO / "firmware"
+MIN_FLIGHT = 0.010          # s of lost contact that counts as a flight
+FALLEN_HIP = 0.15           # m: hip below this is a fall
+SAMPLE_EVERY = 4            # record every 4th physics step (1 ms)
+
+
+class SilError(ValueError):
+    """The firmware or the lockstep library cannot be built or loaded."""
+
+
+@dataclass(frozen=True)
+class FirmwareFiles:
+    elf: Path
+    library: Path
+    table_addr: int
+    phase_addr: int          # data-space address of ctl_phase_id
+
+
+def build_firmware(build_dir: Path | None = None,
+                   source_dir: Path | None = None) -> FirmwareFiles:
+    """Build the firmware ELF and liblockstep.so (make -C firmware all lockstep)."""
+    source = Path(source_dir or FIRMWARE_DIR).resolve()
+    build_dir = Path(build_dir or source / "build").resolve()
+    missing = [t for t in ("avr-gcc", "avr-nm", "cc", "make") if shutil.which(t) is None]
+    if missing or not Path("/usr/include/simavr/sim_avr.h").exists():
+        raise SilError(f"firmware tools missing ({', '.join(missing) or 'libsimavr-dev'}): "
+                       "run `make firmware-deps`")
+    res = subprocess.run(["make", "-s", "-C", str(source), f"BUILD={build_dir}",
+                          "all", "lockstep"], capture_output=True, text=True)
+    if res.returncode:
+        raise SilError(f"firmware build failed:\n{res.stdout}\n{res.stderr}")
+    elf = build_dir / "hopbot.elf"
+    return FirmwareFiles(elf=elf, library=build_dir / "liblockstep.so",
+                         table_addr=symbol_address(elf, "hb_table"),
+                         phase_addr=symbol_address(elf, "ctl_phase_id") - 0x800000)
+
+
+class Avr:
+    """One simavr instance of the firmware (a ctypes handle; close() it)."""
+
+    def __init__(self, fw: FirmwareFiles, table: bytes) -> None:
+        lib = ctypes.CDLL(str(fw.library))
+        lib.ls_open.restype = ctypes.c_void_p
+        lib.ls_open.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_uint32,
+                                ctypes.c_uint32]
+        for name in ("ls_run_to", "ls_set_switch", "ls_latched", "ls_frames", "ls_cycle",
+                     "ls_frame0", "ls_period", "ls_started", "ls_peek", "ls_close",
+                     "ls_latched_watch"):
+            getattr(lib, name).argtypes = [ctypes.c_void_p]
+        lib.ls_run_to.argtypes = [ctypes.c_void_p, ctypes.c_uint64]
+        lib.ls_set_switch.argtypes = [ctypes.c_void_p, ctypes.c_int]
+        lib.ls_latched.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint16)]
+        lib.ls_peek.argtypes = [ctypes.c_void_p, ctypes.c_uint32]
+        lib.ls_set_watch.argtypes = [ctypes.c_void_p, ctypes.c_int]
+        lib.ls_set_watch.restype = None
+        for name in ("ls_frames", "ls_cycle", "ls_frame0", "ls_period"):
+            getattr(lib, name).restype = ctypes.c_uint64
+        lib.ls_close.restype = None
+        lib.ls_latched.restype = None
+        lib.ls_set_switch.restype = None
+        self._lib = lib
+        self._h = lib.ls_open(str(fw.elf).encode(), table, len(table), fw.table_addr)
+        if not self._h:
+            raise SilError(f"simavr cannot load {fw.elf} with the table")
+        lib.ls_set_watch(self._h, fw.phase_addr)
+        self._buf = (ctypes.c_uint16 * 3)()
+
+    def run_to(self, cycle: int) -> int:
+        return int(self._lib.ls_run_to(self._h, cycle))
+
+    def set_switch(self, closed: bool) -> None:
+        self._lib.ls_set_switch(self._h, int(closed))
+
+    @property
+    def frames(self) -> int:
+        return int(self._lib.ls_frames(self._h))
+
+    @property
+    def cycle(self) -> int:
+        return int(self._lib.ls_cycle(self._h))
+
+    @property
+    def frame0(self) -> int:
+        return int(self._lib.ls_frame0(self._h))
+
+    @property
+    def period(self) -> int:
+        return int(self._lib.ls_period(self._h))
+
+    def latched(self) -> tuple[int, int, int]:
+        self._lib.ls_latched(self._h, self._buf)
+        return (int(self._buf[0]), int(self._buf[1]), int(self._buf[2]))
+
+    def phase_id(self) -> int:
+        """ctl_phase_id as it was at the last frame start (before that frame's work)."""
+        return int(self._lib.ls_latched_watch(self._h))
+
+    def close(self) -> None:
+        if self._h:
+            self._lib.ls_close(self._h)
+            self._h = None
+
+    def __enter__(self) -> "Avr":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass(frozen=True)
+class SilOptions:
+    hops: int = 3
+    servo: ServoParams | None = None            # default: ServoParams.of(robot)
+    model: mm.ModelOptions = field(default_factory=mm.ModelOptions)
+    pack: PackOptions | None = None             # default: PackOptions(hops=hops)
+    switch_delay: float = 0.0                   # s, contact -> PE4 edge
+    mass_scale: tuple[float, float, float] = (1.0, 1.0, 1.0)      # per segment
+    inertia_scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    after: float = 0.6                          # s simulated after the last planned hop
+    stop_on_fall: bool = True
+
+
+@dataclass(frozen=True)
+class HopResult:
+    index: int
+    liftoff_time: float
+    touchdown_time: float
+    phase_start_time: float | None   # frame start of the firmware phase that pushed off
+    takeoff_x: float
+    landing_x: float                 # from the take-off foot
+    apex_rise: float                 # COG apex above the take-off COG height
+    foot_apex: float
+    clearance: dict[str, float]
+    landed: bool
+    cleared: bool
+    planned: dict[str, float]
+
+    @property
+    def min_clearance(self) -> float:
+        return min(self.clearance.values())
+
+    @property
+    def push_time(self) -> float | None:
+        return None if self.phase_start_time is None else self.liftoff_time - self.phase_start_time
+
+    @property
+    def flight_time(self) -> float:
+        return self.touchdown_time - self.liftoff_time
+
+    def errors(self) -> dict[str, float]:
+        """Loop minus plan."""
+        p = self.planned
+        out = {"flight_time": self.flight_time - p["flight_time"],
+               "apex_rise": self.apex_rise - p["apex_rise"],
+               "foot_apex": self.foot_apex - p["foot_apex"],
+               "landing_x": self.landing_x - p["landing_x"],
+               "min_clearance": self.min_clearance - p["min_clearance"]}
+        if self.push_time is not None:
+            key = "launch_time" if self.index == 0 else "stance_time"
+            out["liftoff_time"] = self.push_time - p[key]
+        return out
+
+
+@dataclass(frozen=True)
+class SilSeries:
+    t: np.ndarray
+    theta: np.ndarray         # (n, 3) absolute angles
+    servo: np.ndarray         # (n, 3) ankle, knee, hip
+    setpoint: np.ndarray      # (n, 3) the servos' slewed setpoints
+    torque: np.ndarray        # (n, 3)
+    foot: np.ndarray          # (n, 2) ankle F
+    foot_angle: np.ndarray    # (n,)
+    cog: np.ndarray           # (n, 2)
+    contact: np.ndarray       # (n,) bool
+    frame_t: np.ndarray       # frame start times
+    pulses: np.ndarray        # (frames, 3) latched ticks
+    phase: np.ndarray         # (frames,) firmware phase id at the frame start
+
+
+@dataclass(frozen=True)
+class SilResult:
+    robot: Robot
+    obstacle: chk.Obstacle
+    requested: int
+    hops: tuple[HopResult, ...]
+    series: SilSeries
+    fell: bool
+    sim_time: float
+    wall_time: float
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.sim_time / self.wall_time
+
+    def consecutive_ok(self) -> int:
+        n = 0
+        for h in self.hops:
+            if not (h.cleared and h.landed):
+                break
+            n += 1
+        return n
+
+    @property
+    def ok(self) -> bool:
+        return self.consecutive_ok() >= self.requested
+
+
+def _planned(robot: Robot, plan: dict[str, Any], obstacle: chk.Obstacle) -> dict[str, float]:
+    s = plan["samples"]
+    fly = np.array(s["phase"]) == "flight"
+    theta = np.asarray(s["theta"], float)[fly]
+    foot = np.asarray(s["foot"], float)[fly]
+    fa = theta[:, 0] - np.asarray(s["servo"], float)[fly, 0]
+    segs = chk.body_segments(robot, theta, foot, fa)
+    clear = min(float(chk.segment_clearance(a, b, obstacle).min()) for a, b in segs.values())
+    fl = plan["flight"]
+    return {"flight_time": float(fl["duration"]), "apex_rise": float(fl["apex_rise"]),
+            "foot_apex": float(fl["foot_apex"]), "landing_x": float(fl["landing_x"]),
+            "min_clearance": clear, "stance_time": float(plan["stance"]["duration"]),
+            "launch_time": float(plan["launch"]["duration"])}
+
+
+def _scaled(robot: Robot, options: SilOptions) -> Robot:
+    segs = tuple(replace(s, mass=s.mass * m, inertia=s.inertia * i)
+                 for s, m, i in zip(robot.segments, options.mass_scale, options.inertia_scale))
+    return replace(robot, segments=segs)
+
+
+def table_for(plan: dict[str, Any], options: SilOptions) -> bytes:
+    pack = options.pack or PackOptions(hops=options.hops)
+    table, _ = pack_plan(plan, pack)
+    return encode(table)
+
+
+def run_sil(plan: dict[str, Any], fw: FirmwareFiles, options: SilOptions = SilOptions(),
+            table: bytes | None = None) -> SilResult:
+    """Run the packed plan on the firmware in the loop; ``table`` overrides the packing."""
+    import mujoco
+
+    plan_robot = robot_from_dict(plan["robot"])
+    robot = _scaled(plan_robot, options)            # the "real" robot
+    ob = plan["obstacle"]
+    obstacle = chk.Obstacle(float(ob["height"]), float(ob["length"]), float(ob["near_edge_x"]))
+    planned = _planned(plan_robot, plan, obstacle)
+    data_table = table if table is not None else table_for(plan, options)
+    pack = options.pack or PackOptions(hops=options.hops)
+    servo_params = options.servo or ServoParams.of(plan_robot)
+    bank = ServoBank(servo_params, plan_robot.calibration)
+    model, data = mm.build(robot, options.model)
+    dt = model.opt.timestep
+    stand_theta = np.asarray(plan["launch"]["stand_theta"], float)
+    stand = np.asarray(plan["stand"]["servo"], float)
+    mm.set_state(model, data, stand_theta, float(stand[0]), np.zeros(2))
+    mujoco.mj_forward(model, data)
+    servo_state = bank.start(stand)
+
+    t_end = (pack.idle + planned["launch_time"] + options.hops
+             * (planned["flight_time"] + planned["stance_time"]) + options.after + 0.1)
+    n_steps = int(np.ceil(t_end / dt))
+    cpu = float(L.CPU_HZ)
+    rec: dict[str, list] = {k: [] for k in ("t", "theta", "servo", "setpoint", "torque",
+                                            "foot", "foot_angle", "contact")}
+    frame_t: list[float] = []
+    pulses: list[tuple[int, int, int]] = []
+    phases: list[int] = []
+    arrivals: list[tuple[float, int, float]] = []       # (time, joint, us)
+    switch_queue: list[tuple[float, bool]] = []
+    switch_state = True
+    contact_prev = True
+    fell = False
+    # qpos index of the servo joints: ankle (5), knee (3), hip (4)
+    qi = np.array([5, 3, 4])
+    vi = np.array([5, 3, 4])
+    wall0 = time.perf_counter()
+    with Avr(fw, data_table) as avr:
+        avr.set_switch(True)
+        frames_seen = 0
+        for k in range(n_steps):
+            t = k * dt
+            # 1. foot switch (delayed contact)
+            while switch_queue and switch_queue[0][0] <= t + 1e-12:
+                state = switch_queue.pop(0)[1]
+                if state != switch_state:
+                    avr.set_switch(state)
+                    switch_state = state
+            # 2. firmware to the end of the step
+            avr.run_to(int(round((t + dt) * cpu)))
+            nf = avr.frames
+            while frames_seen < nf:
+                start = (avr.frame0 + frames_seen * avr.period) / cpu
+                # The latch of the newest frame; frames never come closer than a step.
+                p = avr.latched()
+                frame_t.append(start)
+                pulses.append(p)
+                phases.append(avr.phase_id())
+                for j in range(3):
+                    us = p[j] * 1e6 / L.TIMER_HZ
+                    arrivals.append((start + us * 1e-6, j, us))
+                frames_seen += 1
+            # 3. servos
+            if arrivals and min(a[0] for a in arrivals) <= t + dt:
+                due = [a for a in arrivals if a[0] <= t + dt]
+                arrivals = [a for a in arrivals if a[0] > t + dt]
+                pulse_us = np.array([np.nan, np.nan, np.nan])
+                for _, j, u in due:
+                    pulse_us[j] = u
+                got = ~np.isnan(pulse_us)
+                new = bank.receive(servo_state, np.where(got, pulse_us, 0.0))
+                servo_state = replace(servo_state, target=np.where(
+                    got, new.target, servo_state.target))
+            servo_state = bank.step(servo_state, dt)
+            tau = bank.torque(servo_state, data.qpos[qi], data.qvel[vi])
+            data.ctrl[0], data.ctrl[1], data.ctrl[2] = tau[0], tau[1], tau[2]
+            # 4. physics
+            mujoco.mj_step(model, data)
+            contact = data.ncon > 0
+            if contact != contact_prev:
+                switch_queue.append((t + dt + options.switch_delay, contact))
+                contact_prev = contact
+            if k % SAMPLE_EVERY == 0 or contact != (rec["contact"][-1] if rec["contact"]
+                                                    else True):
+                theta, foot, ankle = mm.paper_state(data)
+                rec["t"].append(t + dt)
+                rec["theta"].append(theta)
+                rec["servo"].append(kin.servo_angles(theta, theta[0] - ankle))
+                rec["setpoint"].append(servo_state.setpoint.copy())
+                rec["torque"].append(tau.copy())
+                rec["foot"].append(foot)
+                rec["foot_angle"].append(theta[0] - ankle)
+                rec["contact"].append(contact)
+                hip = kin.joints(robot, theta, foot)[2, 1]
+                if options.stop_on_fall and hip < FALLEN_HIP:
+                    fell = True
+                    break
+    wall = time.perf_counter() - wall0
+    arr = {k: np.asarray(v) for k, v in rec.items()}
+    cog = arr["foot"] + kin.cog(robot, arr["theta"])
+    series = SilSeries(t=arr["t"], theta=arr["theta"], servo=arr["servo"],
+                       setpoint=arr["setpoint"], torque=arr["torque"], foot=arr["foot"],
+                       foot_angle=arr["foot_angle"], cog=cog, contact=arr["contact"].astype(bool),
+                       frame_t=np.asarray(frame_t), pulses=np.asarray(pulses, int).reshape(-1, 3),
+                       phase=np.asarray(phases, int))
+    hops = _hops(robot, series, obstacle, planned, fell)
+    return SilResult(robot=robot, obstacle=obstacle, requested=options.hops, hops=hops,
+                     series=series, fell=fell, sim_time=float(series.t[-1]), wall_time=wall)
+
+
+def _flights(t: np.ndarray, contact: np.ndarray) -> list[tuple[int, int]]:
+    """(lift-off index, touchdown index) of every contact loss >= MIN_FLIGHT."""
+    out = []
+    i, n = 1, len(t)
+    while i < n:
+        if contact[i - 1] and not contact[i]:
+            j = i
+            while j < n and not contact[j]:
+                j += 1
+            if t[min(j, n - 1)] - t[i] >= MIN_FLIGHT:
+                out.append((i, j))
+            i = j
+        i += 1
+    return out
+
+
+def _phase_start(series: SilSeries, before: float, after: float) -> float | None:
+    """Frame start of the launch or stance phase that began in (after, before], if any."""
+    ft, ph = series.frame_t, series.phase
+    idx = np.nonzero((ft <= before) & (ft > after) & np.isin(ph, (L.KIND_LAUNCH, L.KIND_STANCE)))[0]
+    if not idx.size:
+        return None
+    k = int(idx[-1])
+    kind = ph[k]
+    while k > 0 and ph[k - 1] == kind and ft[k - 1] > after:
+        k -= 1
+    return float(ft[k])
+
+
+def _hops(robot: Robot, s: SilSeries, obstacle: chk.Obstacle, planned: dict[str, float],
+          fell: bool) -> tuple[HopResult, ...]:
+    out = []
+    flights = _flights(s.t, s.contact)
+    for n, (i, j) in enumerate(flights):
+        landed_in_run = j < len(s.t)
+        x0 = float(s.foot[i - 1, 0])
+        ob = chk.Obstacle(obstacle.height, obstacle.length, x0 + obstacle.near_edge_x)
+        sl = slice(i, j)
+        segs = chk.body_segments(robot, s.theta[sl], s.foot[sl], s.foot_angle[sl])
+        clear = {name: float(chk.segment_clearance(a, b, ob).min()) for name, (a, b)
+                 in segs.items()}
+        jj = min(j, len(s.t) - 1)
+        landing_x = float(s.foot[jj, 0]) - x0
+        # Standing on after the touchdown: no fall before the next lift-off (or the end).
+        nxt = flights[n + 1][0] if n + 1 < len(flights) else len(s.t)
+        stays = not (fell and nxt == len(s.t))
+        landed = bool(landed_in_run and stays and landing_x - robot.heel >= obstacle.far_edge_x)
+        out.append(HopResult(
+            index=n, liftoff_time=float(s.t[i]), touchdown_time=float(s.t[jj]),
+            phase_start_time=_phase_start(
+                s, float(s.t[i]), float(s.t[flights[n - 1][1] - 1]) if n else -1.0),
+            takeoff_x=x0,
+            landing_x=landing_x, apex_rise=float(s.cog[sl, 1].max() - s.cog[i, 1]),
+            foot_apex=float(s.foot[sl, 1].max()), clearance=clear, landed=landed,
+            cleared=min(clear.values()) > 0.0, planned=planned))
+    return tuple(out)
+
+
+def summary(result: SilResult) -> str:
+    lines = [f"{len(result.hops)} flight(s) in {result.sim_time:.3f} s simulated, "
+             f"{result.wall_time:.2f} s wall ({result.realtime_factor:.1f}x real time)"
+             + ("; the robot FELL" if result.fell else "")]
+    for h in result.hops:
+        e = h.errors()
+        push = "-" if h.push_time is None else f"{h.push_time * 1000:.1f} ms"
+        lines.append(
+            f"hop {h.index}: lift-off {h.liftoff_time:.4f} s (push {push}, error "
+            f"{e.get('liftoff_time', float('nan')) * 1000:+.1f} ms), touchdown "
+            f"{h.touchdown_time:.4f} s, flight {h.flight_time * 1000:.1f} ms "
+            f"({e['flight_time'] * 1000:+.1f}), apex rise {h.apex_rise * 1000:.1f} mm "
+            f"({e['apex_rise'] * 1000:+.1f}), clearance {h.min_clearance * 1000:.1f} mm "
+            f"(plan {h.planned['min_clearance'] * 1000:.1f}), landing {h.landing_x:.3f} m; "
+            f"{'clears' if h.cleared else 'HITS'}, {'lands' if h.landed else 'does NOT land'}")
+    lines.append(f"{result.consecutive_ok()} consecutive hop(s) clear and land "
+                 f"(requested {result.requested})")
+    return "\n".join(lines)
+
+
+def result_to_dict(result: SilResult) -> dict[str, Any]:
+    return {
+        "requested": result.requested, "ok": result.ok, "fell": result.fell,
+        "consecutive_ok": result.consecutive_ok(), "sim_time": result.sim_time,
+        "wall_time": result.wall_time, "realtime_factor": result.realtime_factor,
+        "hops": [{"index": h.index, "liftoff_time": h.liftoff_time,
+                  "touchdown_time": h.touchdown_time, "phase_start_time": h.phase_start_time,
+                  "push_time": h.push_time, "flight_time": h.flight_time,
+                  "takeoff_x": h.takeoff_x, "landing_x": h.landing_x,
+                  "apex_rise": h.apex_rise, "foot_apex": h.foot_apex,
+                  "clearance": h.clearance, "cleared": h.cleared, "landed": h.landed,
+                  "errors": h.errors()} for h in result.hops],
+        "planned": result.hops[0].planned if result.hops else None,
+    }

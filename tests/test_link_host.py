@@ -1,0 +1,409 @@
+"""The serial link's firmware side (frame parser, commands, EEPROM slots, table
+validator), compiled for the host from the firmware's own sources, driven by
+the real hopbot.link client: clean uploads, >= 1000 corrupted uploads, noisy
+links, refused tables and >= 1000 power cuts during EEPROM saves.
+"""
+
+from __future__ import annotations
+
+import binascii
+import re
+import struct
+import subprocess
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import link_host as lh
+from hopbot import link
+from hopbot import table_layout as L
+from hopbot.table import decode, encode
+
+CORRUPT_SESSIONS = 1200
+POWER_CUTS = 1000
+
+
+@pytest.fixture(scope="module")
+def libpath(tmp_path_factory):
+    return lh.build(tmp_path_factory.mktemp("hostlib"))
+
+
+@pytest.fixture()
+def board(libpath):
+    b = lh.Board(libpath)
+    b.erase()
+    assert b.power_on() == 0
+    return b
+
+
+@pytest.fixture(scope="module")
+def tables():
+    """Four distinct valid tables: the built-in one and variants of it."""
+    base = lh.default_table_bytes()
+    t = decode(base)
+    out = [base]
+    for idle, hops in ((25, 3), (60, 0), (10, 7)):
+        out.append(encode(replace(t, idle_frames=idle, hops=hops)))
+    assert len({bytes(x) for x in out}) == 4
+    return out
+
+
+def client(board, **kw) -> link.Client:
+    tr = lh.BoardTransport(board, **kw)
+    return link.Client(tr, clock=tr.clock, seq=0)
+
+
+def upload_stream(data: bytes, seq0: int, chunk: int = link.MAX_CHUNK,
+                  commit_crc: int | None = None) -> list[bytes]:
+    """The frames of one upload session, written independently of hopbot.link."""
+    crc = binascii.crc_hqx(data[:-2], 0)
+    frames = []
+
+    def frame(cmd, payload):
+        head = bytes([0x7E, len(payload), (seq0 + len(frames)) & 0xFF, cmd]) + payload
+        frames.append(head + struct.pack("<H", binascii.crc_hqx(head, 0)))
+
+    frame(0x10, struct.pack("<HH", len(data), crc))
+    for off in range(0, len(data), chunk):
+        frame(0x11, struct.pack("<H", off) + data[off:off + chunk])
+    frame(0x12, struct.pack("<H", crc if commit_crc is None else commit_crc))
+    return frames
+
+
+def test_host_crc_is_xmodem(libpath):
+    """The host build's CRC (avr-libc's documented C equivalent) is crc_hqx."""
+    b = lh.Board(libpath)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        data = rng.integers(0, 256, int(rng.integers(0, 300))).astype(np.uint8).tobytes()
+        c = 0
+        for byte in data:
+            c = b.lib._crc_xmodem_update(c, byte)
+        assert c == binascii.crc_hqx(data, 0)
+    c = 0
+    for byte in b"123456789":
+        c = b.lib._crc_xmodem_update(c, byte)
+    assert c == 0x31C3
+
+
+def test_protocol_numbers_agree_with_c_header(tmp_path):
+    """Every LINK_* number in firmware/link_proto.h equals hopbot.link's."""
+    text = (lh.FIRMWARE / "link_proto.h").read_text()
+    names = re.findall(r"#define (LINK_\w+) ", text)
+    prog = ["#include <stdio.h>", f'#include "{lh.FIRMWARE}/link_proto.h"', "int main(void){"]
+    prog += [f'printf("{n} %ld\\n", (long)({n}));' for n in names] + ["return 0;}"]
+    (tmp_path / "p.c").write_text("\n".join(prog))
+    subprocess.run(["cc", "-o", str(tmp_path / "p"), str(tmp_path / "p.c")], check=True)
+    out = subprocess.run([str(tmp_path / "p")], capture_output=True, text=True, check=True)
+    got = dict(line.split() for line in out.stdout.splitlines())
+    rename = {"LINK_PROTO_VERSION": "PROTO_VERSION", "LINK_SOF": "SOF",
+              "LINK_MAX_PAYLOAD": "MAX_PAYLOAD", "LINK_MAX_CHUNK": "MAX_CHUNK",
+              "LINK_REPLY": "REPLY", "LINK_STATE_STOPPED": "STATE_STOPPED",
+              "LINK_HOPS_TABLE": "HOPS_TABLE"}
+    for name, value in got.items():
+        py = rename.get(name, name[len("LINK_"):])
+        assert getattr(link, py) == int(value), name
+    assert len(got) >= 30
+
+
+def test_c_header_format_hash_is_the_python_one(tmp_path):
+    prog = ["#include <stdio.h>", f'#include "{lh.FIRMWARE}/table_layout.h"',
+            'int main(void){printf("%lu", (unsigned long)HBT_FORMAT_HASH); return 0;}']
+    (tmp_path / "h.c").write_text("\n".join(prog))
+    subprocess.run(["cc", "-o", str(tmp_path / "h"), str(tmp_path / "h.c")], check=True)
+    out = subprocess.run([str(tmp_path / "h")], capture_output=True, text=True, check=True)
+    assert int(out.stdout) == L.FORMAT_HASH
+
+
+def test_identify_and_clean_uploads(board, tables):
+    c = client(board)
+    ident = c.handshake()
+    assert (ident.proto_version, ident.format_version, ident.format_hash) == \
+        (1, L.VERSION, L.FORMAT_HASH)
+    assert ident.capacity == 2048 - 8 == link.UPLOAD_CAPACITY
+    act, src = board.active()
+    assert act == tables[0] and src == link.SRC_FLASH
+    seen = []
+    for n, data in enumerate(tables[1:] + tables[:2]):
+        done = []
+        c.upload(data, ident.capacity, progress=lambda a, b: done.append((a, b)))
+        assert done[-1] == (len(data), len(data))
+        act, src = board.active()
+        assert act == data
+        seen.append(src)
+        st = c.status()
+        assert (st.table_len, st.table_crc, st.table_id) == \
+            (len(data), struct.unpack_from("<H", data, len(data) - 2)[0], n + 1)
+        assert st.state == link.STATE_STOPPED
+        assert c.read_table(st.table_len) == data
+        # A power cycle boots the newest slot.
+        board.power_on()
+        assert board.active()[0] == data
+    assert seen == [1, 2, 1, 2, 1]       # stages alternate between the two slots
+    assert c.retransmissions == 0
+
+
+def test_start_stop_and_errors(board, tables):
+    c = client(board)
+    c.stop()
+    assert c.status().state == link.STATE_STOPPED
+    c.start(3)
+    assert c.status().state == L.STATE_IDLE
+    with pytest.raises(link.DeviceError) as exc:
+        c.start()
+    assert exc.value.status == link.E_BUSY
+    with pytest.raises(link.DeviceError) as exc:
+        c._ok(link.CMD_COMMIT, b"\0\0")
+    assert exc.value.status == link.E_NO_UPLOAD
+    with pytest.raises(link.DeviceError) as exc:
+        c._ok(0x55)
+    assert exc.value.status == link.E_UNKNOWN
+    with pytest.raises(link.DeviceError) as exc:
+        c._ok(link.CMD_BEGIN, struct.pack("<HH", 2041, 0))
+    assert exc.value.status == link.E_TOO_BIG
+    with pytest.raises(link.DeviceError) as exc:
+        c._ok(link.CMD_READ, struct.pack("<HB", len(tables[0]) - 3, 4))
+    assert exc.value.status == link.E_RANGE
+
+
+def _resign(data: bytearray) -> bytes:
+    struct.pack_into("<H", data, len(data) - 2, binascii.crc_hqx(bytes(data[:-2]), 0))
+    return bytes(data)
+
+
+@pytest.mark.parametrize("field,value,reason", [
+    ("magic", 0, 1), ("version", 2, 2), ("timer_hz", 1_000_000, 5),
+    ("n_phases", 0, 6), ("joint0.max_tick", 39999, 7), ("joint1.min_tick", 900, 10),
+    ("phase0.kind", 9, 8), ("phase0.seg_count", 0, 9),
+])
+def test_invalid_table_refused_with_reason(board, tables, field, value, reason):
+    """A table with a good CRC that breaks a rule is refused with its reason code
+    and the active table stays; then a clean upload goes through."""
+    data = bytearray(tables[1])
+    offs = {n: (o, t) for n, t, _, o in L.RECORDS["header"]}
+    if field.startswith("joint"):
+        j, name = int(field[5]), field.split(".")[1]
+        o, t = {n: (o, t) for n, t, _, o in L.RECORDS["joint"]}[name]
+        o += L.SIZES["header"] + j * L.SIZES["joint"]
+    elif field.startswith("phase"):
+        name = field.split(".")[1]
+        o, t = {n: (o, t) for n, t, _, o in L.RECORDS["phase"]}[name]
+        o += L.SIZES["header"] + L.JOINTS * L.SIZES["joint"]
+    else:
+        o, t = offs[field]
+    struct.pack_into({"u8": "<B", "u16": "<H", "u32": "<I"}[t], data, o, value)
+    bad = _resign(data)
+    c = client(board)
+    with pytest.raises(link.Refused) as exc:
+        c.upload(bad)
+    assert exc.value.reason == reason
+    assert board.active() == (tables[0], link.SRC_FLASH)
+    assert c.status().last_refusal == reason
+    board.power_on()
+    assert board.active() == (tables[0], link.SRC_FLASH)
+    c = client(board)
+    c.upload(tables[2])
+    assert board.active()[0] == tables[2]
+
+
+def test_commit_crc_mismatch_refused(board, tables):
+    frames = upload_stream(tables[1], 0, commit_crc=0x1234)
+    for f in frames:
+        board.feed(f)
+    replies = link.FrameParser().feed(board.take())
+    assert replies[-1].payload[0] == link.E_CRC
+    assert board.active()[0] == tables[0]
+
+
+def _mutate(frames: list[bytes], rng: np.random.Generator) -> tuple[bytes, list[str]]:
+    """One damaged session: 1..4 of bit flips, truncation, dropped, duplicated or
+    inserted bytes and garbage between frames."""
+    parts = [bytearray(f) for f in frames]
+    kinds = []
+    for _ in range(int(rng.integers(1, 5))):
+        kind = str(rng.choice(["flip", "truncate", "drop", "dup", "insert", "garbage"]))
+        kinds.append(kind)
+        i = int(rng.integers(len(parts)))
+        p = parts[i]
+        if kind == "garbage":
+            junk = rng.integers(0, 256, int(rng.integers(1, 300))).astype(np.uint8)
+            if rng.random() < 0.3:
+                junk[rng.integers(len(junk))] = 0x7E
+            parts.insert(i, bytearray(junk.tobytes()))
+            continue
+        if not p:
+            continue
+        at = int(rng.integers(len(p)))
+        if kind == "flip":
+            p[at] ^= 1 << int(rng.integers(8))
+        elif kind == "truncate":
+            del p[at:]
+            if rng.random() < 0.5:          # the session ends there
+                del parts[i + 1:]
+        elif kind == "drop":
+            del p[at:at + int(rng.integers(1, 8))]
+        elif kind == "dup":
+            n = int(rng.integers(1, 8))
+            p[at:at] = p[at:at + n]
+        else:
+            p[at:at] = rng.integers(0, 256, int(rng.integers(1, 8))).astype(np.uint8).tobytes()
+    return b"".join(bytes(p) for p in parts), kinds
+
+
+def test_corrupted_uploads_never_activate_a_bad_table(board, tables):
+    """>= 1000 damaged upload sessions: the active table is always exactly the
+    old or the new one (never anything else), survives a power cycle, and the
+    next clean upload through the client succeeds."""
+    rng = np.random.default_rng(2024)
+    kept = activated = 0
+    cur = 0
+    for n in range(CORRUPT_SESSIONS):
+        new = (cur + 1 + int(rng.integers(3))) % 4
+        stream, kinds = _mutate(upload_stream(tables[new], int(rng.integers(256)),
+                                              chunk=int(rng.choice([64, 128, 240]))), rng)
+        board.feed(stream)
+        board.take()
+        act, _ = board.active()
+        assert act in (tables[cur], tables[new]), (n, kinds)
+        if act == tables[cur]:
+            kept += 1
+        else:
+            activated += 1
+        if n % 10 == 0:
+            board.power_on()
+            assert board.active()[0] == act, (n, kinds)
+        cur = tables.index(act)
+        nxt = (cur + 1) % 4
+        client(board).upload(tables[nxt])
+        assert board.active()[0] == tables[nxt], n
+        cur = nxt
+    assert kept > CORRUPT_SESSIONS // 2 and activated > 10, (kept, activated)
+    print(f"corrupted sessions {CORRUPT_SESSIONS}: old kept {kept}, new (undamaged "
+          f"content) activated {activated}")
+
+
+def test_noisy_link_uploads_recover(board, tables):
+    """Both directions damaged at random: the client's retransmissions get the
+    table through, or it gives up with the old table still active."""
+    rng = np.random.default_rng(7)
+
+    def noise(data: bytes) -> bytes:
+        d = bytearray(data)
+        r = rng.random()
+        if r < 0.15 and d:
+            d[int(rng.integers(len(d)))] ^= 1 << int(rng.integers(8))
+        elif r < 0.25 and d:
+            del d[int(rng.integers(len(d))):]
+        elif r < 0.32:
+            d[0:0] = rng.integers(0, 256, int(rng.integers(1, 20))).astype(np.uint8).tobytes()
+        elif r < 0.37:
+            return b""
+        return bytes(d)
+
+    ok = 0
+    cur = 0
+    for n in range(300):
+        new = (cur + 1) % 4
+        c = client(board, to_board=noise, to_host=noise)
+        c.seq = int(rng.integers(256))
+        try:
+            c.upload(tables[new])
+        except link.NoAnswer:
+            pass
+        act, _ = board.active()
+        assert act in (tables[cur], tables[new]), n
+        if act == tables[new]:
+            ok += 1
+        cur = tables.index(act)
+    assert ok >= 290, ok
+
+
+def test_power_cuts_during_saves_boot_a_complete_table(board, tables):
+    """>= 1000 power cuts at a random EEPROM write of an upload (that write leaves
+    a random byte): every boot finds a complete valid table, the old or the new."""
+    rng = np.random.default_rng(99)
+    # How many EEPROM writes one upload takes.
+    before = board.writes
+    client(board).upload(tables[1])
+    per_upload = board.writes - before
+    assert per_upload >= len(tables[1])
+    olds = news = 0
+    cur = 1
+    for n in range(POWER_CUTS):
+        new = (cur + 1 + int(rng.integers(3))) % 4
+        image = board.eeprom
+        assert board.power_on() == 0
+        # Uniform over the save's writes, or (a third) among its last 12:
+        # the slot header, written last.
+        cut = int(rng.integers(0, per_upload + 8)) if n % 3 else \
+            per_upload - int(rng.integers(0, 12))
+        board.fail_after(cut, n + 1)
+        for f in upload_stream(tables[new], n):
+            board.feed(f)
+        board.take()
+        assert board.power_on() == 0, n      # boots, with a valid table
+        act, src = board.active()
+        assert act in (tables[cur], tables[new]), n
+        assert src in (link.SRC_FLASH, link.SRC_SLOT0, link.SRC_SLOT1)
+        assert decode(act) is not None
+        if act == tables[new]:
+            news += 1
+        else:
+            olds += 1
+            # The slot of the old table was not touched by the save.
+            if src != link.SRC_FLASH:
+                k = (src - 1) * 2048
+                assert board.eeprom[k:k + 2048] == image[k:k + 2048], n
+        cur = tables.index(act)
+    assert olds > 100 and news > 5, (olds, news)
+    print(f"power cuts {POWER_CUTS}: booted old {olds}, new {news}")
+
+
+class _FakeIdentify:
+    """A board that answers identify with a chosen protocol and format hash."""
+
+    def __init__(self, proto: int, fmt_hash: int):
+        self.proto, self.hash = proto, fmt_hash
+        self.out = b""
+        self.now = 0.0
+
+    def write(self, data: bytes) -> None:
+        for f in link.FrameParser().feed(data):
+            if f is not None and f.cmd == link.CMD_IDENTIFY:
+                payload = struct.pack("<BBHIHBB", 0, self.proto, L.VERSION, self.hash,
+                                      2040, 240, 0)
+                self.out += link.encode_frame(f.seq, f.cmd | link.REPLY, payload)
+
+    def read_some(self, timeout: float) -> bytes:
+        out, self.out = self.out, b""
+        if not out:
+            self.now += timeout
+        return out
+
+
+@pytest.mark.parametrize("proto,fmt_hash,ok", [
+    (1, L.FORMAT_HASH, True), (2, L.FORMAT_HASH, False), (1, L.FORMAT_HASH ^ 1, False)])
+def test_handshake_refuses_other_firmware(proto, fmt_hash, ok):
+    fake = _FakeIdentify(proto, fmt_hash)
+    c = link.Client(fake, clock=lambda: fake.now)
+    if ok:
+        assert c.handshake().format_hash == L.FORMAT_HASH
+        return
+    with pytest.raises(link.VersionMismatch) as exc:
+        c.handshake()
+    assert "make -C firmware flash" in str(exc.value)
+
+
+def test_format_hash_follows_the_layout_not_its_comments():
+    from hopbot import layoutgen
+
+    text = layoutgen.SOURCE.read_text()
+    base = layoutgen.format_hash(layoutgen.parse(text))
+    assert base == L.FORMAT_HASH
+    assert layoutgen.format_hash(layoutgen.parse("# note\n" + text.replace(" = ", "="))) \
+        == base
+    moved = text.replace('name = "idle_frames"', 'name = "idle_frames2"')
+    assert layoutgen.format_hash(layoutgen.parse(moved)) != base
+    widened = text.replace("capacity = 8192", "capacity = 4096")
+    assert layoutgen.format_hash(layoutgen.parse(widened)) != base

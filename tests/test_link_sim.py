@@ -1,0 +1,333 @@
+"""The serial link end to end: the AVR firmware in simavr behind a real
+pseudo-terminal (firmware/sim/link_sim.c) and the same `hopbot` CLI a user
+runs; damaged uploads and power cuts during EEPROM saves in simavr.
+"""
+
+from __future__ import annotations
+
+import binascii
+import os
+import pty
+import re
+import struct
+import subprocess
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import firmware_sim as fs
+import link_host as lh
+from hopbot import link
+from hopbot.table import decode, encode
+from test_link_host import _mutate, upload_stream
+
+SIM_CORRUPT = 40
+SIM_POWER_CUTS = 200
+FILLER = b"\xff" * 254
+
+
+@pytest.fixture(scope="module")
+def fw(tmp_path_factory):
+    d = tmp_path_factory.mktemp("linkfw")
+    try:
+        firmware = fs.build(d)
+    except fs.ToolchainMissing as exc:
+        pytest.fail(str(exc))
+    return firmware.elf, lh.build(d, "linksim")
+
+
+@pytest.fixture(scope="module")
+def tables():
+    base = lh.default_table_bytes()
+    t = decode(base)
+    return [base] + [encode(replace(t, idle_frames=i, hops=h))
+                     for i, h in ((25, 3), (60, 0), (10, 7))]
+
+
+class PtyBoard:
+    def __init__(self, elf: Path, sim: Path, log: Path):
+        self.log = log
+        self.err = open(log.with_suffix(".err"), "w+")
+        self.proc = subprocess.Popen([str(sim), str(elf), "--pty", "--log", str(log)],
+                                     stdout=subprocess.PIPE, stderr=self.err, text=True)
+        m = None
+        for _ in range(20):          # simavr's own "Loaded ..." lines come first
+            line = self.proc.stdout.readline()
+            m = re.match(r"pty=(\S+)", line)
+            if m or not line:
+                break
+        assert m, "link_sim did not open a pty"
+        self.port = m.group(1)
+
+    def close(self) -> str:
+        self.proc.terminate()
+        out, _ = self.proc.communicate(timeout=10)
+        self.err.seek(0)
+        return out + self.err.read()
+
+
+@pytest.fixture()
+def board(fw, tmp_path):
+    b = PtyBoard(*fw, tmp_path / "uart.log")
+    yield b
+    text = b.close()
+    assert "crash" not in text.lower()
+
+
+def hopbot(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hopbot.cli", *args], capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_cli_end_to_end(board, tables, tmp_path, plan_dicts):
+    """upload (with read-back), status, start, stop through the real CLI and pty."""
+    import json
+    import time
+
+    r = hopbot("status", "--port", board.port)
+    assert r.returncode == 0, r.stderr
+    assert "built-in flash table" in r.stdout and "state: idle" in r.stdout
+    path = tmp_path / "t.hbt"
+    path.write_bytes(tables[1])
+    r = hopbot("upload", "--port", board.port, str(path), "--start", "2")
+    assert r.returncode == 0, r.stderr
+    assert "verified and active" in r.stdout and "started: 2 hops" in r.stdout
+    assert "678/678 bytes" in r.stderr
+    # Upload + commit in simulated time against the raw line time (10 bits
+    # per byte): docs/benchmarks.md quotes `make bench-link` (1.4x); this
+    # bound is loose because host stalls on a loaded CI machine count too.
+    from bench_link import upload_cycles
+    (cycles,) = upload_cycles(board.log)
+    assert cycles / 16e6 < 3.0 * 678 * 10 / 250_000, cycles
+    r = hopbot("status", "--port", board.port)
+    crc = struct.unpack_from("<H", tables[1], len(tables[1]) - 2)[0]
+    assert f"EEPROM slot 0, id 1, 678 bytes, CRC {crc:#06x}" in r.stdout, r.stdout
+    assert "state: stopped" not in r.stdout          # started
+    r = hopbot("stop", "--port", board.port)
+    assert r.returncode == 0, r.stderr
+    r = hopbot("status", "--port", board.port)
+    assert "state: stopped (holding)" in r.stdout
+    r = hopbot("start", "--port", board.port, "--hops", "1")
+    assert r.returncode == 0
+    for _ in range(40):                               # 25 idle frames, then launch
+        time.sleep(0.25)
+        r = hopbot("status", "--port", board.port)
+        if "state: idle" not in r.stdout:
+            break
+    assert re.search(r"state: (launch|flight|stance|done)", r.stdout), r.stdout
+    # A plan JSON is packed on the way; it goes to the other slot.
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps(plan_dicts["optimal"], default=float))
+    r = hopbot("upload", "--port", board.port, str(plan))
+    assert r.returncode == 0, r.stderr
+    assert "packed" in r.stderr
+    r = hopbot("status", "--port", board.port)
+    assert "EEPROM slot 1, id 2" in r.stdout and "state: stopped" in r.stdout
+    # Stop works in every state, twice in a row too.
+    for _ in range(2):
+        assert hopbot("stop", "--port", board.port).returncode == 0
+
+
+def test_cli_refused_table_and_errors(board, tables, tmp_path):
+    data = bytearray(tables[2])
+    struct.pack_into("<H", data, 22, 900)             # ankle min_tick 450 us
+    struct.pack_into("<H", data, len(data) - 2, binascii.crc_hqx(bytes(data[:-2]), 0))
+    path = tmp_path / "bad.hbt"
+    path.write_bytes(bytes(data))
+    r = hopbot("upload", "--port", board.port, str(path))
+    assert r.returncode == 7, (r.stdout, r.stderr)
+    assert "servo range" in r.stderr and "previous table stays active" in r.stderr
+    r = hopbot("status", "--port", board.port)
+    assert "built-in flash table" in r.stdout and "last refused table: a joint clamp" in r.stdout
+    assert hopbot("stop", "--port", board.port).returncode == 0
+    assert hopbot("start", "--port", board.port, "--hops", "0").returncode == 0
+    r = hopbot("start", "--port", board.port)               # hops continuously
+    assert r.returncode == 8 and "moving" in r.stderr
+    assert hopbot("status", "--port", "/dev/does-not-exist").returncode == 4
+    master, slave = pty.openpty()
+    try:
+        r = hopbot("status", "--port", os.ttyname(slave), "--timeout", "0.02")
+        assert r.returncode == 5 and "no answer" in r.stderr
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+def _sim(fw, *args: str) -> dict[str, str]:
+    elf, sim = fw
+    res = subprocess.run([str(sim), str(elf), *args], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0, res.stderr
+    return dict(kv.split("=", 1) for line in res.stdout.splitlines() for kv in line.split()
+                if "=" in kv)
+
+
+def _requests(seq: int, length: int) -> bytes:
+    out = link.encode_frame(seq, link.CMD_STATUS)
+    for i, off in enumerate(range(0, length, 200)):
+        out += link.encode_frame(seq + 1 + i, link.CMD_READ,
+                                 struct.pack("<HB", off, min(200, length - off)))
+    return out
+
+
+def _answers(data: bytes, seq: int, length: int) -> tuple[link.Status | None, bytes]:
+    frames = [f for f in link.FrameParser().feed(data) if f is not None]
+    st = None
+    table = bytearray()
+    for f in frames:
+        if f.cmd == link.CMD_STATUS | link.REPLY and f.seq == seq and f.payload[0] == 0:
+            st = link.Status(*struct.unpack_from("<BBBHHHHBBHHHHHHBH", f.payload)[1:])
+        if f.cmd == link.CMD_READ | link.REPLY and seq < f.seq <= seq + 4 and \
+                f.payload[0] == 0:
+            table += f.payload[1:]
+    return st, bytes(table)
+
+
+def _image(fw, tmp: Path, table: bytes | None) -> Path:
+    """EEPROM image after uploading table in simavr (None: blank)."""
+    out = tmp / f"ee-{len(list(tmp.iterdir()))}.bin"
+    if table is None:
+        out.write_bytes(b"\xff" * 4096)
+        return out
+    (tmp / "s.bin").write_bytes(b"".join(upload_stream(table, 0)))
+    _sim(fw, "--script", str(tmp / "s.bin"), "--cycles", "3000000", "--eeprom-out", str(out))
+    return out
+
+
+def test_sim_damaged_uploads(fw, tables, tmp_path):
+    """Damaged upload sessions in simavr: the board keeps the old table or
+    takes the new one whole; a clean upload right after always goes through."""
+    rng = np.random.default_rng(5)
+    blank = _image(fw, tmp_path, None)
+    img_a = _image(fw, tmp_path, tables[1])
+
+    def case(n: int) -> tuple[int, str]:
+        with tempfile.TemporaryDirectory() as d:
+            d = Path(d)
+            old = 0 if n % 2 else 1
+            new = 2
+            stream, kinds = _mutate(upload_stream(tables[new], int(rng.integers(200))), rng)
+            script = stream + FILLER + _requests(200, 678) + FILLER + \
+                b"".join(upload_stream(tables[3], 210)) + _requests(230, 678)
+            (d / "in.bin").write_bytes(script)
+            _sim(fw, "--eeprom-in", str(img_a if old else blank), "--script",
+                 str(d / "in.bin"), "--cycles", "6000000", "--tx-out", str(d / "out.bin"))
+            out = (d / "out.bin").read_bytes()
+            st, mid = _answers(out, 200, 678)
+            st2, end = _answers(out, 230, 678)
+            assert st is not None and st2 is not None, (n, kinds)
+            assert mid in (tables[old], tables[new]), (n, kinds)
+            assert (st.table_len, st.table_crc) == (678, struct.unpack_from("<H", mid, 676)[0])
+            assert end == tables[3], (n, kinds)
+            return (mid == tables[new]), str(kinds)
+
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
+        results = list(pool.map(case, range(SIM_CORRUPT)))
+    kept = sum(1 for took, _ in results if not took)
+    assert kept > SIM_CORRUPT // 3
+    print(f"simavr damaged sessions {SIM_CORRUPT}: old kept {kept}")
+
+
+def test_sim_power_cuts_during_eeprom_saves(fw, tables, tmp_path):
+    """avr_reset() at random cycles while an upload is saved to EEPROM (half
+    uniformly over the save, half right at an EEPROM byte write): every boot
+    plays a complete valid table, the old or the new, never a mix."""
+    rng = np.random.default_rng(11)
+    img_a = _image(fw, tmp_path, tables[1])
+    blank = _image(fw, tmp_path, None)
+    (tmp_path / "up.bin").write_bytes(b"".join(upload_stream(tables[2], 0)))
+    (tmp_path / "after.bin").write_bytes(_requests(100, 678))
+    # Dry run: the cycles of the EEPROM writes of this upload.
+    _sim(fw, "--eeprom-in", str(img_a), "--script", str(tmp_path / "up.bin"), "--cycles",
+         "3000000", "--log", str(tmp_path / "dry.log"))
+    writes = [int(line.split()[0]) for line in (tmp_path / "dry.log").read_text().splitlines()
+              if " ee " in line]
+    assert len(writes) >= 600          # eeprom_update_byte skips equal bytes
+    # Uniform over the save and a tenth beyond its last write; or at a byte
+    # write (the 30 cycles simavr gives it), a third of those at one of the
+    # 8 header bytes written last.
+    lo, hi = writes[0], writes[-1] + (writes[-1] - writes[0]) // 10
+    plan = []
+    for n in range(SIM_POWER_CUTS):
+        if n % 2:
+            at = int(rng.integers(lo, hi))
+        else:
+            pool = writes[-8:] if n % 3 == 0 else writes
+            at = pool[int(rng.integers(len(pool)))] + int(rng.integers(0, 40))
+        plan.append((n, at))
+
+    def case(item: tuple[int, int]) -> str:
+        n, at = item
+        old = 1 if n % 4 else 0              # a quarter start from a blank EEPROM
+        with tempfile.TemporaryDirectory() as d:
+            out = Path(d) / "out.bin"
+            _sim(fw, "--eeprom-in", str(img_a if old else blank), "--script",
+                 str(tmp_path / "up.bin"), "--reset-at", str(at), "--after-reset",
+                 str(tmp_path / "after.bin"), "--cycles", str(at + 2_500_000),
+                 "--tx-out", str(out))
+            st, table = _answers(out.read_bytes(), 100, 678)
+        assert st is not None, (n, at)
+        assert table in (tables[old], tables[2]), (n, at)
+        assert st.table_crc == struct.unpack_from("<H", table, 676)[0]
+        return "new" if table == tables[2] else "old"
+
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
+        results = list(pool.map(case, plan))
+    assert results.count("old") > 20 and results.count("new") > 5, results.count("new")
+    print(f"simavr power cuts {SIM_POWER_CUTS}: old {results.count('old')}, "
+          f"new {results.count('new')}")
+
+
+def test_frame_budget_with_an_eeprom_table(fw, tables, tmp_path):
+    """Played from the RAM copy of an EEPROM slot, the frame computation stays
+    within the 1000-cycle budget over 6 s of hops (foot switch held closed)."""
+    img = _image(fw, tmp_path, tables[0])
+    kv = _sim(fw, "--eeprom-in", str(img), "--cycles", str(16_000_000 * 6))
+    assert int(kv["work_frames"]) >= 290
+    assert 0 < int(kv["work_max"]) <= 1000, kv
+
+
+def test_ring_overflow_is_counted_and_survived(fw, tables, tmp_path):
+    """Requests keep coming while the board sends long replies (the script is
+    not paused): bytes are lost in the full receive ring, counted as UART
+    errors, and the board still answers afterwards."""
+    reads = b"".join(link.encode_frame(i, link.CMD_READ, struct.pack("<HB", 0, 240))
+                     for i in range(40))
+    (tmp_path / "in.bin").write_bytes(reads)
+    (tmp_path / "later.bin").write_bytes(FILLER + link.encode_frame(90, link.CMD_STATUS))
+    # 40 replies take ~0.4 s of line time; the status request comes after.
+    _sim(fw, "--script", str(tmp_path / "in.bin"), "--no-pace", "--later",
+         str(tmp_path / "later.bin"), "--later-at", "12000000", "--cycles", "16000000",
+         "--tx-out", str(tmp_path / "out.bin"))
+    frames = [f for f in link.FrameParser().feed((tmp_path / "out.bin").read_bytes()) if f]
+    reads_ok = [f for f in frames if f.cmd == link.CMD_READ | link.REPLY]
+    status = [f for f in frames if f.cmd == link.CMD_STATUS | link.REPLY and f.seq == 90]
+    assert 0 < len(reads_ok) < 40
+    assert all(f.payload[1:] == tables[0][:240] for f in reads_ok)
+    assert len(status) == 1
+    st = link.Status(*struct.unpack_from("<BBBHHHHBBHHHHHHBH", status[0].payload)[1:])
+    assert st.rx_errors > 0
+    assert st.fault == 0 and st.state == link.L.STATE_IDLE   # no watchdog reset
+
+
+def test_baud_rate_is_a_build_option(tmp_path):
+    """BAUD=500000 builds and talks; a rate 16 MHz cannot make exactly with U2X
+    (115200) does not build."""
+    res = subprocess.run(["make", "-s", "-C", str(lh.FIRMWARE), f"BUILD={tmp_path / 'b'}",
+                          "BAUD=500000", "all", "linksim"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    (tmp_path / "in.bin").write_bytes(link.encode_frame(7, link.CMD_IDENTIFY))
+    kv = _sim((tmp_path / "b" / "hopbot.elf", tmp_path / "b" / "link_sim"), "--script",
+              str(tmp_path / "in.bin"), "--cycles", "2000000", "--tx-out",
+              str(tmp_path / "out.bin"))
+    assert kv["state"]
+    (reply,) = [f for f in link.FrameParser().feed((tmp_path / "out.bin").read_bytes()) if f]
+    assert reply.seq == 7 and reply.payload[:2] == bytes([0, link.PROTO_VERSION])
+    res = subprocess.run(["make", "-s", "-C", str(lh.FIRMWARE), f"BUILD={tmp_path / 'c'}",
+                          "BAUD=115200", "all"], capture_output=True, text=True)
+    assert res.returncode != 0 and "baud_is_exact" in res.stderr

@@ -1,0 +1,256 @@
+"""Closed loop: firmware ELF in simavr (lockstep library) + MuJoCo robot + servo model.
+
+docs/closed-loop.md describes the loop and what these tests found.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hopbot import dynamics as dyn
+from hopbot import firmware_model as fm
+from hopbot import mjmodel as mm
+from hopbot import sil
+from hopbot import table_layout as L
+from hopbot.cli import main
+from hopbot.model import load_robot
+from hopbot.pack import PackOptions, pack_plan
+from hopbot.robustness import Spread, monte_carlo
+from hopbot.servo import ServoBank, ServoParams, pulse_to_angle
+from hopbot.servocomp import compensate, tune_first_hop
+from hopbot.table import encode
+
+import firmware_sim as fs
+
+HOPS = 3
+
+
+@pytest.fixture(scope="session")
+def loop_fw(tmp_path_factory):
+    try:
+        return sil.build_firmware(tmp_path_factory.mktemp("lockstep"))
+    except sil.SilError as exc:
+        pytest.fail(str(exc))
+
+
+@pytest.fixture(scope="session")
+def default_loop(loop_fw, plan_dicts):
+    return sil.run_sil(plan_dicts["optimal"], loop_fw, sil.SilOptions(hops=HOPS))
+
+
+@pytest.fixture(scope="session")
+def compensated_loop(loop_fw, plan_dicts):
+    return sil.run_sil(compensate(plan_dicts["optimal"]), loop_fw, sil.SilOptions(hops=HOPS))
+
+
+# --- the MuJoCo model ------------------------------------------------------------------
+
+def _reference_mass(robot, theta):
+    a = mm.HOPBOT_FROM_MUJOCO
+    return a.T @ dyn.flight_mass(robot, theta) @ a
+
+
+@pytest.mark.parametrize("scale", [(1.0, 1.0), (1.3, 0.7), (0.8, 1.25)])
+def test_mass_matrix_matches_dynamics(robot, scale):
+    """Without the sole the MuJoCo model is the paper's flight model exactly."""
+    rob = robot.scaled(*scale)
+    model, data = mm.build(rob, mm.ModelOptions(sole=False))
+    assert model.nv == 5
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        theta = rng.uniform(-np.pi, np.pi, 3)
+        mm.set_state(model, data, theta, 0.0, rng.uniform(-1, 1, 2))
+        m = mm.mass_matrix(model, data)
+        ref = _reference_mass(rob, theta)
+        assert np.abs(m - ref).max() <= 1e-9 * np.abs(ref).max()
+
+
+def test_sole_adds_only_its_own_mass(robot):
+    """The light sole sits at the ankle: it adds m_s to x and z and I_s to theta1, nothing else."""
+    opts = mm.ModelOptions(sole=True)
+    model, data = mm.build(robot, opts)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        theta = rng.uniform(-np.pi, np.pi, 3)
+        ankle = rng.uniform(-1, 1)
+        mm.set_state(model, data, theta, ankle, rng.uniform(-1, 1, 2))
+        m = mm.mass_matrix(model, data)
+        extra = m[:5, :5] - _reference_mass(robot, theta)
+        want = np.diag([opts.sole_mass, opts.sole_mass, opts.sole_inertia, 0.0, 0.0])
+        assert np.abs(extra - want).max() < 1e-12
+        # ankle hinge turns the sole about -theta1's axis
+        assert m[5, 5] == pytest.approx(opts.sole_inertia + opts.ankle_armature, rel=1e-9)
+        assert m[2, 5] == pytest.approx(-opts.sole_inertia, rel=1e-9)
+
+
+def test_paper_state_roundtrip(robot):
+    model, data = mm.build(robot)
+    theta, foot = np.array([1.1, 2.0, 1.4]), np.array([0.3, 0.05])
+    mm.set_state(model, data, theta, 0.7, foot)
+    th, f, ankle = mm.paper_state(data)
+    assert np.allclose(th, theta) and np.allclose(f, foot) and ankle == pytest.approx(0.7)
+
+
+def test_standing_robot_is_static(robot, plan_dicts):
+    """The plan's standing posture on the sole, servos holding it: no fall, no flight."""
+    import mujoco
+
+    plan = plan_dicts["optimal"]
+    model, data = mm.build(robot)
+    stand = np.asarray(plan["stand"]["servo"])
+    mm.set_state(model, data, np.asarray(plan["launch"]["stand_theta"]), stand[0], np.zeros(2))
+    bank = ServoBank(ServoParams.of(robot), robot.calibration)
+    state = bank.start(stand)
+    qi = np.array([5, 3, 4])
+    contact = []
+    for _ in range(int(0.5 / model.opt.timestep)):
+        state = bank.step(state, model.opt.timestep)
+        data.ctrl[:] = bank.torque(state, data.qpos[qi], data.qvel[qi])
+        mujoco.mj_step(model, data)
+        contact.append(data.ncon > 0)
+    theta, foot, _ = mm.paper_state(data)
+    settle = int(0.02 / model.opt.timestep)     # the soft contact settles from zero depth
+    assert all(contact[settle:])
+    assert abs(foot[1]) < 1e-3
+    assert np.abs(theta - plan["launch"]["stand_theta"]).max() < 0.1
+
+
+# --- the servo model ----------------------------------------------------------------
+
+def test_servo_slew_deadband_and_stall(robot):
+    p = ServoParams(deadband_us=4.0)
+    bank = ServoBank(p, robot.calibration)
+    state = bank.start(np.zeros(3))
+    state = bank.receive(state, [1500.0 + 381.97 * 2.0] * 3)   # far away
+    dt = 1e-3
+    for _ in range(50):
+        state = bank.step(state, dt)
+    # 50 ms at 8.72 rad/s from the start angles 0, towards targets > 2 rad away
+    assert np.allclose(np.abs(state.setpoint), 8.72 * 0.05, rtol=1e-9)
+    assert np.allclose(np.abs(state.rate), 8.72)
+    assert np.all(np.sign(state.setpoint) == np.sign(state.target))
+    held = bank.start(np.array([0.5, 0.5, 0.5]))
+    inside = bank.deadband * 0.9
+    tau = bank.torque(held, held.setpoint - inside, np.zeros(3))
+    assert np.all(tau == 0.0)
+    tau = bank.torque(held, held.setpoint - 1.0, np.zeros(3))
+    assert np.allclose(tau, p.stall_torque)
+    small = bank.torque(held, held.setpoint - (bank.deadband + 0.01), np.zeros(3))
+    assert np.allclose(small, p.kp * 0.01)
+
+
+def test_pulse_to_angle_inverts_the_packed_calibration(plan_dicts):
+    plan = plan_dicts["optimal"]
+    table, _ = pack_plan(plan)
+    robot = load_robot()
+    for j, cal in enumerate(robot.calibration):
+        angle = pulse_to_angle(cal, table.joints[j].stand_tick * 1e6 / L.TIMER_HZ)
+        half_tick = 0.5 * 1e6 / L.TIMER_HZ / cal.us_per_rad
+        assert abs(angle - plan["stand"]["servo"][j]) <= half_tick + 1e-12
+
+
+# --- the lockstep library -------------------------------------------------------------
+
+def test_lockstep_pulses_bit_exact(loop_fw, plan_dicts):
+    """Driven with a contact timeline, the library latches exactly what hopbot expect says."""
+    table, _ = pack_plan(plan_dicts["optimal"], PackOptions(hops=3))
+    data = encode(table)
+    timeline = fs.make_timeline(table, "on_time", np.random.default_rng(5))
+    model = fm.simulate(table, timeline)
+    frames = len(model.pulses)
+    with sil.Avr(loop_fw, data) as avr:
+        avr.set_switch(timeline.initial_closed)
+        step = 16000
+        while avr.frame0 == 0:
+            avr.run_to(avr.cycle + step)
+            assert avr.cycle < 16_000_000, "timer never started"
+        f0, period = avr.frame0, avr.period
+        assert period == table.frame_ticks * L.PRESCALER
+        events = [(f0 + c, "edge", closed) for c, closed in timeline.edges]
+        events += [(f0 + k * period + 8, "frame", k) for k in range(frames)]
+        events.sort(key=lambda e: e[0])
+        pulses, phases = [], []
+        for cycle, kind, value in events:
+            avr.run_to(cycle)
+            if kind == "edge":
+                avr.set_switch(value)
+            else:
+                assert avr.frames == value + 1
+                pulses.append(avr.latched())
+                phases.append(avr.phase_id())
+    pulses = np.array(pulses)
+    bad = np.nonzero((pulses != model.pulses).any(axis=1) | (np.array(phases) != model.phase))[0]
+    assert bad.size == 0, f"first mismatch at frame {bad[0]}"
+    assert len(model.touchdowns) == 3
+
+
+# --- the loop ---------------------------------------------------------------------------
+
+def test_loop_runs_faster_than_real_time_and_launches(default_loop, plan_dicts):
+    r = default_loop
+    assert r.realtime_factor > 1.0
+    assert (r.series.phase == L.KIND_LAUNCH).any() and (r.series.phase == L.KIND_FLIGHT).any()
+    first = r.hops[0]
+    # The launch leaves the ground for a real flight within 0.1 s of the plan.
+    assert first.flight_time > 0.1
+    assert abs(first.errors()["liftoff_time"]) < 0.1
+
+
+@pytest.mark.xfail(strict=True, reason="finding (docs/closed-loop.md): the open-loop default "
+                   "plan, at 97 % servo use, does not survive the S777 servo model in the loop")
+def test_default_plan_clears_three_hops_in_the_loop(default_loop):
+    assert default_loop.consecutive_ok() >= HOPS, sil.summary(default_loop)
+
+
+@pytest.mark.xfail(strict=True, reason="finding (docs/closed-loop.md): the torque feedforward "
+                   "fixes the first flight's timing and apex but its sole still grazes the "
+                   "obstacle and the next stance bounces")
+def test_compensated_plan_clears_three_hops_in_the_loop(compensated_loop):
+    assert compensated_loop.consecutive_ok() >= HOPS, sil.summary(compensated_loop)
+
+
+def test_feedforward_brings_the_first_hop_closer_to_the_plan(default_loop, compensated_loop):
+    before, after = default_loop.hops[0].errors(), compensated_loop.hops[0].errors()
+    for key in ("liftoff_time", "flight_time", "apex_rise"):
+        assert abs(after[key]) < abs(before[key]), (key, before[key], after[key])
+    assert abs(after["apex_rise"]) < 0.005 and abs(after["flight_time"]) < 0.02
+
+
+def test_tuning_in_the_loop_does_not_get_worse(loop_fw, plan_dicts):
+    tuning = tune_first_hop(plan_dicts["optimal"], loop_fw, evaluations=6)
+    assert tuning.cost <= tuning.start_cost
+    assert tuning.evaluations >= 6
+    assert {name for name, _ in tuning.compensation.phase_scale} == {"launch", "flight"}
+
+
+def test_robustness_small_run(loop_fw, plan_dicts):
+    res = monte_carlo(plan_dicts["optimal"], loop_fw, trials=4, hops=1, seed=11, workers=4)
+    assert len(res.trials) == 4
+    s = Spread()
+    speeds = [t["servo_speed"] for t in res.trials]
+    assert len(set(speeds)) == 4
+    for t in res.trials:
+        assert all(abs(m - 1) <= s.mass for m in t["mass_scale"])
+        assert all(abs(i - 1) <= s.inertia for i in t["inertia_scale"])
+        assert abs(t["servo_speed"] - 1) <= s.speed and 0 <= t["switch_delay"] <= s.max_delay
+        assert t["requested"] == 1 and t["ok_hops"] in (0, 1)
+    assert 0.0 <= res.share <= 1.0
+    assert res.share == sum(t["ok_hops"] for t in res.trials) / 4
+
+
+def test_cli_sil_writes_figures_and_gif(tmp_path, plan_dicts, loop_fw, capsys):
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(plan_dicts["optimal"]))
+    out = tmp_path / "sil"
+    code = main(["sil", str(path), "--hops", "1", "--build-dir", str(loop_fw.elf.parent),
+                 "-o", str(out)])
+    text = capsys.readouterr().out
+    assert code in (0, 1) and "hop 0:" in text
+    for name in ("joints.png", "paths.png", "pulses.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "stick.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    summary = json.loads((out / "sil.json").read_text())
+    assert summary["requested"] == 1 and len(summary["hops"]) >= 1
+    assert math.isfinite(summary["realtime_factor"])
