@@ -332,23 +332,13 @@ def _link_errors(fn):
     def run(args: argparse.Namespace) -> int:
         from . import link
 
+        codes = ((link.PortError, EXIT_PORT), (link.NoAnswer, EXIT_NO_ANSWER),
+                 (link.VersionMismatch, EXIT_VERSION), (link.Refused, EXIT_REFUSED))
         try:
             return fn(args)
-        except link.PortError as exc:
-            print(f"hopbot: {exc}", file=sys.stderr)
-            return EXIT_PORT
-        except link.NoAnswer as exc:
-            print(f"hopbot: {exc}", file=sys.stderr)
-            return EXIT_NO_ANSWER
-        except link.VersionMismatch as exc:
-            print(f"hopbot: {exc}", file=sys.stderr)
-            return EXIT_VERSION
-        except link.Refused as exc:
-            print(f"hopbot: {exc}", file=sys.stderr)
-            return EXIT_REFUSED
         except link.LinkError as exc:
             print(f"hopbot: {exc}", file=sys.stderr)
-            return EXIT_DEVICE
+            return next((code for kind, code in codes if isinstance(exc, kind)), EXIT_DEVICE)
         except KeyboardInterrupt:
             print("hopbot: interrupted; an unfinished upload is never activated, the "
                   "board keeps its table", file=sys.stderr)

@@ -155,13 +155,6 @@ def _takeoff_for_landing(robot: Robot, touchdown: np.ndarray, rise: float, landi
     return post, t_f
 
 
-def _impact_and_stance(robot: Robot, flight: Flight, duration: float,
-                       shape: tuple[float, float, float]) -> Stance:
-    start = post_impact_state(robot, np.asarray(flight.spec.touchdown),
-                              flight.touchdown_q_dot, flight.torque[-1])
-    return plan_stance(robot, start, _takeoff_state(robot, flight), duration, shape)
-
-
 def _stance_time(robot: Robot, start, end) -> tuple[float, str]:
     """Stance time from eq 36; without a root, the time of least peak servo use."""
     grid = np.linspace(*STANCE_TIME_RANGE, 57)
