@@ -280,6 +280,33 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     return EXIT_OK if result.ok else EXIT_VIOLATIONS
 
 
+def _cmd_replay(args: argparse.Namespace) -> int:
+    """The plan in MuJoCo under ideal servos (replay.py); exit 0 if N hops clear and land."""
+    import json
+    from pathlib import Path
+
+    from . import sil
+    from .replay import ReplayOptions, replay
+
+    data = read_plan(args.plan)
+    result = replay(data, ReplayOptions(hops=args.hops))
+    print(sil.summary(result))
+    if args.output:
+        from .sil_report import plot_joints, plot_paths, write_gif, write_series_csv
+        out = Path(args.output)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "replay.json").write_text(json.dumps(sil.result_to_dict(result), indent=1))
+        write_series_csv(result, out / "series.csv")
+        ideal = simulate.simulate_plan(data, hops=args.hops, start="launch")
+        plot_joints(result, ideal, out / "joints.png")
+        plot_paths(result, ideal, out / "paths.png")
+        if not args.no_gif:
+            write_gif(result, out / "stick.gif")
+        print(f"replay.json, series.csv, joints.png, paths.png"
+              f"{'' if args.no_gif else ', stick.gif'} written to {args.output}")
+    return EXIT_OK if result.ok else EXIT_VIOLATIONS
+
+
 def _cmd_robustness(args: argparse.Namespace) -> int:
     """Monte Carlo of the closed loop (robustness.py)."""
     import json
@@ -510,6 +537,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", metavar="DIR", help="figures, GIF, JSON and CSV here")
     p.add_argument("--no-gif", action="store_true", help="skip the stick-figure GIF")
     p.set_defaults(func=_cmd_sil)
+    p = sub.add_parser("replay", help="the plan in MuJoCo under ideal servos, no firmware")
+    p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
+    p.add_argument("--hops", type=int, default=3, metavar="N", help="hops after the launch")
+    p.add_argument("-o", "--output", metavar="DIR", help="JSON, CSV, figures and GIF here")
+    p.add_argument("--no-gif", action="store_true", help="skip the stick-figure GIF")
+    p.set_defaults(func=_cmd_replay)
     p = sub.add_parser("robustness", help="Monte Carlo of the closed loop")
     _add_sil_args(p)
     p.add_argument("--trials", type=int, default=20, metavar="N")

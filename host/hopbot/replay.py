@@ -1,0 +1,171 @@
+"""The plan replayed in MuJoCo by ideal servos, without firmware or servo model.
+
+This separates the plan's physics from its execution: the plan JSON's phase
+polynomials are evaluated in continuous time and followed by stiff PD joints
+with no torque or speed limit, the phases switch like the firmware's (launch
+and stance end on time, flight ends at the touchdown, after the last hop the
+landing posture is held) but at once, with no debounce and no 50 Hz frames.
+Where `hopbot sil` fails and the replay hops, the servo and the firmware's
+timing are to blame; where the replay fails too, the plan itself does not
+survive MuJoCo's contact physics.
+
+The gains are the stiffest the explicit 0.25 ms physics step keeps stable:
+the ankle drives only the 1 g sole and its 1e-4 kg m^2 of armature, so its
+kp is limited to 200 N m/rad (kp dt^2 / I = 0.125); knee and hip, which
+carry the legs and the body, take 3000 N m/rad.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import checks as chk
+from . import kinematics as kin
+from . import mjmodel as mm
+from . import table_layout as L
+from .model import robot_from_dict
+from .sil import FALLEN_HIP, MIN_FLIGHT, SAMPLE_EVERY, SilResult, SilSeries, _hops, _planned
+
+KINDS = {"launch": L.KIND_LAUNCH, "flight": L.KIND_FLIGHT, "stance": L.KIND_STANCE}
+
+
+class ReplayError(ValueError):
+    """The plan has no phases to replay."""
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    hops: int = 3
+    idle: float = 0.3                                   # s standing before the launch
+    kp: tuple[float, float, float] = (200.0, 3000.0, 3000.0)    # N m/rad
+    kd: tuple[float, float, float] = (0.05, 5.0, 5.0)           # N m s/rad
+    model: mm.ModelOptions = field(default_factory=mm.ModelOptions)
+    after: float = 0.6                                  # s after the last planned hop
+
+
+@dataclass(frozen=True)
+class _Phase:
+    """One phase of the plan: consecutive segments in local time."""
+
+    name: str
+    starts: np.ndarray          # (S,) segment start times
+    durations: np.ndarray       # (S,)
+    coeffs: np.ndarray          # (S, 3, 7)
+
+    @property
+    def duration(self) -> float:
+        return float(self.starts[-1] + self.durations[-1])
+
+    def command(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Servo angles and rates at local time t, held after the last segment."""
+        i = int(np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0,
+                        len(self.starts) - 1))
+        x = float(np.clip(t - self.starts[i], 0.0, self.durations[i]))
+        c = self.coeffs[i]
+        n = c.shape[1]
+        angle = c @ x ** np.arange(n)
+        rate = c[:, 1:] @ (np.arange(1, n) * x ** np.arange(n - 1))
+        if t >= self.duration:
+            rate = np.zeros(3)
+        return angle, rate
+
+
+def _phases(plan: dict[str, Any]) -> dict[str, _Phase]:
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for ph in plan.get("phases", []):
+        groups.setdefault(ph["name"], []).append(ph)
+    missing = {"launch", "flight", "stance"} - set(groups)
+    if missing:
+        raise ReplayError(f"the plan has no {', '.join(sorted(missing))} phase: replan it "
+                          f"with `hopbot plan -o`")
+    out = {}
+    for name, entries in groups.items():
+        d = np.array([float(e["duration"]) for e in entries])
+        c = np.zeros((len(entries), 3, 7))
+        for k, e in enumerate(entries):
+            rows = np.asarray(e["servo_coeffs"], float)
+            c[k, :, :rows.shape[1]] = rows
+        out[name] = _Phase(name, np.concatenate([[0.0], np.cumsum(d)[:-1]]), d, c)
+    return out
+
+
+def replay(plan: dict[str, Any], options: ReplayOptions = ReplayOptions()) -> SilResult:
+    """Replay the plan's phases in MuJoCo with ideal servos; hops as `hopbot sil`."""
+    import mujoco
+
+    robot = robot_from_dict(plan["robot"])
+    ob = plan["obstacle"]
+    obstacle = chk.Obstacle(float(ob["height"]), float(ob["length"]), float(ob["near_edge_x"]))
+    planned = _planned(robot, plan, obstacle)
+    phases = _phases(plan)
+    model, data = mm.build(robot, options.model)
+    dt = model.opt.timestep
+    stand_theta = np.asarray(plan["launch"]["stand_theta"], float)
+    stand = np.asarray(plan["stand"]["servo"], float)
+    mm.set_state(model, data, stand_theta, float(stand[0]), np.zeros(2))
+    mujoco.mj_forward(model, data)
+    kp, kd = np.asarray(options.kp, float), np.asarray(options.kd, float)
+    qi = np.array([5, 3, 4])                    # qpos/qvel of ankle, knee, hip
+    t_end = (options.idle + phases["launch"].duration + options.hops
+             * (phases["flight"].duration + phases["stance"].duration) + options.after)
+    rec: dict[str, list] = {k: [] for k in ("t", "theta", "servo", "setpoint", "torque",
+                                            "foot", "foot_angle", "contact")}
+    starts: list[float] = []
+    kinds: list[int] = []
+    name, t0, touchdowns, airborne, fell = "idle", 0.0, 0, False, False
+    hold = stand
+    wall0 = time.perf_counter()
+    for k in range(int(np.ceil(t_end / dt))):
+        t = k * dt
+        local = t - t0
+        if name == "idle" and local >= options.idle:
+            name, t0, local = "launch", t, 0.0
+        elif name in ("launch", "stance") and local >= phases[name].duration:
+            name, t0, local = "flight", t, 0.0
+        if name != "idle" and (not kinds or t0 != starts[-1]):
+            starts.append(t0)
+            kinds.append(KINDS.get(name, L.STATE_DONE))
+        if name in ("idle", "done"):
+            angle, rate = hold, np.zeros(3)
+        else:
+            angle, rate = phases[name].command(local)
+        tau = kp * (angle - data.qpos[qi]) + kd * (rate - data.qvel[qi])
+        data.ctrl[:3] = tau
+        mujoco.mj_step(model, data)
+        contact = data.ncon > 0
+        if not contact:
+            airborne = True
+        elif airborne and name == "flight" and t - t0 >= MIN_FLIGHT:
+            touchdowns += 1
+            hold = angle
+            name, t0 = ("stance", t + dt) if touchdowns < options.hops else ("done", t + dt)
+        if contact:
+            airborne = False
+        if k % SAMPLE_EVERY == 0 or (rec["contact"] and contact != rec["contact"][-1]):
+            theta, foot, ankle = mm.paper_state(data)
+            rec["t"].append(t + dt)
+            rec["theta"].append(theta)
+            rec["servo"].append(kin.servo_angles(theta, theta[0] - ankle))
+            rec["setpoint"].append(np.asarray(angle, float).copy())
+            rec["torque"].append(tau.copy())
+            rec["foot"].append(foot)
+            rec["foot_angle"].append(theta[0] - ankle)
+            rec["contact"].append(contact)
+            if kin.joints(robot, theta, foot)[2, 1] < FALLEN_HIP:
+                fell = True
+                break
+    wall = time.perf_counter() - wall0
+    arr = {k: np.asarray(v) for k, v in rec.items()}
+    series = SilSeries(t=arr["t"], theta=arr["theta"], servo=arr["servo"],
+                       setpoint=arr["setpoint"], torque=arr["torque"], foot=arr["foot"],
+                       foot_angle=arr["foot_angle"],
+                       cog=arr["foot"] + kin.cog(robot, arr["theta"]),
+                       contact=arr["contact"].astype(bool), frame_t=np.asarray(starts),
+                       pulses=np.zeros((0, 3), int), phase=np.asarray(kinds, int))
+    return SilResult(robot=robot, obstacle=obstacle, requested=options.hops,
+                     hops=_hops(robot, series, obstacle, planned, fell), series=series,
+                     fell=fell, sim_time=float(series.t[-1]), wall_time=wall)

@@ -1,0 +1,67 @@
+"""The plan replayed in MuJoCo by ideal servos (replay.py): the planner's
+flight physics against an independent engine, without firmware or servo model.
+
+docs/closed-loop.md ("Replay under ideal servos") has the figures.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from hopbot import replay as rp
+from hopbot.cli import main
+
+
+@pytest.fixture(scope="module")
+def replayed(plan_dicts):
+    return rp.replay(plan_dicts["optimal"], rp.ReplayOptions(hops=1))
+
+
+def test_phase_command_is_the_polynomial_and_holds_after_its_end():
+    # Two segments of one phase, in local time: 1 + 2t + 3t^2, then 4 - t.
+    phase = rp._phases({"phases": [
+        {"name": "launch", "duration": 0.5, "servo_coeffs": [[1, 2, 3]] * 3},
+        {"name": "launch", "duration": 0.25, "servo_coeffs": [[4, -1]] * 3},
+        {"name": "flight", "duration": 0.1, "servo_coeffs": [[0]] * 3},
+        {"name": "stance", "duration": 0.1, "servo_coeffs": [[0]] * 3}]})["launch"]
+    assert phase.duration == pytest.approx(0.75)
+    angle, rate = phase.command(0.2)
+    np.testing.assert_allclose(angle, 1 + 0.4 + 0.12)
+    np.testing.assert_allclose(rate, 2 + 1.2)
+    angle, rate = phase.command(0.6)
+    np.testing.assert_allclose(angle, 4 - 0.1)
+    np.testing.assert_allclose(rate, -1.0)
+    angle, rate = phase.command(2.0)
+    np.testing.assert_allclose(angle, 4 - 0.25)
+    np.testing.assert_allclose(rate, 0.0)
+
+
+def test_a_plan_without_phases_is_refused():
+    with pytest.raises(rp.ReplayError, match="no flight, stance phase"):
+        rp._phases({"phases": [{"name": "launch", "duration": 0.1,
+                                "servo_coeffs": [[0]] * 3}]})
+
+
+def test_first_hop_agrees_with_the_plan(replayed):
+    """Launch and flight of the default plan in MuJoCo, ideal servos: the
+    plan's own dynamics (eqs 3, 18-19) are not used, yet the hop matches."""
+    hop = replayed.hops[0]
+    e = hop.errors()
+    assert abs(e["liftoff_time"]) < 0.005
+    assert abs(e["flight_time"]) < 0.010
+    assert abs(e["apex_rise"]) < 0.006
+    assert abs(e["landing_x"]) < 0.015
+    assert hop.cleared and hop.landed
+
+
+def test_cli_replay(tmp_path, plan_dicts, capsys):
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps(plan_dicts["optimal"]))
+    out = tmp_path / "replay"
+    assert main(["replay", str(plan), "--hops", "1", "--no-gif", "-o", str(out)]) == 0
+    assert "1 consecutive hop(s) clear and land" in capsys.readouterr().out
+    data = json.loads((out / "replay.json").read_text())
+    assert data["hops"][0]["cleared"] and data["consecutive_ok"] >= 1
+    for name in ("series.csv", "joints.png", "paths.png"):
+        assert (out / name).stat().st_size > 0
