@@ -28,7 +28,8 @@ from . import kinematics as kin
 from . import mjmodel as mm
 from . import table_layout as L
 from .model import robot_from_dict
-from .sil import FALLEN_HIP, MIN_FLIGHT, SAMPLE_EVERY, SilResult, SilSeries, _hops, _planned
+from .sil import (FALLEN_HIP, MIN_FLIGHT, SAMPLE_EVERY, SilResult, SilSeries, _hops, _planned,
+                  standing_model)
 
 KINDS = {"launch": L.KIND_LAUNCH, "flight": L.KIND_FLIGHT, "stance": L.KIND_STANCE}
 
@@ -102,12 +103,8 @@ def replay(plan: dict[str, Any], options: ReplayOptions = ReplayOptions()) -> Si
     obstacle = chk.Obstacle(float(ob["height"]), float(ob["length"]), float(ob["near_edge_x"]))
     planned = _planned(robot, plan, obstacle)
     phases = _phases(plan)
-    model, data = mm.build(robot, options.model)
+    model, data, stand = standing_model(robot, plan, options.model)
     dt = model.opt.timestep
-    stand_theta = np.asarray(plan["launch"]["stand_theta"], float)
-    stand = np.asarray(plan["stand"]["servo"], float)
-    mm.set_state(model, data, stand_theta, float(stand[0]), np.zeros(2))
-    mujoco.mj_forward(model, data)
     kp, kd = np.asarray(options.kp, float), np.asarray(options.kd, float)
     qi = np.array([5, 3, 4])                    # qpos/qvel of ankle, knee, hip
     t_end = (options.idle + phases["launch"].duration + options.hops

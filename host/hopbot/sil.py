@@ -276,6 +276,19 @@ def table_for(plan: dict[str, Any], options: SilOptions) -> bytes:
     return encode(table)
 
 
+def standing_model(robot: Robot, plan: dict[str, Any], options: mm.ModelOptions):
+    """MuJoCo model and data of the robot standing in the plan's posture, and
+    that posture's servo angles (what the servos hold before the launch)."""
+    import mujoco
+
+    model, data = mm.build(robot, options)
+    stand_theta = np.asarray(plan["launch"]["stand_theta"], float)
+    stand = np.asarray(plan["stand"]["servo"], float)
+    mm.set_state(model, data, stand_theta, float(stand[0]), np.zeros(2))
+    mujoco.mj_forward(model, data)
+    return model, data, stand
+
+
 def run_sil(plan: dict[str, Any], fw: FirmwareFiles, options: SilOptions = SilOptions(),
             table: bytes | None = None) -> SilResult:
     """Run the packed plan on the firmware in the loop; ``table`` overrides the packing."""
@@ -290,12 +303,8 @@ def run_sil(plan: dict[str, Any], fw: FirmwareFiles, options: SilOptions = SilOp
     pack = options.pack or PackOptions(hops=options.hops)
     servo_params = options.servo or ServoParams.of(plan_robot)
     bank = ServoBank(servo_params, plan_robot.calibration)
-    model, data = mm.build(robot, options.model)
+    model, data, stand = standing_model(robot, plan, options.model)
     dt = model.opt.timestep
-    stand_theta = np.asarray(plan["launch"]["stand_theta"], float)
-    stand = np.asarray(plan["stand"]["servo"], float)
-    mm.set_state(model, data, stand_theta, float(stand[0]), np.zeros(2))
-    mujoco.mj_forward(model, data)
     servo_state = bank.start(stand)
 
     t_end = (pack.idle + planned["launch_time"] + options.hops
