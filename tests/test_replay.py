@@ -55,6 +55,28 @@ def test_first_hop_agrees_with_the_plan(replayed):
     assert hop.cleared and hop.landed
 
 
+def test_replay_options_refuse_an_unknown_ankle_mode():
+    with pytest.raises(ValueError, match="ankle must be 'position' or 'torque'"):
+        rp.ReplayOptions(ankle="spring")
+
+
+def test_torque_ankle_carries_the_stance_to_the_next_takeoff(plan_dicts):
+    """The finding of docs/closed-loop.md 3c: with the ankle applying the
+    planned torque in contact, the stance after the first landing runs to
+    its end and the robot takes off again when the plan says (the position
+    ankle rebounds off the ground within 14 ms instead)."""
+    plan = plan_dicts["optimal"]
+    res = rp.replay(plan, rp.ReplayOptions(hops=2, ankle="torque"))
+    first = res.hops[0]
+    assert first.cleared and first.landed
+    again = [h for h in res.hops[1:] if h.apex_rise > 0.02]
+    assert again, "no second hop"
+    stance = again[0].liftoff_time - first.touchdown_time
+    assert abs(stance - plan["stance"]["duration"]) < 0.015
+    held = rp.replay(plan, rp.ReplayOptions(hops=2))
+    assert held.hops[1].liftoff_time - held.hops[0].touchdown_time < 0.02
+
+
 def test_cli_replay(tmp_path, plan_dicts, capsys):
     plan = tmp_path / "plan.json"
     plan.write_text(json.dumps(plan_dicts["optimal"]))

@@ -289,7 +289,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from .replay import ReplayOptions, replay
 
     data = read_plan(args.plan)
-    result = replay(data, ReplayOptions(hops=args.hops))
+    result = replay(data, ReplayOptions(hops=args.hops, ankle=args.ankle))
     print(sil.summary(result))
     if args.output:
         from .sil_report import plot_joints, plot_paths, write_gif, write_series_csv
@@ -540,6 +540,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("replay", help="the plan in MuJoCo under ideal servos, no firmware")
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
     p.add_argument("--hops", type=int, default=3, metavar="N", help="hops after the launch")
+    p.add_argument("--ankle", choices=("position", "torque"), default="position",
+                   help="torque: in contact the ankle applies the plan's ankle torque "
+                        "(an experiment: no servo does this open loop)")
     p.add_argument("-o", "--output", metavar="DIR", help="JSON, CSV, figures and GIF here")
     p.add_argument("--no-gif", action="store_true", help="skip the stick-figure GIF")
     p.set_defaults(func=_cmd_replay)

@@ -9,6 +9,13 @@ Where `hopbot sil` fails and the replay hops, the servo and the firmware's
 timing are to blame; where the replay fails too, the plan itself does not
 survive MuJoCo's contact physics.
 
+``ReplayOptions(ankle="torque")`` asks what a torque-controlled ankle would
+do: while the sole touches the ground in launch and stance, the ankle
+applies the plan's own ankle torque (eq 3 with the foot pinned) instead of
+holding its angle, so an attitude error no longer becomes an ankle torque;
+in the air it holds its angle as before. No servo on the robot can do this
+open loop; it is the experiment that says what the ankle would need.
+
 The gains are the stiffest the explicit 0.25 ms physics step keeps stable:
 the ankle drives only the 1 g sole and its 1e-4 kg m^2 of armature, so its
 kp is limited to 200 N m/rad (kp dt^2 / I = 0.125); knee and hip, which
@@ -46,6 +53,11 @@ class ReplayOptions:
     kd: tuple[float, float, float] = (0.05, 5.0, 5.0)           # N m s/rad
     model: mm.ModelOptions = field(default_factory=mm.ModelOptions)
     after: float = 0.6                                  # s after the last planned hop
+    ankle: str = "position"         # or "torque": the plan's ankle torque in contact
+
+    def __post_init__(self) -> None:
+        if self.ankle not in ("position", "torque"):
+            raise ValueError(f"ankle must be 'position' or 'torque', got {self.ankle!r}")
 
 
 @dataclass(frozen=True)
@@ -94,6 +106,19 @@ def _phases(plan: dict[str, Any]) -> dict[str, _Phase]:
     return out
 
 
+def _ankle_torque(plan: dict[str, Any], robot, phases: dict[str, _Phase],
+                  dt: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The planned ankle servo torque of launch and stance on a dt grid (servocomp)."""
+    from .servocomp import _Reference
+
+    ref = _Reference(plan, robot)
+    out = {}
+    for name in ("launch", "stance"):
+        t = np.arange(0.0, phases[name].duration + dt, dt)
+        out[name] = (t, ref.at(name, t)[1][:, 0])
+    return out
+
+
 def replay(plan: dict[str, Any], options: ReplayOptions = ReplayOptions()) -> SilResult:
     """Replay the plan's phases in MuJoCo with ideal servos; hops as `hopbot sil`."""
     import mujoco
@@ -106,6 +131,7 @@ def replay(plan: dict[str, Any], options: ReplayOptions = ReplayOptions()) -> Si
     model, data, stand = standing_model(robot, plan, options.model)
     dt = model.opt.timestep
     kp, kd = np.asarray(options.kp, float), np.asarray(options.kd, float)
+    ankle_tau = _ankle_torque(plan, robot, phases, dt) if options.ankle == "torque" else {}
     qi = np.array([5, 3, 4])                    # qpos/qvel of ankle, knee, hip
     t_end = (options.idle + phases["launch"].duration + options.hops
              * (phases["flight"].duration + phases["stance"].duration) + options.after)
@@ -131,6 +157,9 @@ def replay(plan: dict[str, Any], options: ReplayOptions = ReplayOptions()) -> Si
         else:
             angle, rate = phases[name].command(local)
         tau = kp * (angle - data.qpos[qi]) + kd * (rate - data.qvel[qi])
+        if name in ankle_tau and data.ncon > 0:
+            grid, values = ankle_tau[name]
+            tau[0] = np.interp(local, grid, values)
         data.ctrl[:3] = tau
         mujoco.mj_step(model, data)
         contact = data.ncon > 0
