@@ -91,7 +91,10 @@ def test_cli_end_to_end(board, tables, tmp_path, plan_dicts):
 
     r = hopbot("status", "--port", board.port)
     assert r.returncode == 0, r.stderr
-    assert "built-in flash table" in r.stdout and "state: idle" in r.stdout
+    assert "built-in flash table" in r.stdout
+    # The built-in table idles 25 frames (0.5 s) and then hops: on a loaded
+    # machine this first status may already come after the launch.
+    assert re.search(r"state: (idle|launch|flight|stance|done)", r.stdout), r.stdout
     path = tmp_path / "t.hbt"
     path.write_bytes(tables[1])
     r = hopbot("upload", "--port", board.port, str(path), "--start", "2")
