@@ -35,8 +35,8 @@ from . import kinematics as kin
 from . import mjmodel as mm
 from . import table_layout as L
 from .model import robot_from_dict
-from .sil import (FALLEN_HIP, MIN_FLIGHT, SAMPLE_EVERY, SilResult, SilSeries, _hops, _planned,
-                  standing_model)
+from .sil import (FALLEN_HIP, MIN_FLIGHT, SAMPLE_EVERY, SilResult, SilSeries, hops_of,
+                  planned_figures, standing_model)
 
 KINDS = {"launch": L.KIND_LAUNCH, "flight": L.KIND_FLIGHT, "stance": L.KIND_STANCE}
 
@@ -109,9 +109,9 @@ def _phases(plan: dict[str, Any]) -> dict[str, _Phase]:
 def _ankle_torque(plan: dict[str, Any], robot, phases: dict[str, _Phase],
                   dt: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The planned ankle servo torque of launch and stance on a dt grid (servocomp)."""
-    from .servocomp import _Reference
+    from .servocomp import Reference
 
-    ref = _Reference(plan, robot)
+    ref = Reference(plan, robot)
     out = {}
     for name in ("launch", "stance"):
         t = np.arange(0.0, phases[name].duration + dt, dt)
@@ -126,7 +126,7 @@ def replay(plan: dict[str, Any], options: ReplayOptions = ReplayOptions()) -> Si
     robot = robot_from_dict(plan["robot"])
     ob = plan["obstacle"]
     obstacle = chk.Obstacle(float(ob["height"]), float(ob["length"]), float(ob["near_edge_x"]))
-    planned = _planned(robot, plan, obstacle)
+    planned = planned_figures(robot, plan, obstacle)
     phases = _phases(plan)
     model, data, stand = standing_model(robot, plan, options.model)
     dt = model.opt.timestep
@@ -193,5 +193,5 @@ def replay(plan: dict[str, Any], options: ReplayOptions = ReplayOptions()) -> Si
                        contact=arr["contact"].astype(bool), frame_t=np.asarray(starts),
                        pulses=np.zeros((0, 3), int), phase=np.asarray(kinds, int))
     return SilResult(robot=robot, obstacle=obstacle, requested=options.hops,
-                     hops=_hops(robot, series, obstacle, planned, fell), series=series,
+                     hops=hops_of(robot, series, obstacle, planned, fell), series=series,
                      fell=fell, sim_time=float(series.t[-1]), wall_time=wall)

@@ -102,7 +102,7 @@ def _groups(plan: dict[str, Any]) -> list[tuple[_Phase, list[int]]]:
     return res
 
 
-class _Reference:
+class Reference:
     """Planned servo angle and servo torque of every phase, continued across phase ends."""
 
     def __init__(self, plan: dict[str, Any], robot: Robot) -> None:
@@ -150,7 +150,7 @@ def compensate(plan: dict[str, Any], params: ServoParams | None = None,
     """A copy of the plan whose servo commands carry the lead and the torque feedforward."""
     robot = robot_from_dict(plan["robot"])
     params = params or ServoParams.of(robot)
-    ref = _Reference(plan, robot)
+    ref = Reference(plan, robot)
     db = _deadband(params, robot)
     out = copy.deepcopy(plan)
 

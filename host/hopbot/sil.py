@@ -249,7 +249,9 @@ class SilResult:
         return self.consecutive_ok() >= self.requested
 
 
-def _planned(robot: Robot, plan: dict[str, Any], obstacle: chk.Obstacle) -> dict[str, float]:
+def planned_figures(robot: Robot, plan: dict[str, Any],
+                    obstacle: chk.Obstacle) -> dict[str, float]:
+    """The plan's own flight figures, the reference of every hop."""
     s = plan["samples"]
     fly = np.array(s["phase"]) == "flight"
     theta = np.asarray(s["theta"], float)[fly]
@@ -298,7 +300,7 @@ def run_sil(plan: dict[str, Any], fw: FirmwareFiles, options: SilOptions = SilOp
     robot = _scaled(plan_robot, options)            # the "real" robot
     ob = plan["obstacle"]
     obstacle = chk.Obstacle(float(ob["height"]), float(ob["length"]), float(ob["near_edge_x"]))
-    planned = _planned(plan_robot, plan, obstacle)
+    planned = planned_figures(plan_robot, plan, obstacle)
     data_table = table if table is not None else table_for(plan, options)
     pack = options.pack or PackOptions(hops=options.hops)
     servo_params = options.servo or ServoParams.of(plan_robot)
@@ -393,7 +395,7 @@ def run_sil(plan: dict[str, Any], fw: FirmwareFiles, options: SilOptions = SilOp
                        foot_angle=arr["foot_angle"], cog=cog, contact=arr["contact"].astype(bool),
                        frame_t=np.asarray(frame_t), pulses=np.asarray(pulses, int).reshape(-1, 3),
                        phase=np.asarray(phases, int))
-    hops = _hops(robot, series, obstacle, planned, fell)
+    hops = hops_of(robot, series, obstacle, planned, fell)
     return SilResult(robot=robot, obstacle=obstacle, requested=options.hops, hops=hops,
                      series=series, fell=fell, sim_time=float(series.t[-1]), wall_time=wall)
 
@@ -427,8 +429,9 @@ def _phase_start(series: SilSeries, before: float, after: float) -> float | None
     return float(ft[k])
 
 
-def _hops(robot: Robot, s: SilSeries, obstacle: chk.Obstacle, planned: dict[str, float],
-          fell: bool) -> tuple[HopResult, ...]:
+def hops_of(robot: Robot, s: SilSeries, obstacle: chk.Obstacle, planned: dict[str, float],
+            fell: bool) -> tuple[HopResult, ...]:
+    """Every flight of a recorded run, judged against the plan and the obstacle."""
     out = []
     flights = _flights(s.t, s.contact)
     for n, (i, j) in enumerate(flights):
