@@ -115,6 +115,21 @@ def servo_checks(robot: Robot, t: np.ndarray, servo: np.ndarray, servo_dot: np.n
     return out
 
 
+def motor_line_use(robot: Robot, servo_dot: np.ndarray, torque: np.ndarray) -> np.ndarray:
+    """Peak use of each servo's DC-motor torque-speed line (not a planner limit).
+
+    A DC motor delivering power (its torque on the joint, -Gamma, and its
+    speed of one sign) reaches |tau| / stall + |omega| / no-load <= 1; braking,
+    only the box applies. Returns the largest use per joint (ankle, knee,
+    hip); docs/closed-loop.md, finding 5.
+    """
+    tau = -np.asarray(torque, float)
+    w = np.asarray(servo_dot, float)
+    box = np.maximum(np.abs(tau) / robot.stall_torque, np.abs(w) / robot.max_speed)
+    line = np.abs(tau) / robot.stall_torque + np.abs(w) / robot.max_speed
+    return np.where(tau * w > 0, line, box).max(axis=0)
+
+
 def contact_checks(robot: Robot, t: np.ndarray, grf: np.ndarray, ankle: np.ndarray,
                    prefix: str = "") -> list[Check]:
     """GRF normal >= 0, friction cone, centre of pressure inside the sole.

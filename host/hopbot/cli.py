@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 
+from .checks import motor_line_use
 from .model import JOINTS, RobotConfigError, load_robot
 from . import simulate
 from .planfile import PlanFileError, read_plan, write_plan
@@ -101,6 +102,11 @@ def summary(plan: Plan) -> str:
         spd = max(np.abs(ph.servo_dot[:, j]).max() for ph in (st, fl, plan.launch))
         lines.append(f"  {name:5s}: peak torque {tau:5.2f} / {r.stall_torque:.2f} N m, "
                      f"peak speed {spd:5.2f} / {r.max_speed:.2f} rad/s")
+    line = np.max([motor_line_use(r, ph.servo_dot, ph.torque)
+                   for ph in (st, fl, plan.launch)], axis=0)
+    lines.append("torque-speed line use (a DC motor's limit, not the planner's: "
+                 "docs/closed-loop.md 5): "
+                 + ", ".join(f"{n} {u:.2f}" for n, u in zip(JOINTS, line)))
     clear = [c for c in plan.checks if c.name.startswith("clearance_")]
     worst = min(clear, key=lambda c: c.value)
     lines.append(f"clearance {worst.value * 1000:.1f} mm ({worst.name[10:]}), "
