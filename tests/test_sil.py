@@ -141,6 +141,20 @@ def test_servo_slew_deadband_and_stall(robot):
     assert np.allclose(small, p.kp * 0.01)
 
 
+def test_servo_motor_line_limits_the_torque_with_speed(robot):
+    p = ServoParams(motor_line=True, deadband_us=0.0)
+    bank = ServoBank(p, robot.calibration)
+    held = bank.start(np.zeros(3))
+    w = p.max_speed * np.array([0.5, -0.5, 1.2])
+    # Far below the setpoint, so the PD asks for far more than stall.
+    push = bank.torque(held, held.setpoint - 5.0, w)
+    np.testing.assert_allclose(push, 4.12 * np.array([0.5, 1.0, -0.2]))
+    pull = bank.torque(held, held.setpoint + 5.0, w)
+    np.testing.assert_allclose(pull, -4.12 * np.array([1.0, 0.5, 1.0]))
+    box = ServoBank(ServoParams(deadband_us=0.0), robot.calibration)
+    np.testing.assert_allclose(box.torque(held, held.setpoint - 5.0, w), 4.12)
+
+
 def test_pulse_to_angle_inverts_the_packed_calibration(plan_dicts):
     plan = plan_dicts["optimal"]
     table, _ = pack_plan(plan)

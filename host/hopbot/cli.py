@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 
 import numpy as np
 
@@ -258,7 +259,8 @@ def _sil_plan(args: argparse.Namespace, fw=None) -> dict:
     data = read_plan(args.plan)
     if args.tune:
         from .servocomp import compensate, tune_first_hop
-        tuning = tune_first_hop(data, fw, evaluations=args.tune)
+        tuning = tune_first_hop(data, fw, evaluations=args.tune,
+                                params=_sil_options(args, data).servo)
         print(f"tuned the launch and flight compensation in the loop: cost "
               f"{tuning.start_cost:.2f} -> {tuning.cost:.2f} in {tuning.evaluations} runs; "
               f"{tuning.compensation}")
@@ -269,13 +271,23 @@ def _sil_plan(args: argparse.Namespace, fw=None) -> dict:
     return data
 
 
+def _sil_options(args: argparse.Namespace, data: dict):
+    """SilOptions of the command line: hops, and the servo model's motor line."""
+    from .model import robot_from_dict
+    from .servo import ServoParams
+    from .sil import SilOptions
+
+    servo = ServoParams.of(robot_from_dict(data["robot"]))
+    return SilOptions(hops=args.hops, servo=replace(servo, motor_line=args.motor_line))
+
+
 def _cmd_sil(args: argparse.Namespace) -> int:
     """Firmware in simavr in lockstep with MuJoCo (sil.py); exit 0 if N hops clear and land."""
     from . import sil
 
     fw = sil.build_firmware(args.build_dir, args.firmware)
     data = _sil_plan(args, fw)
-    result = sil.run_sil(data, fw, sil.SilOptions(hops=args.hops))
+    result = sil.run_sil(data, fw, _sil_options(args, data))
     print(sil.summary(result))
     if args.output:
         from .sil_report import write_outputs
@@ -324,7 +336,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     fw = sil.build_firmware(args.build_dir, args.firmware)
     data = _sil_plan(args, fw)
     res = monte_carlo(data, fw, args.trials, hops=args.hops, seed=args.seed,
-                      workers=args.workers)
+                      workers=args.workers, base=_sil_options(args, data))
     for t in res.trials:
         print(f"  trial {t['index']}: speed x{t['servo_speed']:.3f}, delay "
               f"{t['switch_delay'] * 1000:.2f} ms: {t['ok_hops']}/{t['requested']} hops clear "
@@ -354,6 +366,9 @@ def _add_sil_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tune", type=int, default=0, metavar="EVALS",
                    help="tune the launch/flight compensation in the loop first "
                         "(Nelder-Mead, EVALS loop runs; ~0.4 s each)")
+    p.add_argument("--motor-line", action="store_true",
+                   help="servo torque limited by the DC motor's torque-speed line "
+                        "(default: the box of stall torque and slew speed)")
     p.add_argument("--firmware", default=None, metavar="DIR",
                    help="firmware source directory (default: the repo's firmware/)")
     p.add_argument("--build-dir", default=None, metavar="DIR",

@@ -11,6 +11,12 @@ what limits the speed) and drives the horn with a saturated PD law,
 with no proportional action inside the deadband (|e| < deadband). A new
 pulse only counts once it has ended (the servo measures its width), i.e.
 ``pulse width`` after the frame start.
+
+``motor_line`` adds the DC motor's torque-speed line: at horn speed omega
+the motor reaches at most stall * (1 - omega / max_speed) in the direction
+of motion (and stall against it), so it has no torque left at its no-load
+speed (docs/closed-loop.md, finding 5). The issue's servo model, and the
+default here, is the box above.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ class ServoParams:
     kp: float = 60.0                # N m/rad: stall torque at ~0.07 rad error
     kd: float = 0.3                 # N m s/rad, on the error rate
     deadband_us: float = 4.0        # pulse width the servo ignores (S777: a few us)
+    motor_line: bool = False        # limit the torque by the DC motor's torque-speed line
 
     @staticmethod
     def of(robot: Robot) -> "ServoParams":
@@ -93,5 +100,10 @@ class ServoBank:
         e = state.setpoint - np.asarray(angle, float)
         db = self.deadband
         e = np.where(np.abs(e) < db, 0.0, e - np.sign(e) * db)
-        return np.clip(p.kp * e + p.kd * (state.rate - np.asarray(omega, float)),
-                       -p.stall_torque, p.stall_torque)
+        omega = np.asarray(omega, float)
+        tau = p.kp * e + p.kd * (state.rate - omega)
+        if not p.motor_line:
+            return np.clip(tau, -p.stall_torque, p.stall_torque)
+        w = omega / p.max_speed
+        return np.clip(tau, -p.stall_torque * np.minimum(1.0, 1.0 + w),
+                       p.stall_torque * np.minimum(1.0, 1.0 - w))
