@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
-from hopbot.checks import motor_line_use
+from hopbot import planner
+from hopbot.checks import line_checks, motor_line_use
+from hopbot.planner import PlanOptions, evaluate_checks
 
 
 def test_motoring_samples_use_the_line_braking_ones_the_box(robot):
@@ -24,3 +26,42 @@ def test_the_peak_over_samples_per_joint(robot):
             max(2.0 / robot.stall_torque + 1.0 / robot.max_speed, 4.0 / robot.max_speed),
             0.5 / robot.stall_torque + 2.0 / robot.max_speed]
     assert motor_line_use(robot, servo_dot, torque) == pytest.approx(want)
+
+
+def test_line_checks_name_the_joint_value_and_time(robot):
+    t = np.array([0.0, 0.1])
+    torque = -np.array([[0.0, 4.12, 0.0], [0.0, 2.06, 1.0]])
+    servo_dot = np.array([[0.0, 0.0, 0.0], [0.0, 6.0, -8.72]])
+    ankle, knee, hip = line_checks(robot, t, servo_dot, torque)
+    assert knee.name == "line_knee" and not knee.ok
+    assert knee.value == pytest.approx(0.5 + 6.0 / 8.72) and knee.at_time == 0.1
+    assert hip.ok and hip.value == pytest.approx(1.0)          # braking: the box
+    assert ankle.ok and ankle.value == 0.0
+
+
+def test_servo_limit_option():
+    with pytest.raises(ValueError, match="servo limit must be 'box' or 'line'"):
+        PlanOptions(servo_limit="cone")
+
+
+def test_optimizer_rows_follow_the_line_only_while_motoring(robot):
+    servo = np.full((2, 3), 1.0)
+    servo_dot = np.array([[4.36, 4.36, 4.36], [4.36, 4.36, 4.36]])
+    torque = -np.array([[2.06, 2.06, 2.06], [-2.06, -2.06, -2.06]])   # motoring, braking
+    box = planner._servo_rows(robot, 1.0, servo, servo_dot, torque)
+    rows = planner._servo_rows(robot, 1.0, servo, servo_dot, torque, line=True)
+    assert len(rows) == len(box) + 1
+    np.testing.assert_allclose(rows[-1].reshape(2, 3), [[0.0] * 3, [1.0] * 3], atol=1e-9)
+
+
+def test_line_checks_of_the_default_plan(robot, planned):
+    """Finding 5 of docs/closed-loop.md: the default plan's push-offs exceed the line."""
+    plan = planned["optimal"]
+    checks = {c.name: c for c in evaluate_checks(robot, plan.obstacle, plan.flight,
+                                                 plan.stance, plan.launch, 0.005, line=True)}
+    knee = checks["launch_stance_line_knee"]
+    assert not knee.ok and knee.value == pytest.approx(
+        motor_line_use(robot, plan.launch.servo_dot, plan.launch.torque)[1])
+    assert knee.value > 1.5
+    assert not any(n.startswith(("flight_line", "stance_line"))
+                   for n in {c.name for c in plan.checks})

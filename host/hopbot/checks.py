@@ -115,19 +115,36 @@ def servo_checks(robot: Robot, t: np.ndarray, servo: np.ndarray, servo_dot: np.n
     return out
 
 
-def motor_line_use(robot: Robot, servo_dot: np.ndarray, torque: np.ndarray) -> np.ndarray:
-    """Peak use of each servo's DC-motor torque-speed line (not a planner limit).
-
-    A DC motor delivering power (its torque on the joint, -Gamma, and its
-    speed of one sign) reaches |tau| / stall + |omega| / no-load <= 1; braking,
-    only the box applies. Returns the largest use per joint (ankle, knee,
-    hip); docs/closed-loop.md, finding 5.
-    """
+def _line_use(robot: Robot, servo_dot: np.ndarray, torque: np.ndarray) -> np.ndarray:
     tau = -np.asarray(torque, float)
     w = np.asarray(servo_dot, float)
     box = np.maximum(np.abs(tau) / robot.stall_torque, np.abs(w) / robot.max_speed)
     line = np.abs(tau) / robot.stall_torque + np.abs(w) / robot.max_speed
-    return np.where(tau * w > 0, line, box).max(axis=0)
+    return np.where(tau * w > 0, line, box)
+
+
+def motor_line_use(robot: Robot, servo_dot: np.ndarray, torque: np.ndarray) -> np.ndarray:
+    """Peak use of each servo's DC-motor torque-speed line.
+
+    A DC motor delivering power (its torque on the joint, -Gamma, and its
+    speed of one sign) reaches |tau| / stall + |omega| / no-load <= 1; braking,
+    only the box applies. Returns the largest use per joint (ankle, knee,
+    hip); docs/closed-loop.md, finding 5. A limit of the planner only with
+    ``PlanOptions(servo_limit="line")``.
+    """
+    return _line_use(robot, servo_dot, torque).max(axis=0)
+
+
+def line_checks(robot: Robot, t: np.ndarray, servo_dot: np.ndarray,
+                torque: np.ndarray) -> list[Check]:
+    """Each servo within its torque-speed line (use <= 1)."""
+    use = _line_use(robot, servo_dot, torque)
+    out = []
+    for j, name in enumerate(JOINTS):
+        i = int(np.argmax(use[:, j]))
+        out.append(Check(f"line_{name}", bool(use[i, j] <= 1.0), float(use[i, j]), 1.0,
+                         float(t[i])))
+    return out
 
 
 def contact_checks(robot: Robot, t: np.ndarray, grf: np.ndarray, ankle: np.ndarray,

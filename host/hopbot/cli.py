@@ -62,12 +62,20 @@ def _add_plan_args(p: argparse.ArgumentParser) -> None:
                    help="inertia matching end effector (eq 5)")
     p.add_argument("--weight", choices=("inertia", "identity"), default="inertia",
                    help="pseudo-inverse weight W of eq 5")
+    _add_servo_limit(p)
+
+
+def _add_servo_limit(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--servo-limit", choices=("box", "line"), default="box",
+                   help="box: stall torque and rated speed apart (default); line: also "
+                        "the DC motor's torque-speed line (docs/closed-loop.md 5)")
 
 
 def _options(args: argparse.Namespace) -> PlanOptions:
     return PlanOptions(method=args.method, touchdown=args.touchdown, margin=args.margin,
                        obstacle_distance=args.obstacle_distance,
-                       interpretation=Interpretation(args.end_effector, args.weight))
+                       interpretation=Interpretation(args.end_effector, args.weight),
+                       servo_limit=args.servo_limit)
 
 
 def summary(plan: Plan) -> str:
@@ -105,7 +113,7 @@ def summary(plan: Plan) -> str:
                      f"peak speed {spd:5.2f} / {r.max_speed:.2f} rad/s")
     line = np.max([motor_line_use(r, ph.servo_dot, ph.torque)
                    for ph in (st, fl, plan.launch)], axis=0)
-    lines.append("torque-speed line use (a DC motor's limit, not the planner's: "
+    lines.append("torque-speed line use (a planner limit only with --servo-limit line; "
                  "docs/closed-loop.md 5): "
                  + ", ".join(f"{n} {u:.2f}" for n, u in zip(JOINTS, line)))
     clear = [c for c in plan.checks if c.name.startswith("clearance_")]
@@ -234,7 +242,8 @@ def _cmd_limits(args: argparse.Namespace) -> int:
     from .limits import highest_obstacle
 
     robot = load_robot(args.robot)
-    opts = PlanOptions(method="optimal", touchdown=args.touchdown, margin=args.margin)
+    opts = PlanOptions(method="optimal", touchdown=args.touchdown, margin=args.margin,
+                       servo_limit=args.servo_limit)
     found = highest_obstacle(robot, args.obstacle_length, opts, start=args.start,
                              tolerance=args.tolerance)
     for a in found.attempts:
@@ -505,6 +514,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M")
     p.add_argument("--touchdown", type=_triple, default=PAPER_TOUCHDOWN, metavar="T1,T2,T3")
     p.add_argument("--margin", type=float, default=0.005, metavar="M")
+    _add_servo_limit(p)
     p.add_argument("--start", type=_positive, default=0.01, metavar="M",
                    help="first height tried (default 0.01 m); it doubles, then bisects")
     p.add_argument("--tolerance", type=_positive, default=0.002, metavar="M",

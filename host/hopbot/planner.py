@@ -62,10 +62,13 @@ class PlanOptions:
     obstacle_distance: float | None = None
     seed: tuple[float, ...] | None = None   # optimizer start (a previous solution)
     warm_start: bool = True        # start from the stored nominal cycle if it fits
+    servo_limit: str = "box"       # or "line": also the DC motor's torque-speed line
 
     def __post_init__(self) -> None:
         if self.method not in ("optimal", "paper"):
             raise ValueError(f"method must be 'optimal' or 'paper', got {self.method!r}")
+        if self.servo_limit not in ("box", "line"):
+            raise ValueError(f"servo limit must be 'box' or 'line', got {self.servo_limit!r}")
         if self.margin < 0:
             raise ValueError(f"clearance margin must be >= 0, got {self.margin}")
         if self.stance_segments < 1 or self.launch_segments < 1:
@@ -186,18 +189,26 @@ def _centred_obstacle(robot: Robot, height: float, length: float, landing_x: flo
 
 
 def evaluate_checks(robot: Robot, obstacle: chk.Obstacle, flight: Flight, stance: Stance,
-                    launch: Stance, margin: float) -> tuple[chk.Check, ...]:
-    """All limits of a plan: stance, launch and flight servo use, contact, clearance."""
+                    launch: Stance, margin: float,
+                    line: bool = False) -> tuple[chk.Check, ...]:
+    """All limits of a plan: stance, launch and flight servo use, contact, clearance;
+    with ``line`` also each servo's torque-speed line (checks.line_checks)."""
     out: list[chk.Check] = []
     t_s = stance.t
     t_f = stance.duration + flight.t
     for name, ph, t in (("", stance, t_s), ("launch_", launch, launch.t)):
         for c in chk.servo_checks(robot, t, ph.servo, ph.servo_dot, ph.torque):
             out.append(replace(c, name=f"{name}stance_{c.name}"))
+        if line:
+            for c in chk.line_checks(robot, t, ph.servo_dot, ph.torque):
+                out.append(replace(c, name=f"{name}stance_{c.name}"))
         out.extend(chk.contact_checks(robot, t[:-1], ph.grf[:-1], ph.torque[:-1, 0],
                                       prefix=f"{name}stance_"))
     for c in chk.servo_checks(robot, t_f, flight.servo, flight.servo_dot, flight.torque):
         out.append(replace(c, name=f"flight_{c.name}"))
+    if line:
+        for c in chk.line_checks(robot, t_f, flight.servo_dot, flight.torque):
+            out.append(replace(c, name=f"flight_{c.name}"))
     out.extend(chk.clearance_checks(robot, t_f, flight.theta, flight.foot, flight.foot_angle,
                                     obstacle, margin))
     out.extend(chk.footing_checks(robot, obstacle, flight.landing_x, margin))
@@ -257,7 +268,8 @@ def _plan_paper(robot, height, length, opts, takeoff, t_f) -> Plan:
     t_l, launch_rule = _stance_time(robot, _rest_state(stand), end)
     launch = plan_stance(robot, _rest_state(stand), end, t_l)
     obstacle = _centred_obstacle(robot, height, length, flight.landing_x, opts)
-    checks = evaluate_checks(robot, obstacle, flight, stance, launch, opts.margin)
+    checks = evaluate_checks(robot, obstacle, flight, stance, launch, opts.margin,
+                             opts.servo_limit == "line")
     choices = {"flight_time": t_f, "apex_time": float(t_star),
                "correction_K": [float(v * t_star ** 3 * (t_f - t_star) ** 3) for v in c],
                "correction_converged": bool(sol.success),
@@ -289,6 +301,7 @@ _CONTACT_MARGIN = 0.02                         # of the weight, for N and fricti
 _COP_MARGIN = 0.005                            # m inside each end of the sole
 _RANGE_MARGIN = 0.01                           # rad inside each joint range
 _CLEAR_MARGIN = 0.0015                         # m beyond the clearance margin
+_LINE_POWER = 0.05                             # W: width of the motoring switch
 _SEED = {"flight_time": 0.167, "cog_vx": 0.10, "takeoff": (1.09, 2.08, 1.46),
          "touchdown_shift": (0.35, -0.40, -0.50), "k2": 1.0, "stance_time": 0.67}
 # A solved cycle of the default robot and obstacle (3 stance segments), the
@@ -343,11 +356,19 @@ class _Vector:
 
 
 def _servo_rows(robot: Robot, s: float, servo: np.ndarray, servo_dot: np.ndarray,
-                torque: np.ndarray) -> list[np.ndarray]:
-    return [s - np.abs(servo_dot).ravel() / robot.max_speed,
+                torque: np.ndarray, line: bool = False) -> list[np.ndarray]:
+    rows = [s - np.abs(servo_dot).ravel() / robot.max_speed,
             s - np.abs(torque).ravel() / robot.stall_torque,
             (servo - robot.range_min - _RANGE_MARGIN).ravel(),
             (robot.range_max - _RANGE_MARGIN - servo).ravel()]
+    if line:
+        # The torque-speed line while the servo delivers power; a tanh of the
+        # power in place of its sign keeps the rows smooth for SLSQP.
+        power = -torque * servo_dot
+        on = 0.5 * (1.0 + np.tanh(power / _LINE_POWER))
+        use = np.abs(torque) / robot.stall_torque + np.abs(servo_dot) / robot.max_speed
+        rows.append(s - (on * use).ravel())
+    return rows
 
 
 def _contact_rows(robot: Robot, st: Stance) -> list[np.ndarray]:
@@ -474,8 +495,9 @@ class _Cycle:
             return np.full(self.n_rows, -10.0)
         s, (flight, stance), r = z[0], built, self.robot
         obstacle = self.obstacle(flight)
-        parts = _servo_rows(r, s, flight.servo, flight.servo_dot, flight.torque)
-        parts += _servo_rows(r, s, stance.servo, stance.servo_dot, stance.torque)
+        line = self.opts.servo_limit == "line"
+        parts = _servo_rows(r, s, flight.servo, flight.servo_dot, flight.torque, line)
+        parts += _servo_rows(r, s, stance.servo, stance.servo_dot, stance.torque, line)
         parts += _contact_rows(r, stance)
         segs = chk.body_segments(r, flight.theta, flight.foot, flight.foot_angle)
         clear = [chk.segment_clearance(a, b, obstacle).min() for a, b in segs.values()]
@@ -543,6 +565,7 @@ class _Launch:
 
     def __init__(self, robot: Robot, end, opts: PlanOptions, nodes: int):
         self.robot, self.end, self.seg, self.nodes = robot, end, opts.launch_segments, nodes
+        self.opts = opts
         self.v = _Vector({"stand": 3, "launch_time": 1, "knots": 9 * (self.seg - 1),
                           "shape": 3 * self.seg})
         self._cache: dict[bytes, Any] = {}
@@ -574,7 +597,8 @@ class _Launch:
             return np.full(self.n_rows, -10.0)
         r = self.robot
         stand_x = kin.cog(r, self.v.get(z[1:], "stand"))[0]
-        parts = _servo_rows(r, z[0], st.servo, st.servo_dot, st.torque) + _contact_rows(r, st)
+        parts = _servo_rows(r, z[0], st.servo, st.servo_dot, st.torque,
+                            self.opts.servo_limit == "line") + _contact_rows(r, st)
         # Standing still: the COG over the sole, with the margin of the contact rows.
         parts.append(np.array([r.toe - stand_x, stand_x + r.heel]) / 0.01 - 0.5)
         return np.concatenate(parts)
@@ -628,7 +652,7 @@ def _solve_cycle(robot, height, length, opts):
         flight = plan_flight(robot, cycle.spec(x), body_rate=rough[0].body_rate_takeoff)
         stance = cycle.stance(x, flight, SAMPLE_STEP)
         checks = evaluate_checks(robot, cycle.obstacle(flight), flight, stance, stance,
-                                 opts.margin)
+                                 opts.margin, opts.servo_limit == "line")
         failed = sum(not c.ok for c in checks)
         if best is None or (failed, res.x[0]) < best[0]:
             best = ((failed, res.x[0]), (cycle, x, res, flight, stance))
@@ -658,6 +682,9 @@ def _solve_launch(robot, flight: Flight, opts):
         t = launch.t
         ok = all(c.ok for c in chk.servo_checks(robot, t, launch.servo, launch.servo_dot,
                                                 launch.torque))
+        if opts.servo_limit == "line":
+            ok = ok and all(c.ok for c in chk.line_checks(robot, t, launch.servo_dot,
+                                                          launch.torque))
         ok = ok and all(c.ok for c in chk.contact_checks(robot, t[:-1], launch.grf[:-1],
                                                          launch.torque[:-1, 0]))
         if ok or not _met(res, problem.rows):
@@ -671,7 +698,8 @@ def _plan_optimal(robot, height, length, opts) -> Plan:
     stand = launch_problem.v.get(y, "stand")
 
     obstacle = cycle.obstacle(flight)
-    checks = evaluate_checks(robot, obstacle, flight, stance, launch, opts.margin)
+    checks = evaluate_checks(robot, obstacle, flight, stance, launch, opts.margin,
+                             opts.servo_limit == "line")
     post = Posture(theta=tuple(float(v) for v in flight.spec.takeoff),
                    inertia_matching=float(inertia_matching(
                        robot, np.asarray(flight.spec.takeoff),
