@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hopbot import planner
+from hopbot import optimal
 from hopbot.checks import line_checks, motor_line_use
 from hopbot.planner import PlanOptions, evaluate_checks
 
@@ -48,8 +48,8 @@ def test_optimizer_rows_follow_the_line_only_while_motoring(robot):
     servo = np.full((2, 3), 1.0)
     servo_dot = np.array([[4.36, 4.36, 4.36], [4.36, 4.36, 4.36]])
     torque = -np.array([[2.06, 2.06, 2.06], [-2.06, -2.06, -2.06]])   # motoring, braking
-    box = planner._servo_rows(robot, 1.0, servo, servo_dot, torque)
-    rows = planner._servo_rows(robot, 1.0, servo, servo_dot, torque, line=True)
+    box = optimal._servo_rows(robot, 1.0, servo, servo_dot, torque)
+    rows = optimal._servo_rows(robot, 1.0, servo, servo_dot, torque, line=True)
     assert len(rows) == len(box) + 1
     np.testing.assert_allclose(rows[-1].reshape(2, 3), [[0.0] * 3, [1.0] * 3], atol=1e-9)
 

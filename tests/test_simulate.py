@@ -13,9 +13,7 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 from hopbot import dynamics as dyn
-from hopbot import planfile
 from hopbot.cli import EXIT_INPUT, EXIT_OK, EXIT_VIOLATIONS, main
-from hopbot.planner import PlanOptions, plan_hop
 from hopbot.simulate import simulate_plan
 
 # The plan integrates theta3 with cumulative Simpson at 0.5 ms and iterates eq 24
