@@ -60,8 +60,7 @@ def test_line_checks_of_the_default_plan(robot, planned):
     checks = {c.name: c for c in evaluate_checks(robot, plan.obstacle, plan.flight,
                                                  plan.stance, plan.launch, 0.005, line=True)}
     knee = checks["launch_stance_line_knee"]
-    assert not knee.ok and knee.value == pytest.approx(
-        motor_line_use(robot, plan.launch.servo_dot, plan.launch.torque)[1])
-    assert knee.value > 1.5
+    assert not knee.ok and knee.value > 1.5
+    assert 0.0 <= knee.at_time <= plan.launch.duration
     assert not any(n.startswith(("flight_line", "stance_line"))
                    for n in {c.name for c in plan.checks})

@@ -11,6 +11,7 @@ import pytest
 
 from hopbot import replay as rp
 from hopbot.cli import main
+from hopbot.simulate import SimulationInputError, phase_commands
 
 
 @pytest.fixture(scope="module")
@@ -18,29 +19,34 @@ def replayed(plan_dicts):
     return rp.replay(plan_dicts["optimal"], rp.ReplayOptions(hops=1))
 
 
+def _row(*c):
+    return [list(c) + [0.0] * (7 - len(c))] * 3
+
+
 def test_phase_command_is_the_polynomial_and_holds_after_its_end():
     # Two segments of one phase, in local time: 1 + 2t + 3t^2, then 4 - t.
-    phase = rp._phases({"phases": [
-        {"name": "launch", "duration": 0.5, "servo_coeffs": [[1, 2, 3]] * 3},
-        {"name": "launch", "duration": 0.25, "servo_coeffs": [[4, -1]] * 3},
-        {"name": "flight", "duration": 0.1, "servo_coeffs": [[0]] * 3},
-        {"name": "stance", "duration": 0.1, "servo_coeffs": [[0]] * 3}]})["launch"]
+    phase = phase_commands({"phases": [
+        {"name": "launch", "duration": 0.5, "servo_coeffs": _row(1, 2, 3)},
+        {"name": "launch", "duration": 0.25, "servo_coeffs": _row(4, -1)},
+        {"name": "flight", "duration": 0.1, "servo_coeffs": _row(0)},
+        {"name": "stance", "duration": 0.1, "servo_coeffs": _row(0)}]})["launch"]
     assert phase.duration == pytest.approx(0.75)
-    angle, rate = phase.command(0.2)
+    angle, rate = rp.command(phase, 0.2)
     np.testing.assert_allclose(angle, 1 + 0.4 + 0.12)
     np.testing.assert_allclose(rate, 2 + 1.2)
-    angle, rate = phase.command(0.6)
+    angle, rate = rp.command(phase, 0.6)
     np.testing.assert_allclose(angle, 4 - 0.1)
     np.testing.assert_allclose(rate, -1.0)
-    angle, rate = phase.command(2.0)
+    angle, rate = rp.command(phase, 2.0)
     np.testing.assert_allclose(angle, 4 - 0.25)
     np.testing.assert_allclose(rate, 0.0)
 
 
-def test_a_plan_without_phases_is_refused():
-    with pytest.raises(rp.ReplayError, match="no flight, stance phase"):
-        rp._phases({"phases": [{"name": "launch", "duration": 0.1,
-                                "servo_coeffs": [[0]] * 3}]})
+def test_a_plan_without_a_stance_is_refused(plan_dicts):
+    plan = dict(plan_dicts["optimal"])
+    plan["phases"] = [p for p in plan["phases"] if p["name"] != "stance"]
+    with pytest.raises(SimulationInputError, match="plan has no 'stance' phase"):
+        rp.replay(plan)
 
 
 def test_first_hop_agrees_with_the_plan(replayed):

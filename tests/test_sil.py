@@ -212,15 +212,16 @@ def test_loop_runs_faster_than_real_time_and_launches(default_loop, plan_dicts):
     assert abs(first.errors()["liftoff_time"]) < 0.1
 
 
-@pytest.mark.xfail(strict=True, reason="finding (docs/closed-loop.md): the open-loop default "
-                   "plan, at 97 % servo use, does not survive the S777 servo model in the loop")
+@pytest.mark.xfail(strict=True, reason="issue 5 blocked (docs/closed-loop.md 1, 3c): the knee "
+                   "stalls in the push-off and every landing's attitude error makes the "
+                   "position-held ankle throw the robot off its toe")
 def test_default_plan_clears_three_hops_in_the_loop(default_loop):
     assert default_loop.consecutive_ok() >= HOPS, sil.summary(default_loop)
 
 
-@pytest.mark.xfail(strict=True, reason="finding (docs/closed-loop.md): the torque feedforward "
-                   "fixes the first flight's timing and apex but its sole still grazes the "
-                   "obstacle and the next stance bounces")
+@pytest.mark.xfail(strict=True, reason="issue 5 blocked (docs/closed-loop.md 2, 3c): the "
+                   "feedforward fixes the first flight's timing and apex, but its sole grazes "
+                   "the obstacle and the landing rebounds as under ideal servos")
 def test_compensated_plan_clears_three_hops_in_the_loop(compensated_loop):
     assert compensated_loop.consecutive_ok() >= HOPS, sil.summary(compensated_loop)
 

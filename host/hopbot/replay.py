@@ -35,14 +35,10 @@ from . import kinematics as kin
 from . import mjmodel as mm
 from . import table_layout as L
 from .model import robot_from_dict
+from .pack import KINDS
 from .sil import (FALLEN_HIP, MIN_FLIGHT, SAMPLE_EVERY, SilResult, SilSeries, hops_of,
                   planned_figures, standing_model)
-
-KINDS = {"launch": L.KIND_LAUNCH, "flight": L.KIND_FLIGHT, "stance": L.KIND_STANCE}
-
-
-class ReplayError(ValueError):
-    """The plan has no phases to replay."""
+from .simulate import phase_commands
 
 
 @dataclass(frozen=True)
@@ -60,53 +56,16 @@ class ReplayOptions:
             raise ValueError(f"ankle must be 'position' or 'torque', got {self.ankle!r}")
 
 
-@dataclass(frozen=True)
-class _Phase:
-    """One phase of the plan: consecutive segments in local time."""
-
-    name: str
-    starts: np.ndarray          # (S,) segment start times
-    durations: np.ndarray       # (S,)
-    coeffs: np.ndarray          # (S, 3, 7)
-
-    @property
-    def duration(self) -> float:
-        return float(self.starts[-1] + self.durations[-1])
-
-    def command(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Servo angles and rates at local time t, held after the last segment."""
-        i = int(np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0,
-                        len(self.starts) - 1))
-        x = float(np.clip(t - self.starts[i], 0.0, self.durations[i]))
-        c = self.coeffs[i]
-        n = c.shape[1]
-        angle = c @ x ** np.arange(n)
-        rate = c[:, 1:] @ (np.arange(1, n) * x ** np.arange(n - 1))
-        if t >= self.duration:
-            rate = np.zeros(3)
-        return angle, rate
+def command(phase, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """Servo angles and rates of a phase (simulate.phase_commands) at local time
+    t; after its end the last angles are held at rest, as the firmware does."""
+    if t >= phase.duration:
+        return phase.states(phase.duration)[0], np.zeros(3)
+    angle, rate, _ = phase.states(t)
+    return angle, rate
 
 
-def _phases(plan: dict[str, Any]) -> dict[str, _Phase]:
-    groups: dict[str, list[dict[str, Any]]] = {}
-    for ph in plan.get("phases", []):
-        groups.setdefault(ph["name"], []).append(ph)
-    missing = {"launch", "flight", "stance"} - set(groups)
-    if missing:
-        raise ReplayError(f"the plan has no {', '.join(sorted(missing))} phase: replan it "
-                          f"with `hopbot plan -o`")
-    out = {}
-    for name, entries in groups.items():
-        d = np.array([float(e["duration"]) for e in entries])
-        c = np.zeros((len(entries), 3, 7))
-        for k, e in enumerate(entries):
-            rows = np.asarray(e["servo_coeffs"], float)
-            c[k, :, :rows.shape[1]] = rows
-        out[name] = _Phase(name, np.concatenate([[0.0], np.cumsum(d)[:-1]]), d, c)
-    return out
-
-
-def _ankle_torque(plan: dict[str, Any], robot, phases: dict[str, _Phase],
+def _ankle_torque(plan: dict[str, Any], robot, phases: dict[str, Any],
                   dt: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The planned ankle servo torque of launch and stance on a dt grid (servocomp)."""
     from .servocomp import Reference
@@ -127,7 +86,7 @@ def replay(plan: dict[str, Any], options: ReplayOptions = ReplayOptions()) -> Si
     ob = plan["obstacle"]
     obstacle = chk.Obstacle(float(ob["height"]), float(ob["length"]), float(ob["near_edge_x"]))
     planned = planned_figures(robot, plan, obstacle)
-    phases = _phases(plan)
+    phases = phase_commands(plan)
     model, data, stand = standing_model(robot, plan, options.model)
     dt = model.opt.timestep
     kp, kd = np.asarray(options.kp, float), np.asarray(options.kd, float)
@@ -155,7 +114,7 @@ def replay(plan: dict[str, Any], options: ReplayOptions = ReplayOptions()) -> Si
         if name in ("idle", "done"):
             angle, rate = hold, np.zeros(3)
         else:
-            angle, rate = phases[name].command(local)
+            angle, rate = command(phases[name], local)
         tau = kp * (angle - data.qpos[qi]) + kd * (rate - data.qvel[qi])
         if name in ankle_tau and data.ncon > 0:
             grid, values = ankle_tau[name]

@@ -289,7 +289,7 @@ def _get(data: dict[str, Any], *keys: str) -> Any:
     return value
 
 
-def _phases(plan: dict[str, Any]) -> dict[str, _Poly]:
+def phase_commands(plan: dict[str, Any]) -> dict[str, _Poly]:
     """The launch, flight and stance commands.
 
     A phase is one (3, 7) servo sextic or consecutive ones, (k, 3, 7) with
@@ -554,7 +554,7 @@ def simulate_plan(plan: dict[str, Any], hops: int = 3, start: str = "cycle") -> 
     obstacle = chk.Obstacle(float(_get(plan, "obstacle", "height")),
                             float(_get(plan, "obstacle", "length")),
                             float(_get(plan, "obstacle", "near_edge_x")))
-    phases = _phases(plan)
+    phases = phase_commands(plan)
     cycle, launch_time = _planned(robot, plan, obstacle)
     t, foot_x = 0.0, 0.0
     done: list[Hop] = []
