@@ -4,12 +4,17 @@ PY      := .venv/bin/python
 HOPBOT  := .venv/bin/hopbot
 STAMP   := .venv/.installed
 
-.PHONY: demo test venv clean firmware-deps firmware default-table bench bench-link fuzz
+.PHONY: demo test test-all lock venv clean firmware-deps firmware default-table bench bench-link fuzz
 
-$(STAMP): host/pyproject.toml
+LOCK    := host/requirements.lock
+
+# The lock pins every package to the versions the suite passed with; the
+# project itself goes in editable, without resolving its ranges again.
+$(STAMP): host/pyproject.toml $(LOCK)
 	python3 -m venv .venv
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e 'host[test]'
+	$(PY) -m pip install --quiet -r $(LOCK)
+	$(PY) -m pip install --quiet --no-deps -e host
 	touch $(STAMP)
 
 venv: $(STAMP)
@@ -68,6 +73,11 @@ bench-link: $(STAMP) firmware-deps
 # `make test` runs it for 60 s (tests/test_fuzz.py).
 fuzz: firmware-deps
 	$(MAKE) -C firmware fuzz FUZZ_SECONDS=$(or $(FUZZ_SECONDS),600)
+
+# After a green `make test` on newer versions: write them into the lock.
+lock: $(STAMP)
+	{ sed -n '1,3p' $(LOCK); $(PY) -m pip freeze --exclude-editable; } > $(LOCK).new
+	mv $(LOCK).new $(LOCK)
 
 clean:
 	rm -rf out .venv
