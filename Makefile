@@ -29,7 +29,11 @@ demo: $(STAMP)
 	$(HOPBOT) report out/plan.json -o out/figures
 	$(HOPBOT) report out/plan-paper.json -o out/figures-paper
 
+# `make test` stays within minutes on 2 cores; long searches are marked slow.
 test: $(STAMP) firmware-deps
+	$(PY) -m pytest -q -m "not slow" tests
+
+test-all: $(STAMP) firmware-deps
 	$(PY) -m pytest -q tests
 
 # The firmware tests need the AVR toolchain and libsimavr; a fresh CI

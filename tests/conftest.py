@@ -7,6 +7,12 @@ from hopbot.model import load_robot
 from hopbot.planner import PlanOptions, plan_hop
 
 
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "slow: minutes-long searches and sweeps; `make test` skips them, "
+        "`make test-all` runs them")
+
+
 @pytest.fixture(scope="session")
 def robot():
     return load_robot()

@@ -20,6 +20,7 @@ def test_default_plan_passes_every_check(planned):
     assert plan.checks and not plan.failed, [c.describe() for c in plan.failed]
 
 
+@pytest.mark.slow
 def test_cold_start_finds_a_plan_too(robot):
     """Without the stored nominal cycle the optimizer still finds a hop."""
     plan = plan_hop(robot, 0.01, 0.01, PlanOptions(warm_start=False))
@@ -89,6 +90,7 @@ def test_simulation_clears_the_obstacle(plan_dicts):
         assert np.abs(hop.impact.rate_jump).max() < 1e-5
 
 
+@pytest.mark.slow
 def test_too_high_an_obstacle_names_the_binding_limit(robot, capsys):
     code = cli.main(["plan", "--obstacle-height", "0.2"])
     err = capsys.readouterr().err
@@ -96,6 +98,7 @@ def test_too_high_an_obstacle_names_the_binding_limit(robot, capsys):
     assert "within the limits" in err and "against its limit" in err and "at t =" in err
 
 
+@pytest.mark.slow
 def test_limit_search_brackets_a_feasible_height(robot):
     found = highest_obstacle(robot, 0.01, PlanOptions(), start=0.01, tolerance=0.01)
     assert found.height is not None and found.plan is not None
