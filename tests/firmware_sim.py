@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hopbot import firmware_model as fm
-from hopbot import table_layout as L
-from hopbot.elf import symbol_address
-from hopbot.table import Table
+from hopbot.table import expect as fm
+from hopbot.table import layout as L
+from hopbot.table.elf import symbol_address
+from hopbot.table.codec import Table
 
 REPO = Path(__file__).resolve().parents[1]
 FIRMWARE = REPO / "firmware"

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from hopbot import optimal
-from hopbot.checks import line_checks, motor_line_use
+from hopbot.planner import optimal
+from hopbot.planner.checks import line_checks, motor_line_use
 from hopbot.planner import PlanOptions, evaluate_checks
 
 

@@ -22,8 +22,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.integrate import solve_ivp
 
-from hopbot import dynamics as dyn
-from hopbot import kinematics as kin
+from hopbot.model import dynamics as dyn
+from hopbot.model import kinematics as kin
 from hopbot.model import load_robot, robot_from_dict
 
 ROBOT = load_robot()

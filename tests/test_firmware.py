@@ -1,6 +1,6 @@
 """The AVR firmware in simavr emits, frame by frame, exactly the pulses of the model.
 
-The firmware (C, firmware/) and hopbot.firmware_model (Python) are two
+The firmware (C, firmware/) and hopbot.table.expect (Python) are two
 implementations of shared/trajectory_format/README.md; the harness records
 what the hardware would latch into OCR1A/B/C each frame.
 """
@@ -14,10 +14,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import firmware_sim as fs
-from hopbot import firmware_model as fm
-from hopbot import table_layout as L
-from hopbot.pack import PackOptions, pack_plan
-from hopbot.table import decode, encode
+from hopbot.table import expect as fm
+from hopbot.table import layout as L
+from hopbot.table.pack import PackOptions, pack_plan
+from hopbot.table.codec import decode, encode
 from plan_strategies import frame_rates, plans
 
 HOPS = 6          # five full stance + flight cycles after the launch

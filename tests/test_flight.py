@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from hopbot import dynamics as dyn
-from hopbot.flight import FlightSpec, plan_flight
+from hopbot.model import dynamics as dyn
+from hopbot.planner.flight import FlightSpec, plan_flight
 
 SPEC = FlightSpec(duration=0.15, takeoff=(1.28, 1.82, 1.47), touchdown=(1.35, 2.15, 1.40),
                   k=(0.3, 0.5, 0.0, 0.2), shape=(0.1e6, -0.2e6, 0.3e6))
@@ -39,7 +39,7 @@ def test_boundary_conditions(robot, flight):
 
 def test_velocity_is_along_jumping_angle(robot, flight):
     """The take-off COG velocity points along FG (eq 17)."""
-    from hopbot import kinematics as kin
+    from hopbot.model import kinematics as kin
     fg = kin.cog(robot, np.array(SPEC.takeoff))
     v = flight.cog_vel_takeoff
     assert abs(fg[0] * v[1] - fg[1] * v[0]) < 1e-12

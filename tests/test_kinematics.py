@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from hopbot import kinematics as kin
+from hopbot.model import kinematics as kin
 from hopbot.model import load_robot, robot_from_dict
 
 ROBOT = load_robot()

@@ -17,8 +17,8 @@ import pytest
 
 import link_host as lh
 from hopbot import link
-from hopbot import table_layout as L
-from hopbot.table import decode, encode
+from hopbot.table import layout as L
+from hopbot.table.codec import decode, encode
 
 CORRUPT_SESSIONS = 1200
 POWER_CUTS = 1000
@@ -396,7 +396,7 @@ def test_handshake_refuses_other_firmware(proto, fmt_hash, ok):
 
 
 def test_format_hash_follows_the_layout_not_its_comments():
-    from hopbot import layoutgen
+    from hopbot.table import layoutgen
 
     text = layoutgen.SOURCE.read_text()
     base = layoutgen.format_hash(layoutgen.parse(text))

@@ -23,7 +23,7 @@ import pytest
 import firmware_sim as fs
 import link_host as lh
 from hopbot import link
-from hopbot.table import decode, encode
+from hopbot.table.codec import decode, encode
 from test_link_host import _mutate, upload_stream
 
 SIM_CORRUPT = 40

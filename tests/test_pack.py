@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from hopbot import firmware_model as fm
-from hopbot import layoutgen
-from hopbot import table_layout as L
+from hopbot.table import expect as fm
+from hopbot.table import layoutgen
+from hopbot.table import layout as L
 from hopbot.cli import EXIT_INPUT, EXIT_OK, main
 from hopbot.model import JOINTS
-from hopbot.pack import PackError, PackOptions, pack_plan
-from hopbot.table import TableError, crc16, decode, encode
+from hopbot.table.pack import PackError, PackOptions, pack_plan
+from hopbot.table.codec import TableError, crc16, decode, encode
 from plan_strategies import frame_rates, plans
 
 REPO = layoutgen.REPO
@@ -38,7 +38,7 @@ def test_crc_check_value():
 
 
 def test_generated_layout_files_are_current():
-    """firmware/table_layout.h and host/hopbot/table_layout.py match layout.toml."""
+    """firmware/table_layout.h and host/hopbot/table/layout.py match layout.toml."""
     assert layoutgen.main(["--check"]) == 0
 
 

@@ -8,11 +8,13 @@ own checks.
 import numpy as np
 import pytest
 
-from hopbot import cli, dynamics as dyn, kinematics as kin
-from hopbot.limits import highest_obstacle
+from hopbot import cli
+
+from hopbot.model import dynamics as dyn, kinematics as kin
+from hopbot.planner.limits import highest_obstacle
 from hopbot.planner import PlanOptions, plan_hop
 from hopbot.poly import evaluate
-from hopbot.simulate import simulate_plan
+from hopbot.sim.simulate import simulate_plan
 
 
 def test_default_plan_passes_every_check(planned):

@@ -9,9 +9,9 @@ import json
 import numpy as np
 import pytest
 
-from hopbot import replay as rp
+from hopbot.sim import replay as rp
 from hopbot.cli import main
-from hopbot.simulate import SimulationInputError, phase_commands
+from hopbot.sim.simulate import SimulationInputError, phase_commands
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,9 @@ import pytest
 from matplotlib.image import imread
 from scipy.integrate import trapezoid
 
-from hopbot import kinematics as kin
-from hopbot import poly, posture, report
+from hopbot.model import kinematics as kin
+from hopbot import poly, report
+from hopbot.planner import posture
 from hopbot.cli import EXIT_INPUT, EXIT_OK, main
 from hopbot.planfile import plan_to_dict
 from hopbot.planner import PlanOptions, plan_hop

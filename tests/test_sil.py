@@ -9,18 +9,18 @@ import math
 import numpy as np
 import pytest
 
-from hopbot import dynamics as dyn
-from hopbot import firmware_model as fm
-from hopbot import mjmodel as mm
-from hopbot import sil
-from hopbot import table_layout as L
+from hopbot.model import dynamics as dyn
+from hopbot.table import expect as fm
+from hopbot.sim import mjmodel as mm
+from hopbot.sim import sil
+from hopbot.table import layout as L
 from hopbot.cli import main
 from hopbot.model import load_robot
-from hopbot.pack import PackOptions, pack_plan
-from hopbot.robustness import Spread, monte_carlo
-from hopbot.servo import ServoBank, ServoParams, pulse_to_angle
-from hopbot.servocomp import compensate, tune_first_hop
-from hopbot.table import encode
+from hopbot.table.pack import PackOptions, pack_plan
+from hopbot.sim.robustness import Spread, monte_carlo
+from hopbot.model.servo import ServoBank, ServoParams, pulse_to_angle
+from hopbot.sim.servocomp import compensate, tune_first_hop
+from hopbot.table.codec import encode
 
 import firmware_sim as fs
 

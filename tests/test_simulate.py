@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from hopbot import dynamics as dyn
+from hopbot.model import dynamics as dyn
 from hopbot.cli import EXIT_INPUT, EXIT_OK, EXIT_VIOLATIONS, main
-from hopbot.simulate import simulate_plan
+from hopbot.sim.simulate import simulate_plan
 
 # The plan integrates theta3 with cumulative Simpson at 0.5 ms and iterates eq 24
 # to 1e-10 rad; the simulation integrates the projected equations with DOP853 at

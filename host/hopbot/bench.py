@@ -13,10 +13,10 @@ import statistics
 import time
 from typing import Callable
 
-from . import planfile
-from .model import load_robot
-from .planner import PlanOptions, plan_hop
-from .simulate import simulate_plan
+from hopbot import planfile
+from hopbot.model.robot import load_robot
+from hopbot.planner.planner import PlanOptions, plan_hop
+from hopbot.sim.simulate import simulate_plan
 
 
 def _times(fn: Callable[[], object], repeat: int) -> list[float]:

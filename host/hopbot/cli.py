@@ -8,12 +8,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from .checks import motor_line_use
-from .model import JOINTS, RobotConfigError, load_robot
-from . import simulate
-from .planfile import PlanFileError, read_plan, write_plan
-from .planner import PAPER_TOUCHDOWN, Plan, PlanError, PlanOptions, plan_hop
-from .posture import Interpretation
+from hopbot.planner.checks import motor_line_use
+from hopbot.model.robot import JOINTS, RobotConfigError, load_robot
+from hopbot.sim import simulate
+from hopbot.planfile import PlanFileError, read_plan, write_plan
+from hopbot.planner.planner import PAPER_TOUCHDOWN, Plan, PlanError, PlanOptions, plan_hop
+from hopbot.planner.posture import Interpretation
 
 EXIT_OK = 0
 EXIT_VIOLATIONS = 1      # a plan was written but some limit is broken
@@ -149,8 +149,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     """Write the paper's figures of a plan JSON into a directory (report.py)."""
     # Imported here so that `hopbot plan` does not pay for loading matplotlib.
-    from .planfile import read_plan
-    from .report import write_report
+    from hopbot.planfile import read_plan
+    from hopbot.report import write_report
 
     data = read_plan(args.plan)
     try:
@@ -175,8 +175,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 def _cmd_pack(args: argparse.Namespace) -> int:
     """Pack a plan JSON into a firmware trajectory table (pack.py)."""
-    from .pack import PackOptions, c_header, pack_plan
-    from .table import encode
+    from hopbot.table.pack import PackOptions, c_header, pack_plan
+    from hopbot.table.codec import encode
 
     options = PackOptions(frame_rate=args.frame_rate, idle=args.idle, hops=args.hops,
                           debounce=args.debounce_ms / 1000.0, blank=args.blank)
@@ -191,7 +191,7 @@ def _cmd_pack(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise PlanFileError(f"cannot write {exc.filename}: {exc.strerror}") from exc
     print(report.describe())
-    from .link import UPLOAD_CAPACITY
+    from hopbot.link.client import UPLOAD_CAPACITY
     if len(data) > UPLOAD_CAPACITY:
         print(f"hopbot: warning: {len(data)} bytes exceed the {UPLOAD_CAPACITY} bytes "
               "`hopbot upload` can send; it fits the built-in flash table (--c-header)",
@@ -203,8 +203,8 @@ def _cmd_pack(args: argparse.Namespace) -> int:
 
 def _cmd_expect(args: argparse.Namespace) -> int:
     """Pulses the firmware emits for a table and a contact timeline (firmware_model.py)."""
-    from . import firmware_model as fm
-    from .table import decode
+    from hopbot.table import expect as fm
+    from hopbot.table.codec import decode
 
     try:
         with open(args.table, "rb") as f:
@@ -239,7 +239,7 @@ def _nonnegative_int(text: str) -> int:
 
 def _cmd_limits(args: argparse.Namespace) -> int:
     """Search the highest obstacle the robot clears within its limits (limits.py)."""
-    from .limits import highest_obstacle
+    from hopbot.planner.limits import highest_obstacle
 
     robot = load_robot(args.robot)
     opts = PlanOptions(method="optimal", touchdown=args.touchdown, margin=args.margin,
@@ -267,7 +267,7 @@ def _sil_plan(args: argparse.Namespace, fw=None) -> dict:
     """The plan JSON, servo-compensated with --compensate or --tune (servocomp.py)."""
     data = read_plan(args.plan)
     if args.tune:
-        from .servocomp import compensate, tune_first_hop
+        from hopbot.sim.servocomp import compensate, tune_first_hop
         tuning = tune_first_hop(data, fw, evaluations=args.tune,
                                 params=_sil_options(args, data).servo)
         print(f"tuned the launch and flight compensation in the loop: cost "
@@ -275,16 +275,16 @@ def _sil_plan(args: argparse.Namespace, fw=None) -> dict:
               f"{tuning.compensation}")
         return compensate(data, comp=tuning.compensation)
     if args.compensate:
-        from .servocomp import Compensation, compensate
+        from hopbot.sim.servocomp import Compensation, compensate
         data = compensate(data, comp=Compensation(lead=args.lead_ms / 1000.0))
     return data
 
 
 def _sil_options(args: argparse.Namespace, data: dict):
     """SilOptions of the command line: hops, and the servo model's motor line."""
-    from .model import robot_from_dict
-    from .servo import ServoParams
-    from .sil import SilOptions
+    from hopbot.model.robot import robot_from_dict
+    from hopbot.model.servo import ServoParams
+    from hopbot.sim.sil import SilOptions
 
     servo = ServoParams.of(robot_from_dict(data["robot"]))
     return SilOptions(hops=args.hops, servo=replace(servo, motor_line=args.motor_line))
@@ -292,14 +292,14 @@ def _sil_options(args: argparse.Namespace, data: dict):
 
 def _cmd_sil(args: argparse.Namespace) -> int:
     """Firmware in simavr in lockstep with MuJoCo (sil.py); exit 0 if N hops clear and land."""
-    from . import sil
+    from hopbot.sim import sil
 
     fw = sil.build_firmware(args.build_dir, args.firmware)
     data = _sil_plan(args, fw)
     result = sil.run_sil(data, fw, _sil_options(args, data))
     print(sil.summary(result))
     if args.output:
-        from .sil_report import write_outputs
+        from hopbot.sim.figures import write_outputs
         # The reference: the plan as planned (not its compensated commands), ideal servos.
         ideal = simulate.simulate_plan(read_plan(args.plan), hops=args.hops, start="launch")
         files = write_outputs(result, ideal, args.output, gif=not args.no_gif)
@@ -312,14 +312,14 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
-    from . import sil
-    from .replay import ReplayOptions, replay
+    from hopbot.sim import sil
+    from hopbot.sim.replay import ReplayOptions, replay
 
     data = read_plan(args.plan)
     result = replay(data, ReplayOptions(hops=args.hops, ankle=args.ankle))
     print(sil.summary(result))
     if args.output:
-        from .sil_report import plot_joints, plot_paths, write_gif, write_series_csv
+        from hopbot.sim.figures import plot_joints, plot_paths, write_gif, write_series_csv
         out = Path(args.output)
         out.mkdir(parents=True, exist_ok=True)
         (out / "replay.json").write_text(json.dumps(sil.result_to_dict(result), indent=1))
@@ -339,8 +339,8 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
-    from . import sil
-    from .robustness import monte_carlo
+    from hopbot.sim import sil
+    from hopbot.sim.robustness import monte_carlo
 
     fw = sil.build_firmware(args.build_dir, args.firmware)
     data = _sil_plan(args, fw)
@@ -353,7 +353,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     print(f"{res.share * 100:.1f} % of {args.trials * args.hops} hops clear the obstacle and "
           f"land; {res.all_ok_share * 100:.1f} % of trials do all {args.hops}")
     if args.output:
-        from .sil_report import plot_robustness
+        from hopbot.sim.figures import plot_robustness
         out = Path(args.output)
         out.mkdir(parents=True, exist_ok=True)
         (out / "robustness.json").write_text(json.dumps(
@@ -387,7 +387,7 @@ def _add_sil_args(p: argparse.ArgumentParser) -> None:
 def _link_errors(fn):
     """Serial link errors -> a message on stderr and a distinct exit code."""
     def run(args: argparse.Namespace) -> int:
-        from . import link
+        from hopbot import link
 
         codes = ((link.PortError, EXIT_PORT), (link.NoAnswer, EXIT_NO_ANSWER),
                  (link.VersionMismatch, EXIT_VERSION), (link.Refused, EXIT_REFUSED))
@@ -406,7 +406,7 @@ def _link_errors(fn):
 
 def _connect(args: argparse.Namespace):
     """Open the port and check protocol version and table format."""
-    from . import link
+    from hopbot import link
 
     client = link.Client(link.SerialTransport(args.port, args.baud), timeout=args.timeout)
     return client, client.handshake()
@@ -414,9 +414,9 @@ def _connect(args: argparse.Namespace):
 
 def _table_bytes(path: str) -> bytes:
     """A .hbt file as is, or a plan JSON packed with the default options."""
-    from . import table_layout as L
-    from .pack import pack_plan
-    from .table import decode, encode
+    from hopbot.table import layout as L
+    from hopbot.table.pack import pack_plan
+    from hopbot.table.codec import decode, encode
 
     try:
         with open(path, "rb") as f:
@@ -454,7 +454,7 @@ def _cmd_upload(args: argparse.Namespace) -> int:
     client.upload(data, ident.capacity, progress=_progress)
     took = time.perf_counter() - t0
     if client.read_table(len(data)) != data:
-        from .link import LinkError
+        from hopbot.link.client import LinkError
         raise LinkError("read-back differs from the uploaded table")
     st = client.status()
     print(f"table uploaded, verified and active: {len(data)} bytes in {took * 1000:.0f} ms, "

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .planner import Plan
+from hopbot.planner.planner import Plan
 
 FORMAT = "hopbot-plan"
 VERSION = 1

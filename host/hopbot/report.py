@@ -37,12 +37,12 @@ from matplotlib.patches import Rectangle
 from numpy.polynomial import polynomial as P
 from scipy.integrate import trapezoid
 
-from . import dynamics as dyn
-from . import kinematics as kin
-from . import poly
-from . import posture
-from .flight import FlightSpec, plan_flight
-from .model import JOINTS, Robot, robot_from_dict
+from hopbot.model import dynamics as dyn
+from hopbot.model import kinematics as kin
+from hopbot import poly
+from hopbot.planner import posture
+from hopbot.planner.flight import FlightSpec, plan_flight
+from hopbot.model.robot import JOINTS, Robot, robot_from_dict
 
 PlanDict = dict[str, Any]
 

@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import table_layout as L
-from .table import Phase, Table
+from hopbot.table import layout as L
+from hopbot.table.codec import Phase, Table
 
 NEVER = 1 << 62
 INT32 = 1 << 32

@@ -17,11 +17,11 @@ from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from . import kinematics as kin
-from . import table_layout as L
-from .model import JOINTS
-from .sil import SilResult, result_to_dict
-from .simulate import Simulation
+from hopbot.model import kinematics as kin
+from hopbot.table import layout as L
+from hopbot.model.robot import JOINTS
+from hopbot.sim.sil import SilResult, result_to_dict
+from hopbot.sim.simulate import Simulation
 
 
 def _fig(rows: int = 1, cols: int = 1, size: tuple[float, float] = (9, 6)):

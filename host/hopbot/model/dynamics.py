@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import kinematics as kin
-from .model import Robot
+from hopbot.model import kinematics as kin
+from hopbot.model.robot import Robot
 
 B_S = np.array([[-1.0, 1.0, 0.0],
                 [0.0, -1.0, 1.0],

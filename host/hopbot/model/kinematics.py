@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import Robot
+from hopbot.model.robot import Robot
 
 
 def unit(theta: np.ndarray) -> np.ndarray:

@@ -31,17 +31,17 @@ from typing import Any
 
 import numpy as np
 
-from . import checks as chk
-from .elf import symbol_address
-from . import kinematics as kin
-from . import mjmodel as mm
-from . import table_layout as L
-from .model import Robot, robot_from_dict
-from .pack import PackOptions, pack_plan
-from .servo import ServoBank, ServoParams
-from .table import encode
+from hopbot.planner import checks as chk
+from hopbot.table.elf import symbol_address
+from hopbot.model import kinematics as kin
+from hopbot.sim import mjmodel as mm
+from hopbot.table import layout as L
+from hopbot.model.robot import Robot, robot_from_dict
+from hopbot.table.pack import PackOptions, pack_plan
+from hopbot.model.servo import ServoBank, ServoParams
+from hopbot.table.codec import encode
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 FIRMWARE_DIR = REPO / "firmware"
 MIN_FLIGHT = 0.010          # s of lost contact that counts as a flight
 FALLEN_HIP = 0.15           # m: hip below this is a fall

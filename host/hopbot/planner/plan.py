@@ -14,12 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from . import checks as chk
-from . import kinematics as kin
-from .flight import Flight
-from .model import Robot
-from .posture import Interpretation, Posture
-from .stance import Stance
+from hopbot.planner import checks as chk
+from hopbot.model import kinematics as kin
+from hopbot.planner.flight import Flight
+from hopbot.model.robot import Robot
+from hopbot.planner.posture import Interpretation, Posture
+from hopbot.planner.stance import Stance
 
 PAPER_TOUCHDOWN = (1.35, 2.15, 1.40)
 

@@ -23,7 +23,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
-from . import table_layout as L
+from hopbot.table import layout as L
 
 PROTO_VERSION = 1
 SOF = 0x7E

@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .model import Robot, ServoCalibration
+from hopbot.model.robot import Robot, ServoCalibration
 
 
 @dataclass(frozen=True)

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kinematics as kin
-from .model import JOINTS, Robot
+from hopbot.model import kinematics as kin
+from hopbot.model.robot import JOINTS, Robot
 
 GRF_TOL = 1e-6
 

@@ -30,15 +30,15 @@ from typing import Any
 
 import numpy as np
 
-from . import checks as chk
-from . import kinematics as kin
-from . import mjmodel as mm
-from . import table_layout as L
-from .model import robot_from_dict
-from .pack import KINDS
-from .sil import (FALLEN_HIP, MIN_FLIGHT, SAMPLE_EVERY, SilResult, SilSeries, hops_of,
+from hopbot.planner import checks as chk
+from hopbot.model import kinematics as kin
+from hopbot.sim import mjmodel as mm
+from hopbot.table import layout as L
+from hopbot.model.robot import robot_from_dict
+from hopbot.table.pack import KINDS
+from hopbot.sim.sil import (FALLEN_HIP, MIN_FLIGHT, SAMPLE_EVERY, SilResult, SilSeries, hops_of,
                   planned_figures, standing_model)
-from .simulate import phase_commands
+from hopbot.sim.simulate import phase_commands
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,7 @@ def command(phase, t: float) -> tuple[np.ndarray, np.ndarray]:
 def _ankle_torque(plan: dict[str, Any], robot, phases: dict[str, Any],
                   dt: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The planned ankle servo torque of launch and stance on a dt grid (servocomp)."""
-    from .servocomp import Reference
+    from hopbot.sim.servocomp import Reference
 
     ref = Reference(plan, robot)
     out = {}

@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from .servo import ServoParams
-from .sil import FirmwareFiles, SilOptions, run_sil
-from .model import robot_from_dict
+from hopbot.model.servo import ServoParams
+from hopbot.sim.sil import FirmwareFiles, SilOptions, run_sil
+from hopbot.model.robot import robot_from_dict
 
 
 @dataclass(frozen=True)

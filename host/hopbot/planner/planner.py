@@ -15,10 +15,10 @@ Two methods share every model:
 
 from __future__ import annotations
 
-from .model import Robot
-from .optimal import plan_optimal
-from .paper import plan_paper
-from .plan import (PAPER_TOUCHDOWN, Plan, PlanError, PlanOptions, evaluate_checks,
+from hopbot.model.robot import Robot
+from hopbot.planner.optimal import plan_optimal
+from hopbot.planner.paper import plan_paper
+from hopbot.planner.plan import (PAPER_TOUCHDOWN, Plan, PlanError, PlanOptions, evaluate_checks,
                    stand_posture)
 
 __all__ = ["PAPER_TOUCHDOWN", "Plan", "PlanError", "PlanOptions", "evaluate_checks",

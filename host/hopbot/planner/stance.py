@@ -19,10 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import simpson
 
-from . import dynamics as dyn
-from . import kinematics as kin
-from . import poly
-from .model import Robot
+from hopbot.model import dynamics as dyn
+from hopbot.model import kinematics as kin
+from hopbot import poly
+from hopbot.model.robot import Robot
 
 SAMPLE_DT = 5e-4
 SERVO_FROM_THETA = np.array([[1.0, 0.0, 0.0],

@@ -29,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from . import dynamics as dyn
-from .model import Robot, robot_from_dict
-from .servo import ServoParams
+from hopbot.model import dynamics as dyn
+from hopbot.model.robot import Robot, robot_from_dict
+from hopbot.model.servo import ServoParams
 
 THETA_FROM_SERVO = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, 1.0, 1.0]])
 FIT_NODES = 80
@@ -244,7 +244,7 @@ def tune_first_hop(plan: dict[str, Any], fw: Any, evaluations: int = 150,
     """
     from scipy.optimize import minimize
 
-    from .sil import SilOptions, run_sil
+    from hopbot.sim.sil import SilOptions, run_sil
 
     opts = SilOptions(hops=1, after=0.25, servo=params)
 

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from . import dynamics as dyn
-from . import kinematics as kin
-from .model import Robot
+from hopbot.model import dynamics as dyn
+from hopbot.model import kinematics as kin
+from hopbot.model.robot import Robot
 
 
 class PostureError(ValueError):

@@ -14,15 +14,15 @@ from typing import Any
 import numpy as np
 from scipy.optimize import OptimizeResult, minimize
 
-from . import checks as chk
-from . import kinematics as kin
-from . import poly
-from .flight import Flight, FlightError, FlightSpec, flight_for_body_rate, plan_flight
-from .model import Robot
-from .plan import (Plan, PlanError, PlanOptions, centred_obstacle, evaluate_checks,
+from hopbot.planner import checks as chk
+from hopbot.model import kinematics as kin
+from hopbot import poly
+from hopbot.planner.flight import Flight, FlightError, FlightSpec, flight_for_body_rate, plan_flight
+from hopbot.model.robot import Robot
+from hopbot.planner.plan import (Plan, PlanError, PlanOptions, centred_obstacle, evaluate_checks,
                    rest_state, stand_posture, takeoff_state)
-from .posture import Posture, inertia_matching
-from .stance import SAMPLE_DT as SAMPLE_STEP, Stance, plan_stance_segments, post_impact_state
+from hopbot.planner.posture import Posture, inertia_matching
+from hopbot.planner.stance import SAMPLE_DT as SAMPLE_STEP, Stance, plan_stance_segments, post_impact_state
 
 # --- optimal method ---------------------------------------------------------
 #

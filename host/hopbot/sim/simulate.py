@@ -42,10 +42,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from . import checks as chk
-from . import dynamics as dyn
-from . import kinematics as kin
-from .model import Robot, robot_from_dict
+from hopbot.planner import checks as chk
+from hopbot.model import dynamics as dyn
+from hopbot.model import kinematics as kin
+from hopbot.model.robot import Robot, robot_from_dict
 
 SAMPLE_DT = 5e-4          # spacing of the output series (as the plan's samples)
 SCAN_DT = 2.5e-4          # GRF scan for the lift-off root

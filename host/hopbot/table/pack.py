@@ -18,9 +18,9 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
 
-from . import table_layout as L
-from .model import JOINTS, RobotConfigError, robot_from_dict
-from .table import Joint, Phase, Segment, Table, encode
+from hopbot.table import layout as L
+from hopbot.model.robot import JOINTS, RobotConfigError, robot_from_dict
+from hopbot.table.codec import Joint, Phase, Segment, Table, encode
 
 KINDS = {"launch": L.KIND_LAUNCH, "flight": L.KIND_FLIGHT, "stance": L.KIND_STANCE}
 ENDS = {"time": L.END_TIME, "touchdown": L.END_TOUCHDOWN}

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from .model import Robot
-from .planner import Plan, PlanError, PlanOptions, plan_hop
+from hopbot.model.robot import Robot
+from hopbot.planner.planner import Plan, PlanError, PlanOptions, plan_hop
 
 MAX_HEIGHT = 0.5
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import Robot
+from hopbot.model.robot import Robot
 
 # q_mujoco = (x, z, theta1, q1, q2[, ankle]) ; q_hopbot = (theta1..3, X_F, Y_F)
 HOPBOT_FROM_MUJOCO = np.array([[0.0, 0.0, 1.0, 0.0, 0.0],

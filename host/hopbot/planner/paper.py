@@ -11,13 +11,13 @@ from dataclasses import replace
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar, root
 
-from . import kinematics as kin
-from .flight import FlightError, FlightSpec, plan_flight
-from .model import Robot
-from .plan import (Plan, PlanError, PlanOptions, centred_obstacle, evaluate_checks,
+from hopbot.model import kinematics as kin
+from hopbot.planner.flight import FlightError, FlightSpec, plan_flight
+from hopbot.model.robot import Robot
+from hopbot.planner.plan import (Plan, PlanError, PlanOptions, centred_obstacle, evaluate_checks,
                    rest_state, stand_posture, takeoff_state)
-from .posture import Posture, PostureError, optimize_takeoff
-from .stance import plan_stance, post_impact_state, zero_ankle_residual
+from hopbot.planner.posture import Posture, PostureError, optimize_takeoff
+from hopbot.planner.stance import plan_stance, post_impact_state, zero_ankle_residual
 
 STANCE_TIME_RANGE = (0.04, 0.60)
 

@@ -1,0 +1,1 @@
+"""Package data: the default robot description (default_robot.toml)."""
