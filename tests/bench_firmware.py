@@ -23,7 +23,7 @@ import firmware_sim as fs  # noqa: E402
 from hopbot.table import expect as fm  # noqa: E402
 from hopbot.table import layout as L  # noqa: E402
 from hopbot.table.pack import PackOptions, pack_plan  # noqa: E402
-from hopbot.planfile import plan_to_dict  # noqa: E402
+from hopbot.planfile import plan_file  # noqa: E402
 from hopbot.model import load_robot  # noqa: E402
 from hopbot.planner import PlanOptions, plan_hop  # noqa: E402
 from hopbot.table.codec import decode, encode  # noqa: E402
@@ -41,7 +41,7 @@ def main() -> int:
             sections.get("bss", 0) + sections.get("noinit", 0)
         print(f"flash: {text + data} bytes ({text + data - L.CAPACITY} code + "
               f"{L.CAPACITY} table area) of 131072; RAM: {data + bss} bytes static of 4096")
-        plan = plan_to_dict(plan_hop(load_robot(), 0.01, 0.01, PlanOptions()))
+        plan = plan_file(plan_hop(load_robot(), 0.01, 0.01, PlanOptions()))
         text_h = (fs.FIRMWARE / "default_table.h").read_text()
         body = text_h[text_h.index("{"):text_h.rindex("}")]
         builtin = bytes(int(x, 16) for x in re.findall(r"0x[0-9a-f]{2}", body))

@@ -20,5 +20,11 @@ def planned(robot):
 
 @pytest.fixture(scope="session")
 def plan_dicts(planned):
-    """The same plans as their JSON dicts (docs/plan-format.md)."""
+    """The same plans as their JSON objects (docs/plan-format.md)."""
     return {m: planfile.plan_to_dict(p) for m, p in planned.items()}
+
+
+@pytest.fixture(scope="session")
+def plan_files(planned):
+    """The same plans as the downstream side reads them (planfile.PlanFile)."""
+    return {m: planfile.plan_file(p) for m, p in planned.items()}

@@ -1,4 +1,4 @@
-"""Hypothesis strategies: random valid plan JSON dicts (phases within joint ranges)."""
+"""Hypothesis strategies: random valid plan JSON objects (phases within joint ranges)."""
 
 from __future__ import annotations
 
@@ -48,8 +48,17 @@ def plans(draw: st.DrawFn) -> dict[str, Any]:
         phases.append({"name": name, "duration": d, "ends_on": ends,
                        "servo_coeffs": [_poly(rng, d, lo, hi) for lo, hi in ranges]})
     posture = lambda: [float(rng.uniform(lo, hi)) for lo, hi in ranges]  # noqa: E731
+    # The packer reads only the commands; the samples are a placeholder cycle.
+    n = 4
+    samples = {"t": [0.0, 0.1, 0.2, 0.3], "phase": ["stance"] * 2 + ["flight"] * 2,
+               **{k: [[0.0] * m] * n for k, m in (("theta", 3), ("theta_dot", 3),
+                                                  ("theta_ddot", 3), ("servo", 3),
+                                                  ("foot", 2), ("cog", 2), ("torque", 3),
+                                                  ("grf", 2))}}
     return {"format": "hopbot-plan", "version": 1, "method": "random", "robot": robot,
-            "phases": phases, "hold": {"servo": posture()}, "stand": {"servo": posture()}}
+            "obstacle": {"height": 0.01, "length": 0.01, "near_edge_x": 0.1, "margin": 0.005},
+            "phases": phases, "hold": {"servo": posture()}, "stand": {"servo": posture()},
+            "samples": samples, "checks": []}
 
 
 frame_rates = st.sampled_from([50.0, 60.0, 100.0, 200.0, 330.0])

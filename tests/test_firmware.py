@@ -5,7 +5,6 @@ implementations of shared/trajectory_format/README.md; the harness records
 what the hardware would latch into OCR1A/B/C each frame.
 """
 
-import json
 import re
 
 import numpy as np
@@ -16,6 +15,7 @@ from hypothesis import strategies as st
 import firmware_sim as fs
 from hopbot.table import expect as fm
 from hopbot.table import layout as L
+from hopbot.planfile import plan_from_dict
 from hopbot.table.pack import PackOptions, pack_plan
 from hopbot.table.codec import decode, encode
 from plan_strategies import frame_rates, plans
@@ -80,8 +80,8 @@ def test_default_table_bit_exact(firmware, kind):
        blank=st.sampled_from([0.3, 0.5, 0.6]))
 def test_random_plans_bit_exact(firmware, plan, rate, debounce, blank):
     """Random valid plans, five contact timelines each, six hops: bit for bit."""
-    table, _ = pack_plan(plan, PackOptions(frame_rate=rate, idle=0.2, hops=HOPS,
-                                           debounce=debounce / 1000, blank=blank))
+    table, _ = pack_plan(plan_from_dict(plan), PackOptions(
+        frame_rate=rate, idle=0.2, hops=HOPS, debounce=debounce / 1000, blank=blank))
     data = encode(table)
     for n, kind in enumerate(fs.KINDS):
         model, _ = check_against_model(firmware, table, data, kind, seed=n)
@@ -89,9 +89,8 @@ def test_random_plans_bit_exact(firmware, plan, rate, debounce, blank):
 
 
 @pytest.fixture(scope="module")
-def paper_table(plan_dicts):
-    plan = json.loads(json.dumps(plan_dicts["paper"], default=float))
-    table, _ = pack_plan(plan, PackOptions(idle=0.2, hops=HOPS))
+def paper_table(plan_files):
+    table, _ = pack_plan(plan_files["paper"], PackOptions(idle=0.2, hops=HOPS))
     return table
 
 

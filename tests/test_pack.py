@@ -15,6 +15,7 @@ from hopbot.table import layoutgen
 from hopbot.table import layout as L
 from hopbot.cli import EXIT_INPUT, EXIT_OK, main
 from hopbot.model import JOINTS
+from hopbot.planfile import PlanFileError, plan_from_dict
 from hopbot.table.pack import PackError, PackOptions, pack_plan
 from hopbot.table.codec import TableError, crc16, decode, encode
 from plan_strategies import frame_rates, plans
@@ -80,7 +81,7 @@ def paper_plan(plan_dicts):
 
 
 def test_round_trip_and_corruption(paper_plan):
-    table, _ = pack_plan(paper_plan)
+    table, _ = pack_plan(plan_from_dict(paper_plan))
     data = encode(table)
     assert decode(data) == table
     assert int.from_bytes(data[-2:], "little") == crc16(data[:-2])
@@ -92,7 +93,7 @@ def test_round_trip_and_corruption(paper_plan):
 
 
 def test_encode_rejects_broken_rules(paper_plan):
-    table, _ = pack_plan(paper_plan)
+    table, _ = pack_plan(plan_from_dict(paper_plan))
     ph = table.phases[1]
     short = replace(ph, segments=(ph.segments[0][:-1] or ph.segments[0],) + ph.segments[1:],
                     frames=ph.frames + 1)
@@ -146,7 +147,7 @@ def test_planner_plans_within_half_tick(paper_plan, default_plan, which):
     """Both planner methods (the default one has a segmented launch and stance)."""
     plan = paper_plan if which == "paper" else default_plan
     for rate in (50.0, 330.0):
-        table, report = pack_plan(plan, PackOptions(frame_rate=rate))
+        table, report = pack_plan(plan_from_dict(plan), PackOptions(frame_rate=rate))
         _check_guarantee(plan, table)
         assert report.worst_pulse_error <= 0.5 + 2 ** -16
         assert report.worst_value_error <= 1 / 64
@@ -157,7 +158,7 @@ def test_planner_plans_within_half_tick(paper_plan, default_plan, which):
 @given(plan=plans(), rate=frame_rates)
 def test_random_plans_within_half_tick(plan, rate):
     """Every frame of every phase: firmware arithmetic within 0.5 tick of the polynomial."""
-    table, _ = pack_plan(plan, PackOptions(frame_rate=rate))
+    table, _ = pack_plan(plan_from_dict(plan), PackOptions(frame_rate=rate))
     _check_guarantee(plan, table)
 
 
@@ -165,16 +166,16 @@ def test_unrepresentable_plan_names_phase_joint_frame(paper_plan):
     plan = json.loads(json.dumps(paper_plan))
     plan["phases"][2]["servo_coeffs"][1] = [0.8, 0, 0, 0, 0, 0, 1e9]
     with pytest.raises(PackError, match=r"phase 2 \(stance\), joint knee, frame \d+"):
-        pack_plan(plan)
+        pack_plan(plan_from_dict(plan))
 
 
 def test_bad_plan_inputs(paper_plan):
     plan = json.loads(json.dumps(paper_plan))
     plan["phases"][0]["ends_on"] = "whenever"
-    with pytest.raises(PackError, match=r"phases\[0\].ends_on"):
-        pack_plan(plan)
+    with pytest.raises(PlanFileError, match=r"phases\[0\].ends_on"):
+        plan_from_dict(plan)
     with pytest.raises(PackError, match="frame-rate"):
-        pack_plan(paper_plan, PackOptions(frame_rate=1000.0))
+        pack_plan(plan_from_dict(paper_plan), PackOptions(frame_rate=1000.0))
 
 
 def test_cli_pack_and_expect(paper_plan, tmp_path, capsys):
@@ -225,7 +226,7 @@ def test_default_table_is_current(default_plan):
     table after a planner change differs by tens of ticks.
     """
     import re
-    fresh, _ = pack_plan(default_plan)
+    fresh, _ = pack_plan(plan_from_dict(default_plan))
     text = (REPO / "firmware" / "default_table.h").read_text()
     body = text[text.index("{"):text.rindex("}")]
     built_in = decode(bytes(int(x, 16) for x in re.findall(r"0x[0-9a-f]{2}", body)))

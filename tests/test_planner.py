@@ -77,16 +77,16 @@ def test_phases_join_smoothly(plan_dicts):
             evaluate(np.array(cycle[0]["servo_coeffs"]), np.array(0.0), d), atol=1e-6 * 10 ** d)
 
 
-def test_simulation_clears_the_obstacle(plan_dicts):
-    plan = plan_dicts["optimal"]
+def test_simulation_clears_the_obstacle(plan_files):
+    plan = plan_files["optimal"]
     sim = simulate_plan(plan, hops=3)
     assert sim.ok, sim.failure
-    margin = plan["obstacle"]["margin"]
+    margin = plan.obstacle.margin
     for hop in sim.hops:
         assert min(hop.clearance.values()) >= margin - 1e-4
-        assert hop.liftoff_time - hop.start_time == pytest.approx(plan["stance"]["duration"],
-                                                                 abs=1e-3)
-        assert hop.flight_time == pytest.approx(plan["flight"]["duration"], abs=1e-3)
+        assert hop.liftoff_time - hop.start_time == pytest.approx(
+            plan.phase("stance").duration, abs=1e-3)
+        assert hop.flight_time == pytest.approx(plan.phase("flight").duration, abs=1e-3)
         # The planned stance starts in the simulated post-impact state (eqs 30-34).
         assert np.abs(hop.impact.rate_jump).max() < 1e-5
 

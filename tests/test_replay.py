@@ -11,12 +11,13 @@ import pytest
 
 from hopbot.sim import replay as rp
 from hopbot.cli import main
-from hopbot.sim.simulate import SimulationInputError, phase_commands
+from hopbot.planfile import PlanFileError, plan_from_dict
+from hopbot.poly import Piecewise
 
 
 @pytest.fixture(scope="module")
-def replayed(plan_dicts):
-    return rp.replay(plan_dicts["optimal"], rp.ReplayOptions(hops=1))
+def replayed(plan_files):
+    return rp.replay(plan_files["optimal"], rp.ReplayOptions(hops=1))
 
 
 def _row(*c):
@@ -25,12 +26,8 @@ def _row(*c):
 
 def test_phase_command_is_the_polynomial_and_holds_after_its_end():
     # Two segments of one phase, in local time: 1 + 2t + 3t^2, then 4 - t.
-    phase = phase_commands({"phases": [
-        {"name": "launch", "duration": 0.5, "servo_coeffs": _row(1, 2, 3)},
-        {"name": "launch", "duration": 0.25, "servo_coeffs": _row(4, -1)},
-        {"name": "flight", "duration": 0.1, "servo_coeffs": _row(0)},
-        {"name": "stance", "duration": 0.1, "servo_coeffs": _row(0)}]})["launch"]
-    assert phase.duration == pytest.approx(0.75)
+    phase = Piecewise.of([(0.5, _row(1, 2, 3)), (0.25, _row(4, -1))])
+    assert phase.end == pytest.approx(0.75)
     angle, rate = rp.command(phase, 0.2)
     np.testing.assert_allclose(angle, 1 + 0.4 + 0.12)
     np.testing.assert_allclose(rate, 2 + 1.2)
@@ -45,8 +42,8 @@ def test_phase_command_is_the_polynomial_and_holds_after_its_end():
 def test_a_plan_without_a_stance_is_refused(plan_dicts):
     plan = dict(plan_dicts["optimal"])
     plan["phases"] = [p for p in plan["phases"] if p["name"] != "stance"]
-    with pytest.raises(SimulationInputError, match="plan has no 'stance' phase"):
-        rp.replay(plan)
+    with pytest.raises(PlanFileError, match="plan key 'phases' has no 'stance' phase"):
+        plan_from_dict(plan)
 
 
 def test_first_hop_agrees_with_the_plan(replayed):
@@ -66,19 +63,19 @@ def test_replay_options_refuse_an_unknown_ankle_mode():
         rp.ReplayOptions(ankle="spring")
 
 
-def test_torque_ankle_carries_the_stance_to_the_next_takeoff(plan_dicts):
+def test_torque_ankle_carries_the_stance_to_the_next_takeoff(plan_files):
     """The finding of docs/closed-loop.md 3c: with the ankle applying the
     planned torque in contact, the stance after the first landing runs to
     its end and the robot takes off again when the plan says (the position
     ankle rebounds off the ground within 14 ms instead)."""
-    plan = plan_dicts["optimal"]
+    plan = plan_files["optimal"]
     res = rp.replay(plan, rp.ReplayOptions(hops=2, ankle="torque"))
     first = res.hops[0]
     assert first.cleared and first.landed
     again = [h for h in res.hops[1:] if h.apex_rise > 0.02]
     assert again, "no second hop"
     stance = again[0].liftoff_time - first.touchdown_time
-    assert abs(stance - plan["stance"]["duration"]) < 0.015
+    assert abs(stance - plan.phase("stance").duration) < 0.015
     held = rp.replay(plan, rp.ReplayOptions(hops=2))
     assert held.hops[1].liftoff_time - held.hops[0].touchdown_time < 0.02
 

@@ -12,7 +12,7 @@ from hopbot.model import kinematics as kin
 from hopbot import poly, report
 from hopbot.planner import posture
 from hopbot.cli import EXIT_INPUT, EXIT_OK, main
-from hopbot.planfile import plan_to_dict
+from hopbot.planfile import plan_file
 from hopbot.planner import PlanOptions, plan_hop
 
 PAPER_FIGURES = {3, 4, 6, 7, 9, 10, 11, 12, 13}
@@ -20,7 +20,7 @@ PAPER_FIGURES = {3, 4, 6, 7, 9, 10, 11, 12, 13}
 
 @pytest.fixture(scope="module")
 def plan(robot):
-    return plan_to_dict(plan_hop(robot, 0.01, 0.01, PlanOptions(method="paper")))
+    return plan_file(plan_hop(robot, 0.01, 0.01, PlanOptions(method="paper")))
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +28,7 @@ def written(plan, tmp_path_factory):
     """The CLI run once on the paper plan: (exit code, output directory)."""
     base = tmp_path_factory.mktemp("report")
     path = base / "plan.json"
-    path.write_text(json.dumps(plan))
+    path.write_text(json.dumps(plan.to_dict()))
     out = base / "figures"
     return main(["report", str(path), "-o", str(out)]), out
 
@@ -61,7 +61,7 @@ def test_cli_writes_every_paper_figure(written):
     (None, "cannot read plan"),
     ("not json", "is not JSON"),
     ('{"some": "thing"}', "not a hopbot plan"),
-    ('{"format": "hopbot-plan", "version": 1}', "not a complete hopbot plan"),
+    ('{"format": "hopbot-plan", "version": 1}', "plan key 'method' is missing"),
 ])
 def test_bad_input_exits_2(tmp_path, capsys, content, message):
     """Missing file, not JSON, not a plan, an incomplete plan: exit 2 with a clear message."""
@@ -79,15 +79,15 @@ def test_quintic_and_sextic_meet_the_same_boundary_conditions(plan, robot):
     t_f = d.duration
     ends = np.array([0.0, t_f])
     for k in range(3):
-        q = poly.evaluate(d.quintic, ends, k)
-        s = poly.evaluate(d.sextic, ends, k)
-        np.testing.assert_allclose(q, s, atol=1e-9 * max(1.0, t_f ** -k))
+        for quintic, sextic in zip(d.curves("quintic"), d.curves("sextic")):
+            np.testing.assert_allclose(quintic(ends, k), sextic(ends, k),
+                                       atol=1e-9 * max(1.0, t_f ** -k))
     cy = report.cycle(plan)
-    sv = poly.evaluate(d.sextic[0], ends)
-    np.testing.assert_allclose(sv, cy.servo[[cy.takeoff_index, -1], 1:], atol=1e-9)
+    np.testing.assert_allclose(d.sextic_before(ends), cy.servo[[cy.takeoff_index, -1], 1:],
+                               atol=1e-9)
     # The change is real: the touchdown knee/hip velocities move.
-    v_td = poly.evaluate(d.quintic[:, :, :], t_f, 1)
-    assert np.abs(v_td[0] - v_td[1]).max() > 0.5
+    before, after = d.curves("quintic")
+    assert np.abs(before(t_f, 1) - after(t_f, 1)).max() > 0.5
 
 
 def test_sextic_refit_stays_closest_to_the_trajectory_before(plan, robot):
@@ -95,15 +95,15 @@ def test_sextic_refit_stays_closest_to_the_trajectory_before(plan, robot):
     d = report.polynomial_orders(plan, robot)
     t = np.linspace(0.0, d.duration, 2001)
     bump = poly.evaluate(poly.bump(d.duration), t)[:, None]
-    before = poly.evaluate(d.sextic[0], t)
-    after = poly.evaluate(d.sextic[1], t)
+    before = d.sextic_before(t)
+    after = d.sextic_after(t)
 
     def dist(curve):
         return trapezoid((curve - before) ** 2, t, axis=0)
 
-    change_q = poly.evaluate(d.quintic[1], t) - poly.evaluate(d.quintic[0], t)
+    change_q = d.quintic_after(t) - d.quintic_before(t)
     assert np.all(dist(after) <= trapezoid(change_q ** 2, t, axis=0) + 1e-15)
-    eps = 0.01 * np.abs(d.sextic[1, :, -1])
+    eps = 0.01 * np.abs(d.sextic_after.coeffs[0, :, -1])
     assert np.all(dist(after) < dist(after + eps * bump))
     assert np.all(dist(after) < dist(after - eps * bump))
 
@@ -111,7 +111,7 @@ def test_sextic_refit_stays_closest_to_the_trajectory_before(plan, robot):
 def test_stick_hops_are_laid_end_to_end(plan, robot):
     """Fig 6: each hop takes off where the previous one landed; the obstacle lies between."""
     hops = report.stick_hops(plan, robot, hops=4)
-    ob = plan["obstacle"]
+    ob = plan.obstacle
     for prev, hop in zip(hops, hops[1:]):
         assert hop.points[0, 0, 0] == pytest.approx(prev.points[-1, 0, 0], abs=1e-12)
         assert hop.takeoff_x == pytest.approx(prev.landing_x, abs=1e-12)
@@ -119,7 +119,7 @@ def test_stick_hops_are_laid_end_to_end(plan, robot):
         stance = hop.points[~hop.flight, 0]
         np.testing.assert_allclose(stance, np.broadcast_to(stance[0], stance.shape), atol=1e-12)
         assert hop.takeoff_x + robot.toe < hop.obstacle_x
-        assert hop.obstacle_x + ob["length"] < hop.landing_x - robot.heel
+        assert hop.obstacle_x + ob.length < hop.landing_x - robot.heel
         assert hop.flight.any() and (~hop.flight).any()
 
 
@@ -152,7 +152,7 @@ def test_angular_momentum_is_conserved_in_flight_and_balanced_in_stance(plan, ro
     d = report.angular_momentum(plan, robot)
     cy = report.cycle(plan)
     flight = d.about_cog[~cy.stance]
-    np.testing.assert_allclose(flight, plan["flight"]["angular_momentum_cog"], atol=1e-9)
+    np.testing.assert_allclose(flight, plan.flight.angular_momentum_cog, atol=1e-9)
     rate = np.gradient(d.about_foot, d.stance_t)
     expected = (-robot.total_mass * robot.gravity * cy.cog[cy.stance, 0]
                 - cy.torque[cy.stance, 0])
@@ -163,15 +163,15 @@ def test_angular_momentum_is_conserved_in_flight_and_balanced_in_stance(plan, ro
 
 def test_joint_series_agree_with_the_plan_checks(plan, robot):
     """Figs 11-12: range margins and peak torques match the planner's own checks."""
-    checks = {c["name"]: c for c in plan["checks"]}
+    checks = {c.name: c.value for c in plan.checks}
     angles = report.joint_angles(plan, robot)
     torques = report.joint_torques(plan, robot)
     for j, name in enumerate(("ankle", "knee", "hip")):
-        margin = min(min(checks[f"{ph}_range_{name}_min"]["value"] - robot.range_min[j],
-                         robot.range_max[j] - checks[f"{ph}_range_{name}_max"]["value"])
+        margin = min(min(checks[f"{ph}_range_{name}_min"] - robot.range_min[j],
+                         robot.range_max[j] - checks[f"{ph}_range_{name}_max"])
                      for ph in ("stance", "flight"))
         assert angles.margin[j] == pytest.approx(margin, abs=1e-6)
-        peak = max(checks[f"{ph}_torque_{name}"]["value"] for ph in ("stance", "flight"))
+        peak = max(checks[f"{ph}_torque_{name}"] for ph in ("stance", "flight"))
         assert np.abs(torques.values[:, j]).max() == pytest.approx(peak, abs=1e-6)
     np.testing.assert_array_equal(torques.upper, -torques.lower)
     assert torques.upper[0] == robot.stall_torque

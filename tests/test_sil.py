@@ -36,13 +36,13 @@ def loop_fw(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def default_loop(loop_fw, plan_dicts):
-    return sil.run_sil(plan_dicts["optimal"], loop_fw, sil.SilOptions(hops=HOPS))
+def default_loop(loop_fw, plan_files):
+    return sil.run_sil(plan_files["optimal"], loop_fw, sil.SilOptions(hops=HOPS))
 
 
 @pytest.fixture(scope="session")
-def compensated_loop(loop_fw, plan_dicts):
-    return sil.run_sil(compensate(plan_dicts["optimal"]), loop_fw, sil.SilOptions(hops=HOPS))
+def compensated_loop(loop_fw, plan_files):
+    return sil.run_sil(compensate(plan_files["optimal"]), loop_fw, sil.SilOptions(hops=HOPS))
 
 
 # --- the MuJoCo model ------------------------------------------------------------------
@@ -93,14 +93,14 @@ def test_paper_state_roundtrip(robot):
     assert np.allclose(th, theta) and np.allclose(f, foot) and ankle == pytest.approx(0.7)
 
 
-def test_standing_robot_is_static(robot, plan_dicts):
+def test_standing_robot_is_static(robot, plan_files):
     """The plan's standing posture on the sole, servos holding it: no fall, no flight."""
     import mujoco
 
-    plan = plan_dicts["optimal"]
+    plan = plan_files["optimal"]
     model, data = mm.build(robot)
-    stand = np.asarray(plan["stand"]["servo"])
-    mm.set_state(model, data, np.asarray(plan["launch"]["stand_theta"]), stand[0], np.zeros(2))
+    stand = np.asarray(plan.stand)
+    mm.set_state(model, data, np.asarray(plan.stand_theta), stand[0], np.zeros(2))
     bank = ServoBank(ServoParams.of(robot), robot.calibration)
     state = bank.start(stand)
     qi = np.array([5, 3, 4])
@@ -114,7 +114,7 @@ def test_standing_robot_is_static(robot, plan_dicts):
     settle = int(0.02 / model.opt.timestep)     # the soft contact settles from zero depth
     assert all(contact[settle:])
     assert abs(foot[1]) < 1e-3
-    assert np.abs(theta - plan["launch"]["stand_theta"]).max() < 0.1
+    assert np.abs(theta - plan.stand_theta).max() < 0.1
 
 
 # --- the servo model ----------------------------------------------------------------
@@ -155,21 +155,21 @@ def test_servo_motor_line_limits_the_torque_with_speed(robot):
     np.testing.assert_allclose(box.torque(held, held.setpoint - 5.0, w), 4.12)
 
 
-def test_pulse_to_angle_inverts_the_packed_calibration(plan_dicts):
-    plan = plan_dicts["optimal"]
+def test_pulse_to_angle_inverts_the_packed_calibration(plan_files):
+    plan = plan_files["optimal"]
     table, _ = pack_plan(plan)
     robot = load_robot()
     for j, cal in enumerate(robot.calibration):
         angle = pulse_to_angle(cal, table.joints[j].stand_tick * 1e6 / L.TIMER_HZ)
         half_tick = 0.5 * 1e6 / L.TIMER_HZ / cal.us_per_rad
-        assert abs(angle - plan["stand"]["servo"][j]) <= half_tick + 1e-12
+        assert abs(angle - plan.stand[j]) <= half_tick + 1e-12
 
 
 # --- the lockstep library -------------------------------------------------------------
 
-def test_lockstep_pulses_bit_exact(loop_fw, plan_dicts):
+def test_lockstep_pulses_bit_exact(loop_fw, plan_files):
     """Driven with a contact timeline, the library latches exactly what hopbot expect says."""
-    table, _ = pack_plan(plan_dicts["optimal"], PackOptions(hops=3))
+    table, _ = pack_plan(plan_files["optimal"], PackOptions(hops=3))
     data = encode(table)
     timeline = fs.make_timeline(table, "on_time", np.random.default_rng(5))
     model = fm.simulate(table, timeline)
@@ -233,15 +233,15 @@ def test_feedforward_brings_the_first_hop_closer_to_the_plan(default_loop, compe
     assert abs(after["apex_rise"]) < 0.005 and abs(after["flight_time"]) < 0.02
 
 
-def test_tuning_in_the_loop_does_not_get_worse(loop_fw, plan_dicts):
-    tuning = tune_first_hop(plan_dicts["optimal"], loop_fw, evaluations=6)
+def test_tuning_in_the_loop_does_not_get_worse(loop_fw, plan_files):
+    tuning = tune_first_hop(plan_files["optimal"], loop_fw, evaluations=6)
     assert tuning.cost <= tuning.start_cost
     assert tuning.evaluations >= 6
     assert {name for name, _ in tuning.compensation.phase_scale} == {"launch", "flight"}
 
 
-def test_robustness_small_run(loop_fw, plan_dicts):
-    res = monte_carlo(plan_dicts["optimal"], loop_fw, trials=4, hops=1, seed=11, workers=4)
+def test_robustness_small_run(loop_fw, plan_files):
+    res = monte_carlo(plan_files["optimal"], loop_fw, trials=4, hops=1, seed=11, workers=4)
     assert len(res.trials) == 4
     s = Spread()
     speeds = [t["servo_speed"] for t in res.trials]

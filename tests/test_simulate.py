@@ -14,6 +14,7 @@ from scipy.interpolate import CubicSpline
 
 from hopbot.model import dynamics as dyn
 from hopbot.cli import EXIT_INPUT, EXIT_OK, EXIT_VIOLATIONS, main
+from hopbot.planfile import plan_from_dict
 from hopbot.sim.simulate import simulate_plan
 
 # The plan integrates theta3 with cumulative Simpson at 0.5 ms and iterates eq 24
@@ -31,7 +32,7 @@ def plans(plan_dicts):
 
 @pytest.fixture(scope="module")
 def sims(plans):
-    return {m: simulate_plan(p, hops=2) for m, p in plans.items()}
+    return {m: simulate_plan(plan_from_dict(p), hops=2) for m, p in plans.items()}
 
 
 def _plan_flight(plan):
@@ -115,7 +116,7 @@ def test_liftoff_at_stance_end_and_bounce_after_impact(plans, sims):
 
 def test_launch_start(plans):
     """From standing, the first lift-off is at the end of the launch phase."""
-    sim = simulate_plan(plans["paper"], hops=1, start="launch")
+    sim = simulate_plan(plan_from_dict(plans["paper"]), hops=1, start="launch")
     h = sim.hops[0]
     assert h.first_phase == "launch"
     assert h.stance_time == pytest.approx(plans["paper"]["launch"]["duration"], abs=1e-9)
@@ -157,7 +158,7 @@ def _ankle_waved(ph):
 def test_ankle_command_only_turns_the_massless_foot(plans, sims, method):
     """Waving the flight ankle servo changes the foot angle but not the motion."""
     base = sims[method].hops[0]
-    waved = simulate_plan(_with_flight(plans[method], _ankle_waved), hops=1)
+    waved = simulate_plan(plan_from_dict(_with_flight(plans[method], _ankle_waved)), hops=1)
     assert waved.hops[0].touchdown_time == pytest.approx(base.touchdown_time, abs=1e-9)
     _, theta0, _, foot0, _ = _sim_flight(sims[method], 0)
     _, theta1, _, foot1, _ = _sim_flight(waved, 0)
@@ -178,7 +179,7 @@ def test_stronger_gravity_lands_sooner(plans, sims, method):
     shorter (the attitude about the COG does not depend on g)."""
     robot = dict(plans[method]["robot"])
     robot["ground"] = dict(robot["ground"], gravity=1.1 * robot["ground"]["gravity"])
-    heavy = simulate_plan(dict(plans[method], robot=robot), hops=1).hops[0]
+    heavy = simulate_plan(plan_from_dict(dict(plans[method], robot=robot)), hops=1).hops[0]
     assert heavy.flight_time < sims[method].hops[0].flight_time - 1e-3
 
 
@@ -190,7 +191,7 @@ def test_hold_after_flight_polynomial_keeps_momentum(plans, robot):
         ph["duration"] = 0.7 * ph["duration"]
         return ph
 
-    sim = simulate_plan(_with_flight(plans["optimal"], cut), hops=1)
+    sim = simulate_plan(plan_from_dict(_with_flight(plans["optimal"], cut)), hops=1)
     h = sim.hops[0]
     assert h.flight_time > 0.7 * plans["optimal"]["flight"]["duration"] + 1e-3
     t, theta, theta_dot, _, cog = _sim_flight(sim, 0)
@@ -232,4 +233,4 @@ def test_cli_exit_codes(plans, tmp_path, capsys):
     assert "not a hopbot plan" in capsys.readouterr().err
     no_phases = {k: v for k, v in low.items() if k != "phases"}
     assert main(["simulate", _write(tmp_path, no_phases, "y.json")]) == EXIT_INPUT
-    assert "no 'phases'" in capsys.readouterr().err
+    assert "plan key 'phases' is missing" in capsys.readouterr().err

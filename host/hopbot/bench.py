@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, opts, repeat in cases:
         rows.append(_row(f"{name}, 0.01 x 0.01 m",
                          _times(lambda: plan_hop(robot, 0.01, 0.01, opts), repeat)))
-    plan = planfile.plan_to_dict(plan_hop(robot, 0.01, 0.01, PlanOptions()))
+    plan = planfile.plan_file(plan_hop(robot, 0.01, 0.01, PlanOptions()))
     rows.append(_row("simulate 3 hops (optimal plan)",
                      _times(lambda: simulate_plan(plan, hops=3), args.repeat)))
     print(f"Python {platform.python_version()}, {platform.machine()}, "

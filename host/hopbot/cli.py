@@ -11,7 +11,7 @@ import numpy as np
 from hopbot.planner.checks import motor_line_use
 from hopbot.model.robot import JOINTS, RobotConfigError, load_robot
 from hopbot.sim import simulate
-from hopbot.planfile import PlanFileError, read_plan, write_plan
+from hopbot.planfile import PlanFile, PlanFileError, read_plan, write_plan
 from hopbot.planner.planner import PAPER_TOUCHDOWN, Plan, PlanError, PlanOptions, plan_hop
 from hopbot.planner.posture import Interpretation
 
@@ -149,14 +149,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     """Write the paper's figures of a plan JSON into a directory (report.py)."""
     # Imported here so that `hopbot plan` does not pay for loading matplotlib.
-    from hopbot.planfile import read_plan
     from hopbot.report import write_report
 
     data = read_plan(args.plan)
     try:
         entries = write_report(data, args.output)
-    except KeyError as exc:
-        raise PlanFileError(f"{args.plan} is not a complete hopbot plan: no {exc}") from exc
     except OSError as exc:
         raise PlanFileError(f"cannot write the report to {args.output}: {exc}") from exc
     print(f"{len(entries)} figures and index.md written to {args.output}")
@@ -263,7 +260,7 @@ def _cmd_limits(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _sil_plan(args: argparse.Namespace, fw=None) -> dict:
+def _sil_plan(args: argparse.Namespace, fw=None) -> PlanFile:
     """The plan JSON, servo-compensated with --compensate or --tune (servocomp.py)."""
     data = read_plan(args.plan)
     if args.tune:
@@ -280,13 +277,12 @@ def _sil_plan(args: argparse.Namespace, fw=None) -> dict:
     return data
 
 
-def _sil_options(args: argparse.Namespace, data: dict):
+def _sil_options(args: argparse.Namespace, data: PlanFile):
     """SilOptions of the command line: hops, and the servo model's motor line."""
-    from hopbot.model.robot import robot_from_dict
     from hopbot.model.servo import ServoParams
     from hopbot.sim.sil import SilOptions
 
-    servo = ServoParams.of(robot_from_dict(data["robot"]))
+    servo = ServoParams.of(data.robot)
     return SilOptions(hops=args.hops, servo=replace(servo, motor_line=args.motor_line))
 
 

@@ -27,7 +27,7 @@ needs re-planning, so here it is the plan's own stance.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -37,14 +37,13 @@ from matplotlib.patches import Rectangle
 from numpy.polynomial import polynomial as P
 from scipy.integrate import trapezoid
 
+from hopbot import poly
 from hopbot.model import dynamics as dyn
 from hopbot.model import kinematics as kin
-from hopbot import poly
+from hopbot.model.robot import JOINTS, Robot
+from hopbot.planfile import Obstacle, PlanFile, PlanFileError
 from hopbot.planner import posture
 from hopbot.planner.flight import FlightSpec, plan_flight
-from hopbot.model.robot import JOINTS, Robot, robot_from_dict
-
-PlanDict = dict[str, Any]
 
 # Figs 3-4: the changed boundary condition is the touchdown foot velocity
 # factor k2 (eq 16), raised by 0.8 of the COG's sink speed: large enough to
@@ -81,34 +80,46 @@ class Cycle:
         return float(self.t[self.takeoff_index])
 
 
-def cycle(plan: PlanDict) -> Cycle:
-    s = plan["samples"]
-    arr = {k: np.asarray(s[k], float) for k in
-           ("t", "theta", "theta_dot", "servo", "foot", "cog", "torque", "grf")}
-    return Cycle(stance=np.asarray(s["phase"]) == "stance", **arr)
+def cycle(plan: PlanFile) -> Cycle:
+    s = plan.samples
+    return Cycle(t=s.t, stance=~s.flight, theta=s.theta, theta_dot=s.theta_dot, servo=s.servo,
+                 foot=s.foot, cog=s.cog, torque=s.torque, grf=s.grf)
 
 
-def flight_spec(plan: PlanDict) -> FlightSpec:
+def has_flight_parameters(plan: PlanFile) -> bool:
+    """The plan carries the paper's flight parameters (eqs 15-28) that Figs 3, 4, 7 and 13
+    re-plan from; a method without them (no takeoff, touchdown or flight section) gets
+    the other figures only."""
+    return None not in (plan.takeoff, plan.touchdown, plan.flight)
+
+
+def flight_spec(plan: PlanFile) -> FlightSpec:
     """The plan's flight parameters (eqs 15-28) as a :class:`FlightSpec`."""
-    return FlightSpec(duration=float(plan["flight"]["duration"]),
-                      takeoff=tuple(plan["takeoff"]["theta"]),
-                      touchdown=tuple(plan["touchdown"]["theta"]),
-                      k=tuple(plan["touchdown"]["k"]),
-                      shape=tuple(plan["flight"]["shape"]),
-                      cog_vx=plan["flight"].get("cog_vx"))
+    if plan.takeoff is None or plan.touchdown is None or plan.flight is None:
+        raise PlanFileError(f"the {plan.method} plan has no takeoff, touchdown and flight "
+                            "sections: the paper's flight figures need them")
+    return FlightSpec(duration=plan.flight.duration, takeoff=plan.takeoff.theta,
+                      touchdown=plan.touchdown.theta, k=plan.touchdown.k,
+                      shape=plan.flight.shape, cog_vx=plan.flight.cog_vx)
 
 
-def _flight_coeffs(plan: PlanDict) -> np.ndarray:
-    phase = next(p for p in plan["phases"] if p["name"] == "flight")
-    return np.asarray(phase["servo_coeffs"], float)
-
-
-def _ends(coeffs: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray]:
-    """(x, v, a) of each polynomial at t = 0 and t = T, shapes (..., 3)."""
-    ends = np.array([0.0, duration])
-    x, v, a = poly.states(coeffs, ends)
+def _ends(curve: poly.Piecewise) -> tuple[np.ndarray, np.ndarray]:
+    """(x, v, a) of each polynomial at its start and its end, shapes (..., 3)."""
+    x, v, a = curve.states(np.array([0.0, curve.end]), hold=False)
     start, end = np.stack([x, v, a], axis=-1)
     return start, end
+
+
+def _shifted(c: np.ndarray, start: float) -> np.ndarray:
+    """Coefficients of c(start + x) in x (c ascending, (..., n))."""
+    if start == 0.0:
+        return c
+    out = np.zeros_like(c)
+    power = np.array([1.0])                      # (start + x)^k
+    for k in range(c.shape[-1]):
+        out[..., :len(power)] += c[..., k, None] * power
+        power = P.polymul(power, [start, 1.0])
+    return out
 
 
 # --- Figs 3-4: quintic vs sextic ------------------------------------------------
@@ -117,19 +128,29 @@ def _ends(coeffs: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray]:
 class PolynomialOrders:
     """Knee and hip (q1, q2) flight polynomials before and after a changed condition.
 
-    ``quintic`` (2, 2, 6) and ``sextic`` (2, 2, 7): [before/after, knee/hip,
-    ascending coefficients] in local time on [0, duration]. The sextic before
-    is the plan's; after the change its t^3 (T - t)^3 coefficient is chosen
-    to stay closest (least squares over the flight) to the trajectory before.
+    Each curve is a :class:`poly.Piecewise` of (knee, hip) in local time on
+    [0, duration]. The sextic before is the plan's own flight, all its
+    pieces; the quintic before is the one through that flight's end
+    conditions. After the change the quintic is the new one and the sextic
+    adds the t^3 (T - t)^3 term that stays closest (least squares over the
+    flight) to the trajectory before.
     """
 
     duration: float
     k_before: tuple[float, ...]
     k_after: tuple[float, ...]
-    quintic: np.ndarray
-    sextic: np.ndarray
+    quintic_before: poly.Piecewise
+    quintic_after: poly.Piecewise
+    sextic_before: poly.Piecewise
+    sextic_after: poly.Piecewise
     range_min: np.ndarray
     range_max: np.ndarray
+
+    def curves(self, which: str) -> tuple[poly.Piecewise, poly.Piecewise]:
+        """(before, after) of ``"quintic"`` or ``"sextic"``."""
+        if which == "quintic":
+            return self.quintic_before, self.quintic_after
+        return self.sextic_before, self.sextic_after
 
 
 def _integral(c: np.ndarray, duration: float) -> float:
@@ -137,40 +158,48 @@ def _integral(c: np.ndarray, duration: float) -> float:
     return float(P.polyval(duration, P.polyint(c)))
 
 
-def polynomial_orders(plan: PlanDict, robot: Robot, k2_step: float = K2_STEP) -> PolynomialOrders:
+def polynomial_orders(plan: PlanFile, robot: Robot, k2_step: float = K2_STEP) -> PolynomialOrders:
     """Figs 3-4 (eqs 21-22): the same change of k2 (eq 16) for both polynomial orders.
 
     The quintic is fixed by the six boundary conditions, so a changed
     condition moves the whole trajectory. The sextic adds c t^3 (T - t)^3
     (poly.py): its c can absorb the change, here by minimizing the squared
-    distance to the before-change trajectory, c = <s_before - quintic_after, b> / <b, b>.
+    distance to the before-change trajectory, c = <s_before - quintic_after, b> / <b, b>,
+    the inner product summed over the plan's flight pieces.
     """
     spec = flight_spec(plan)
     k_after = (spec.k[0], spec.k[1] + k2_step, spec.k[2], spec.k[3])
     changed = plan_flight(robot, replace(spec, k=k_after))
     t_f = spec.duration
-    before, after = _flight_coeffs(plan)[1:], changed.coeffs[1:]
-    quintics = np.stack([poly.quintic(t_f, *_ends(c, t_f)) for c in (before, after)])
+    flight = plan.phase("flight").servo
+    before = poly.Piecewise(flight.coeffs[:, 1:], flight.durations)
+    after = poly.Piecewise(changed.coeffs[None, 1:], [t_f])
+    quintics = [poly.quintic(t_f, *_ends(c)) for c in (before, after)]
     bump = poly.bump(t_f)
     b2 = _integral(P.polymul(bump, bump), t_f)
     pad = np.concatenate([quintics[1], np.zeros((2, 1))], axis=-1)
-    shape = np.array([_integral(P.polymul(P.polysub(s, q), bump), t_f) / b2
-                      for s, q in zip(before, pad)])
-    sextics = np.stack([before, pad + shape[:, None] * bump])
-    return PolynomialOrders(t_f, tuple(spec.k), k_after, quintics, sextics,
+    dot = np.zeros(2)
+    for start, d, piece in zip(before.starts, before.durations, before.coeffs):
+        local_pad, local_bump = _shifted(pad, start), _shifted(bump, start)
+        dot += [_integral(P.polymul(P.polysub(s, q), local_bump), d)
+                for s, q in zip(piece, local_pad)]
+    shape = dot / b2
+    one = lambda c: poly.Piecewise(c[None], [t_f])  # noqa: E731
+    return PolynomialOrders(t_f, tuple(spec.k), k_after, one(quintics[0]), one(quintics[1]),
+                            before, one(pad + shape[:, None] * bump),
                             robot.range_min[1:], robot.range_max[1:])
 
 
 def _draw_orders(data: PolynomialOrders, which: str) -> Figure:
-    coeffs = data.quintic if which == "quintic" else data.sextic
+    before, after = data.curves(which)
     order = 5 if which == "quintic" else 6
     t = np.linspace(0.0, data.duration, 301)
     fig = Figure(figsize=(6.4, 4.6), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
     for j, ax in enumerate(axes):
-        for c, style, label in ((coeffs[0, j], "-", f"k2 = {data.k_before[1]:.2f}"),
-                                (coeffs[1, j], "--", f"k2 = {data.k_after[1]:.2f} (changed)")):
-            ax.plot(t * 1e3, poly.evaluate(c, t), style, label=label)
+        for c, style, label in ((before, "-", f"k2 = {data.k_before[1]:.2f}"),
+                                (after, "--", f"k2 = {data.k_after[1]:.2f} (changed)")):
+            ax.plot(t * 1e3, c(t)[:, j], style, label=label)
         _limits(ax, data.range_min[j], data.range_max[j], "joint range")
         ax.set_ylabel(f"{JOINTS[j + 1]} q{j + 1} (rad)")
         ax.legend(fontsize=7, loc="best")
@@ -197,7 +226,7 @@ class Hop:
     obstacle_x: float           # near edge of this hop's obstacle
 
 
-def stick_hops(plan: PlanDict, robot: Robot, hops: int = STICK_HOPS,
+def stick_hops(plan: PlanFile, robot: Robot, hops: int = STICK_HOPS,
                every: float = STICK_EVERY) -> list[Hop]:
     """Fig 6: steady consecutive hopping (eq 29), one cycle repeated end to end.
 
@@ -218,12 +247,12 @@ def stick_hops(plan: PlanDict, robot: Robot, hops: int = STICK_HOPS,
                        sole=kin.sole(robot, foot, foot_angle), cog=cy.cog + shift,
                        takeoff_x=float(foot[np.searchsorted(idx, cy.takeoff_index), 0]),
                        landing_x=float(foot[-1, 0]),
-                       obstacle_x=float(plan["obstacle"]["near_edge_x"]) + i * stride))
+                       obstacle_x=plan.obstacle.near_edge_x + i * stride))
     return out
 
 
-def _draw_stick(hops: list[Hop], plan: PlanDict) -> Figure:
-    ob = plan["obstacle"]
+def _draw_stick(hops: list[Hop], plan: PlanFile) -> Figure:
+    ob = plan.obstacle
     fig = Figure(figsize=(5.6, 5.0), layout="constrained")
     ax = fig.add_subplot()
     for i, hop in enumerate(hops):
@@ -233,7 +262,7 @@ def _draw_stick(hops: list[Hop], plan: PlanDict) -> Figure:
             ax.plot(sole[:, 0], sole[:, 1], "-", color=colour, lw=1.5)
         ax.plot(hop.cog[:, 0], hop.cog[:, 1], ":", color="C3", lw=1.0,
                 label="COG" if i == 0 else None)
-        ax.add_patch(Rectangle((hop.obstacle_x, 0.0), ob["length"], ob["height"],
+        ax.add_patch(Rectangle((hop.obstacle_x, 0.0), ob.length, ob.height,
                                color="k", label="obstacle" if i == 0 else None))
     ax.plot([], [], "-", color="0.55", label="stance")
     ax.plot([], [], "-", color="C0", label="flight")
@@ -270,7 +299,7 @@ class MatchingCurve:
         return float(self.theta1[np.nanargmax(self.inertia_matching)])
 
 
-def inertia_matching_curve(plan: PlanDict, robot: Robot,
+def inertia_matching_curve(plan: PlanFile, robot: Robot,
                            points: int = SWEEP_POINTS) -> MatchingCurve:
     """Fig 7: eqs 5, 11-13 swept over the ankle angle theta1 (posture.sweep).
 
@@ -278,8 +307,11 @@ def inertia_matching_curve(plan: PlanDict, robot: Robot,
     recorded eq 13 value: a planner may move the take-off off the eq 13
     optimum, and the marked take-off must lie on the plotted curve.
     """
-    interp = posture.Interpretation(**plan["takeoff"]["interpretation"])
-    theta = np.asarray(plan["takeoff"]["theta"], float)
+    takeoff = plan.takeoff
+    if takeoff is None:
+        raise PlanFileError(f"the {plan.method} plan has no takeoff section: Fig 7 needs it")
+    interp = posture.Interpretation(takeoff.end_effector, takeoff.weight)
+    theta = np.asarray(takeoff.theta, float)
     jump = float(kin.jumping_angle(robot, theta))
     theta1 = np.linspace(robot.range_min[0], robot.range_max[0], points)
     t2, a = posture.sweep(robot, jump, theta1, np.array([theta[2]]), interp)
@@ -322,7 +354,7 @@ class GroundReaction:
         return trapezoid(self.grf - np.array([0.0, self.weight]), self.t, axis=0)
 
 
-def ground_reaction(plan: PlanDict, robot: Robot) -> GroundReaction:
+def ground_reaction(plan: PlanFile, robot: Robot) -> GroundReaction:
     cy = cycle(plan)
     return GroundReaction(cy.t[cy.stance], cy.grf[cy.stance],
                           robot.total_mass * robot.gravity, robot.friction)
@@ -356,7 +388,7 @@ class Momentum:
     stance_duration: float
 
 
-def angular_momentum(plan: PlanDict, robot: Robot) -> Momentum:
+def angular_momentum(plan: PlanFile, robot: Robot) -> Momentum:
     cy = cycle(plan)
     st = cy.stance
     return Momentum(cy.t, dyn.angular_momentum_cog(robot, cy.theta, cy.theta_dot),
@@ -394,13 +426,13 @@ class JointSeries:
         return np.minimum(self.values - self.lower, self.upper - self.values).min(axis=0)
 
 
-def joint_angles(plan: PlanDict, robot: Robot) -> JointSeries:
+def joint_angles(plan: PlanFile, robot: Robot) -> JointSeries:
     """Fig 11: servo angles (ankle = theta1 - foot angle, q1, q2) against the joint ranges."""
     cy = cycle(plan)
     return JointSeries(cy.t, cy.servo, robot.range_min, robot.range_max, cy.stance_duration)
 
 
-def joint_torques(plan: PlanDict, robot: Robot) -> JointSeries:
+def joint_torques(plan: PlanFile, robot: Robot) -> JointSeries:
     """Fig 12: Gamma_s = (tau_F, tau_K, tau_H) (eq 3) against +-stall torque."""
     cy = cycle(plan)
     limit = np.full(3, robot.stall_torque)
@@ -433,16 +465,16 @@ class FootLift:
     coeffs_with: np.ndarray     # (3, 7) servo sextics (ankle, knee, hip), local time
     coeffs_without: np.ndarray
     shape: np.ndarray           # (3,) the plan's shape coefficients (ankle, knee, hip)
-    obstacle: dict[str, float] = field(default_factory=dict)
+    obstacle: Obstacle
 
     def lowest_over_obstacle(self, foot: np.ndarray) -> float:
         """Least foot height above the obstacle's top while over its span (NaN: never)."""
-        x0 = self.obstacle["near_edge_x"]
-        over = (foot[:, 0] >= x0) & (foot[:, 0] <= x0 + self.obstacle["length"])
-        return float(foot[over, 1].min() - self.obstacle["height"]) if over.any() else np.nan
+        x0 = self.obstacle.near_edge_x
+        over = (foot[:, 0] >= x0) & (foot[:, 0] <= x0 + self.obstacle.length)
+        return float(foot[over, 1].min() - self.obstacle.height) if over.any() else np.nan
 
 
-def foot_lift(plan: PlanDict, robot: Robot) -> FootLift:
+def foot_lift(plan: PlanFile, robot: Robot) -> FootLift:
     """Recompute the plan's flight twice: as planned and with knee/hip shape zeroed.
 
     The plan stores one coefficient per joint for the sextic term and the
@@ -454,7 +486,7 @@ def foot_lift(plan: PlanDict, robot: Robot) -> FootLift:
     with_c = plan_flight(robot, spec)
     without = plan_flight(robot, replace(spec, shape=(spec.shape[0], 0.0, 0.0)))
     return FootLift(with_c.t, with_c.foot, without.foot, with_c.coeffs, without.coeffs,
-                    np.asarray(spec.shape, float), dict(plan["obstacle"]))
+                    np.asarray(spec.shape, float), plan.obstacle)
 
 
 def _draw_foot(data: FootLift) -> Figure:
@@ -464,9 +496,9 @@ def _draw_foot(data: FootLift) -> Figure:
     ax.plot(data.foot_with[:, 0], data.foot_with[:, 1] * 1e3, label="with correction (eq 26)")
     ax.plot(data.foot_without[:, 0], data.foot_without[:, 1] * 1e3, "--",
             label="without correction")
-    ax.add_patch(Rectangle((ob["near_edge_x"], 0.0), ob["length"], ob["height"] * 1e3,
+    ax.add_patch(Rectangle((ob.near_edge_x, 0.0), ob.length, ob.height * 1e3,
                            color="k", alpha=0.8, label="obstacle"))
-    ax.axhline((ob["height"] + ob.get("margin", 0.0)) * 1e3, color="0.5", ls=":", lw=0.8,
+    ax.axhline((ob.height + ob.margin) * 1e3, color="0.5", ls=":", lw=0.8,
                label="obstacle + margin")
     ax.axhline(0.0, color="k", lw=0.5)
     ax.set_xlabel("foot x from the take-off foot (m)")
@@ -507,43 +539,18 @@ def _number(value: Any) -> Any:
     return round(float(arr), 6) if np.isfinite(arr) else None
 
 
-def _entries(plan: PlanDict, robot: Robot) -> list[tuple[FigureEntry, Callable[[], Figure]]]:
-    orders = polynomial_orders(plan, robot)
-    t_mid = np.linspace(0.0, orders.duration, 301)
-
-    def change(coeffs: np.ndarray) -> np.ndarray:
-        """Largest |after - before| per joint over the flight, rad."""
-        return np.abs(poly.evaluate(coeffs[1] - coeffs[0], t_mid)).max(axis=0)
-
+def _entries(plan: PlanFile, robot: Robot) -> list[tuple[FigureEntry, Callable[[], Figure]]]:
     hops = stick_hops(plan, robot)
-    im = inertia_matching_curve(plan, robot)
     grf = ground_reaction(plan, robot)
     mom = angular_momentum(plan, robot)
     angles, torques = joint_angles(plan, robot), joint_torques(plan, robot)
-    lift = foot_lift(plan, robot)
     flight_mu = mom.about_cog[~cycle(plan).stance]
-    return [
-        (FigureEntry("fig03_quintic.png", 3,
-                     f"Knee and hip quintics (eq 21) with k2 = {orders.k_before[1]:.2f} and "
-                     f"{orders.k_after[1]:.2f} (eq 16)",
-                     {"max_change_rad_knee_hip": change(orders.quintic)}),
-         lambda: _draw_orders(orders, "quintic")),
-        (FigureEntry("fig04_sextic.png", 4,
-                     "The same change with sextics (eq 22), the t^3 (T - t)^3 term refitted",
-                     {"max_change_rad_knee_hip": change(orders.sextic)}),
-         lambda: _draw_orders(orders, "sextic")),
+    entries = [
         (FigureEntry("fig06_stick.png", 6,
                      f"Stick diagram of {len(hops)} consecutive hops over the obstacle",
                      {"stride_m": hops[0].landing_x - hops[0].takeoff_x,
                       "cycle_s": float(hops[0].t[-1])}),
          lambda: _draw_stick(hops, plan)),
-        (FigureEntry("fig07_inertia_matching.png", 7,
-                     "Inertia matching over theta1 at the take-off jumping angle",
-                     {"peak_theta1_rad": im.peak_theta1,
-                      "peak_N": float(np.nanmax(im.inertia_matching)),
-                      "takeoff_theta1_rad": float(im.takeoff_theta[0]),
-                      "takeoff_N": im.takeoff_matching}),
-         lambda: _draw_matching(im)),
         (FigureEntry("fig09_grf.png", 9, "Ground reaction force over the stance",
                      {"peak_normal_N": float(grf.grf[:, 1].max()),
                       "least_normal_N": float(grf.grf[:, 1].min()),
@@ -563,6 +570,42 @@ def _entries(plan: PlanDict, robot: Robot) -> list[tuple[FigureEntry, Callable[[
                       "stall_Nm": robot.stall_torque}),
          lambda: _draw_joints(torques, "Fig 12: joint torques Gamma_s (eq 3) and the "
                               "servo stall torque", "N m", "stall torque")),
+    ]
+    if has_flight_parameters(plan):
+        entries += _flight_entries(plan, robot)
+    return sorted(entries, key=lambda e: e[0].paper_figure)
+
+
+def _flight_entries(plan: PlanFile, robot: Robot,
+                    ) -> list[tuple[FigureEntry, Callable[[], Figure]]]:
+    """Figs 3, 4, 7 and 13: re-planned from the paper's flight parameters."""
+    orders = polynomial_orders(plan, robot)
+    t_mid = np.linspace(0.0, orders.duration, 301)
+
+    def change(which: str) -> np.ndarray:
+        """Largest |after - before| per joint over the flight, rad."""
+        before, after = orders.curves(which)
+        return np.abs(after(t_mid) - before(t_mid)).max(axis=0)
+
+    im = inertia_matching_curve(plan, robot)
+    lift = foot_lift(plan, robot)
+    return [
+        (FigureEntry("fig03_quintic.png", 3,
+                     f"Knee and hip quintics (eq 21) with k2 = {orders.k_before[1]:.2f} and "
+                     f"{orders.k_after[1]:.2f} (eq 16)",
+                     {"max_change_rad_knee_hip": change("quintic")}),
+         lambda: _draw_orders(orders, "quintic")),
+        (FigureEntry("fig04_sextic.png", 4,
+                     "The same change with sextics (eq 22), the t^3 (T - t)^3 term refitted",
+                     {"max_change_rad_knee_hip": change("sextic")}),
+         lambda: _draw_orders(orders, "sextic")),
+        (FigureEntry("fig07_inertia_matching.png", 7,
+                     "Inertia matching over theta1 at the take-off jumping angle",
+                     {"peak_theta1_rad": im.peak_theta1,
+                      "peak_N": float(np.nanmax(im.inertia_matching)),
+                      "takeoff_theta1_rad": float(im.takeoff_theta[0]),
+                      "takeoff_N": im.takeoff_matching}),
+         lambda: _draw_matching(im)),
         (FigureEntry("fig13_foot_height.png", 13,
                      "Foot height in flight with and without the foot-lift correction",
                      {"foot_apex_with_m": float(lift.foot_with[:, 1].max()),
@@ -573,9 +616,9 @@ def _entries(plan: PlanDict, robot: Robot) -> list[tuple[FigureEntry, Callable[[
     ]
 
 
-def write_report(plan: PlanDict, out_dir: str | Path) -> list[FigureEntry]:
+def write_report(plan: PlanFile, out_dir: str | Path) -> list[FigureEntry]:
     """Write every figure as PNG plus ``report.json`` and ``index.md`` into ``out_dir``."""
-    robot = robot_from_dict(plan["robot"])
+    robot = plan.robot
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     entries = []
@@ -583,9 +626,9 @@ def write_report(plan: PlanDict, out_dir: str | Path) -> list[FigureEntry]:
         draw().savefig(out / entry.file, dpi=DPI, format="png")
         entries.append(replace(entry, numbers={k: _number(v) for k, v in entry.numbers.items()}))
     (out / "report.json").write_text(json.dumps(
-        {"format": "hopbot-report", "method": plan.get("method"),
+        {"format": "hopbot-report", "method": plan.method,
          "figures": [vars(e) for e in entries]}, indent=1))
-    lines = [f"# hopbot report ({plan.get('method')} plan)", "",
+    lines = [f"# hopbot report ({plan.method} plan)", "",
              "Figure numbers are the paper's.", "",
              "| paper | figure | caption | key numbers |", "| --- | --- | --- | --- |"]
     lines += [f"| Fig {e.paper_figure} | [{e.file}]({e.file}) | {e.caption} | "

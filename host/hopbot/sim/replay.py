@@ -26,19 +26,17 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from hopbot.planner import checks as chk
 from hopbot.model import kinematics as kin
+from hopbot.planfile import PlanFile
+from hopbot.poly import Piecewise
 from hopbot.sim import mjmodel as mm
-from hopbot.table import layout as L
-from hopbot.model.robot import robot_from_dict
-from hopbot.table.pack import KINDS
 from hopbot.sim.sil import (FALLEN_HIP, MIN_FLIGHT, SAMPLE_EVERY, SilResult, SilSeries, hops_of,
-                  planned_figures, standing_model)
-from hopbot.sim.simulate import phase_commands
+                            standing_model)
+from hopbot.table import layout as L
+from hopbot.table.pack import KINDS
 
 
 @dataclass(frozen=True)
@@ -56,44 +54,41 @@ class ReplayOptions:
             raise ValueError(f"ankle must be 'position' or 'torque', got {self.ankle!r}")
 
 
-def command(phase, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """Servo angles and rates of a phase (simulate.phase_commands) at local time
-    t; after its end the last angles are held at rest, as the firmware does."""
-    if t >= phase.duration:
-        return phase.states(phase.duration)[0], np.zeros(3)
-    angle, rate, _ = phase.states(t)
-    return angle, rate
+def command(phase: Piecewise, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """Servo angles and rates of a phase at local time t; from its end on the last
+    angles are held at rest, as the firmware does."""
+    if t >= phase.end:
+        return phase(phase.end), np.zeros(3)
+    return phase(t), phase(t, 1)
 
 
-def _ankle_torque(plan: dict[str, Any], robot, phases: dict[str, Any],
-                  dt: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def _ankle_torque(plan: PlanFile, dt: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The planned ankle servo torque of launch and stance on a dt grid (servocomp)."""
     from hopbot.sim.servocomp import Reference
 
-    ref = Reference(plan, robot)
+    ref = Reference(plan)
     out = {}
     for name in ("launch", "stance"):
-        t = np.arange(0.0, phases[name].duration + dt, dt)
+        t = np.arange(0.0, plan.phase(name).duration + dt, dt)
         out[name] = (t, ref.at(name, t)[1][:, 0])
     return out
 
 
-def replay(plan: dict[str, Any], options: ReplayOptions = ReplayOptions()) -> SilResult:
+def replay(plan: PlanFile, options: ReplayOptions = ReplayOptions()) -> SilResult:
     """Replay the plan's phases in MuJoCo with ideal servos; hops as `hopbot sil`."""
     import mujoco
 
-    robot = robot_from_dict(plan["robot"])
-    ob = plan["obstacle"]
-    obstacle = chk.Obstacle(float(ob["height"]), float(ob["length"]), float(ob["near_edge_x"]))
-    planned = planned_figures(robot, plan, obstacle)
-    phases = phase_commands(plan)
+    robot = plan.robot
+    obstacle = plan.obstacle.box
+    planned = plan.reference
+    phases = {p.name: p.servo for p in plan.phases}
     model, data, stand = standing_model(robot, plan, options.model)
     dt = model.opt.timestep
     kp, kd = np.asarray(options.kp, float), np.asarray(options.kd, float)
-    ankle_tau = _ankle_torque(plan, robot, phases, dt) if options.ankle == "torque" else {}
+    ankle_tau = _ankle_torque(plan, dt) if options.ankle == "torque" else {}
     qi = np.array([5, 3, 4])                    # qpos/qvel of ankle, knee, hip
-    t_end = (options.idle + phases["launch"].duration + options.hops
-             * (phases["flight"].duration + phases["stance"].duration) + options.after)
+    t_end = (options.idle + phases["launch"].end + options.hops
+             * (phases["flight"].end + phases["stance"].end) + options.after)
     rec: dict[str, list] = {k: [] for k in ("t", "theta", "servo", "setpoint", "torque",
                                             "foot", "foot_angle", "contact")}
     starts: list[float] = []
@@ -106,7 +101,7 @@ def replay(plan: dict[str, Any], options: ReplayOptions = ReplayOptions()) -> Si
         local = t - t0
         if name == "idle" and local >= options.idle:
             name, t0, local = "launch", t, 0.0
-        elif name in ("launch", "stance") and local >= phases[name].duration:
+        elif name in ("launch", "stance") and local >= phases[name].end:
             name, t0, local = "flight", t, 0.0
         if name != "idle" and (not kinds or t0 != starts[-1]):
             starts.append(t0)

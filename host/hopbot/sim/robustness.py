@@ -17,7 +17,7 @@ import numpy as np
 
 from hopbot.model.servo import ServoParams
 from hopbot.sim.sil import FirmwareFiles, SilOptions, run_sil
-from hopbot.model.robot import robot_from_dict
+from hopbot.planfile import PlanFile
 
 
 @dataclass(frozen=True)
@@ -51,9 +51,9 @@ def draw_trials(n: int, seed: int = 0, spread: Spread = Spread()) -> list[Trial]
     return out  # type: ignore[return-value]
 
 
-def run_trial(plan: dict[str, Any], fw: FirmwareFiles, trial: Trial, hops: int,
+def run_trial(plan: PlanFile, fw: FirmwareFiles, trial: Trial, hops: int,
               base: SilOptions = SilOptions()) -> dict[str, Any]:
-    robot = robot_from_dict(plan["robot"])
+    robot = plan.robot
     servo = (base.servo or ServoParams.of(robot)).scaled_speed(trial.servo_speed)
     opts = replace(base, hops=hops, servo=servo, mass_scale=trial.mass_scale,
                    inertia_scale=trial.inertia_scale, switch_delay=trial.switch_delay)
@@ -84,7 +84,7 @@ class Robustness:
                 if self.trials else 0.0)
 
 
-def monte_carlo(plan: dict[str, Any], fw: FirmwareFiles, trials: int, hops: int = 3,
+def monte_carlo(plan: PlanFile, fw: FirmwareFiles, trials: int, hops: int = 3,
                 seed: int = 0, workers: int | None = None, spread: Spread = Spread(),
                 base: SilOptions = SilOptions()) -> Robustness:
     drawn = draw_trials(trials, seed, spread)

@@ -23,17 +23,19 @@ as a sextic by least squares, so the packer and the firmware are unchanged.
 
 from __future__ import annotations
 
-import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
 from hopbot.model import dynamics as dyn
-from hopbot.model.robot import Robot, robot_from_dict
+from hopbot.model import joints
+from hopbot.model.robot import Robot
 from hopbot.model.servo import ServoParams
+from hopbot.planfile import PlanFile
+from hopbot.poly import Piecewise
 
-THETA_FROM_SERVO = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, 1.0, 1.0]])
 FIT_NODES = 80
 
 
@@ -54,69 +56,20 @@ class Compensation:
         return self.lead + dict(self.phase_lead).get(phase, 0.0)
 
 
-@dataclass(frozen=True)
-class _Phase:
-    name: str
-    coeffs: np.ndarray           # (k, 3, 7)
-    starts: np.ndarray           # (k,)
-    durations: np.ndarray        # (k,)
-
-    @property
-    def duration(self) -> float:
-        return float(self.durations.sum())
-
-    def states(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Servo angle, rate and acceleration (n, 3); beyond the end: the last value held."""
-        tau = np.clip(np.asarray(tau, float), 0.0, self.duration)
-        i = np.clip(np.searchsorted(self.starts, tau, side="right") - 1, 0, len(self.starts) - 1)
-        x = tau - self.starts[i]
-        pw = np.arange(7)
-        c = self.coeffs[i]                                       # (n, 3, 7)
-        p = x[:, None] ** pw
-        dp = np.where(pw > 0, pw * x[:, None] ** np.maximum(pw - 1, 0), 0.0)
-        ddp = np.where(pw > 1, pw * (pw - 1) * x[:, None] ** np.maximum(pw - 2, 0), 0.0)
-        return (np.einsum("njk,nk->nj", c, p), np.einsum("njk,nk->nj", c, dp),
-                np.einsum("njk,nk->nj", c, ddp))
-
-
-def _groups(plan: dict[str, Any]) -> list[tuple[_Phase, list[int]]]:
-    """Phases of the plan (consecutive entries of one name joined) and their entry indices."""
-    out: list[tuple[str, list[np.ndarray], list[float], list[int]]] = []
-    for i, ph in enumerate(plan["phases"]):
-        c = np.asarray(ph["servo_coeffs"], float)
-        if c.ndim == 2:
-            cs, ds = [c], [float(ph["duration"])]
-        else:
-            cs, ds = list(c), [float(d) for d in ph["durations"]]
-        if out and out[-1][0] == ph["name"]:
-            out[-1][1].extend(cs)
-            out[-1][2].extend(ds)
-            out[-1][3].append(i)
-        else:
-            out.append((ph["name"], cs, ds, [i]))
-    res = []
-    for name, cs, ds, idx in out:
-        d = np.array(ds)
-        res.append((_Phase(name, np.array(cs), np.concatenate([[0.0], np.cumsum(d)[:-1]]), d),
-                    idx))
-    return res
-
-
 class Reference:
     """Planned servo angle and servo torque of every phase, continued across phase ends."""
 
-    def __init__(self, plan: dict[str, Any], robot: Robot) -> None:
-        self.robot = robot
-        self.phases = {ph.name: ph for ph, _ in _groups(plan)}
-        s = plan["samples"]
-        fly = np.array(s["phase"]) == "flight"
-        t = np.asarray(s["t"], float)
-        self.flight_t = t[fly] - t[fly][0]
-        self.flight_tau = -np.asarray(s["torque"], float)[fly]
+    def __init__(self, plan: PlanFile) -> None:
+        self.robot = plan.robot
+        self.phases = {ph.name: ph.servo for ph in plan.phases}
+        s = plan.samples
+        fly = s.flight
+        self.flight_t = s.t[fly] - s.t[fly][0]
+        self.flight_tau = -s.torque[fly]
 
-    def _pinned_torque(self, ph: _Phase, tau: np.ndarray) -> np.ndarray:
-        sv, sd, sdd = ph.states(tau)
-        th, thd, thdd = (v @ THETA_FROM_SERVO.T for v in (sv, sd, sdd))
+    def _pinned_torque(self, ph: Piecewise, tau: np.ndarray) -> np.ndarray:
+        sv, sd, sdd = ph.states(np.clip(tau, 0.0, ph.end))
+        th, thd, thdd = (v @ joints.THETA_FROM_SERVO.T for v in (sv, sd, sdd))
         return -dyn.stance_torques(self.robot, th, thd, thdd)
 
     def at(self, name: str, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -125,9 +78,9 @@ class Reference:
         angle = np.zeros((len(tau), 3))
         torque = np.zeros((len(tau), 3))
         ph = self.phases[name]
-        inside = tau <= ph.duration
+        inside = tau <= ph.end
         if inside.any():
-            angle[inside] = ph.states(tau[inside])[0]
+            angle[inside] = ph(tau[inside])
             if name == "flight":
                 for j in range(3):
                     torque[inside, j] = np.interp(tau[inside], self.flight_t,
@@ -136,7 +89,7 @@ class Reference:
                 torque[inside] = self._pinned_torque(ph, tau[inside])
         if (~inside).any():
             nxt = "stance" if name == "flight" else "flight"
-            a, q = self.at(nxt, tau[~inside] - ph.duration)
+            a, q = self.at(nxt, tau[~inside] - ph.end)
             angle[~inside], torque[~inside] = a, q
         return angle, torque
 
@@ -145,14 +98,17 @@ def _deadband(params: ServoParams, robot: Robot) -> np.ndarray:
     return np.array([params.deadband_us / c.us_per_rad for c in robot.calibration])
 
 
-def compensate(plan: dict[str, Any], params: ServoParams | None = None,
-               comp: Compensation = Compensation()) -> dict[str, Any]:
-    """A copy of the plan whose servo commands carry the lead and the torque feedforward."""
-    robot = robot_from_dict(plan["robot"])
+def compensate(plan: PlanFile, params: ServoParams | None = None,
+               comp: Compensation = Compensation()) -> PlanFile:
+    """The plan with servo commands that carry the lead and the torque feedforward.
+
+    Only the commands change (phases, stand, hold); the reference figures stay
+    the plan's, and ``extra["servo_compensation"]`` records what was added.
+    """
+    robot = plan.robot
     params = params or ServoParams.of(robot)
-    ref = Reference(plan, robot)
+    ref = Reference(plan)
     db = _deadband(params, robot)
-    out = copy.deepcopy(plan)
 
     def command(angle: np.ndarray, torque: np.ndarray, phase: str = "stance") -> np.ndarray:
         if not comp.torque:
@@ -160,35 +116,32 @@ def compensate(plan: dict[str, Any], params: ServoParams | None = None,
         ff = comp.scale_of(phase) * (torque / params.kp + np.sign(torque) * db)
         return angle + ff
 
-    for ph, idx in _groups(plan):
+    phases = []
+    for ph in plan.phases:
         new = []
-        for k in range(len(ph.durations)):
-            d = float(ph.durations[k])
-            x = 0.5 * d * (1 - np.cos(np.linspace(0.0, np.pi, FIT_NODES)))
-            a, q = ref.at(ph.name, ph.starts[k] + x + comp.lead_of(ph.name))
+        for start, d in zip(ph.servo.starts, ph.servo.durations):
+            x = 0.5 * float(d) * (1 - np.cos(np.linspace(0.0, np.pi, FIT_NODES)))
+            a, q = ref.at(ph.name, start + x + comp.lead_of(ph.name))
             c = command(a, q, ph.name)
             v = x[:, None] ** np.arange(7)
             coef, *_ = np.linalg.lstsq(v, c, rcond=None)      # (7, 3)
             new.append(coef.T)
-        if len(idx) == len(new):
-            for i, cf in zip(idx, new):
-                out["phases"][i]["servo_coeffs"] = cf.tolist()
-        else:                      # one entry holding k pieces
-            out["phases"][idx[0]]["servo_coeffs"] = [cf.tolist() for cf in new]
-    stand_theta = np.asarray(plan["launch"]["stand_theta"], float)
-    static = -dyn.stance_torques(robot, stand_theta, np.zeros(3), np.zeros(3))
-    out["stand"] = dict(out["stand"], servo=command(
-        np.asarray(plan["stand"]["servo"], float)[None], static[None], "launch")[0].tolist())
-    touchdown = np.asarray(plan["touchdown"]["theta"], float)
-    hold_static = -dyn.stance_torques(robot, touchdown, np.zeros(3), np.zeros(3))
-    out["hold"] = dict(out["hold"], servo=command(
-        np.asarray(plan["hold"]["servo"], float)[None], hold_static[None])[0].tolist())
-    out["servo_compensation"] = {"lead": comp.lead, "torque": comp.torque,
-                                 "torque_scale": comp.torque_scale, "kp": params.kp,
-                                 "deadband_us": params.deadband_us,
-                                 "phase_scale": dict(comp.phase_scale),
-                                 "phase_lead": dict(comp.phase_lead)}
-    return out
+        phases.append(replace(ph, servo=Piecewise(np.array(new), ph.servo.durations)))
+    static = -dyn.stance_torques(robot, np.asarray(plan.stand_theta), np.zeros(3), np.zeros(3))
+    stand = command(np.asarray(plan.stand)[None], static[None], "launch")[0]
+    hold_static = -dyn.stance_torques(robot, np.asarray(plan.hold_theta), np.zeros(3),
+                                      np.zeros(3))
+    hold = command(np.asarray(plan.hold)[None], hold_static[None])[0]
+    record = {"lead": comp.lead, "torque": comp.torque, "torque_scale": comp.torque_scale,
+              "kp": params.kp, "deadband_us": params.deadband_us,
+              "phase_scale": dict(comp.phase_scale), "phase_lead": dict(comp.phase_lead)}
+    return replace(plan, phases=tuple(phases), stand=_vec3(stand), hold=_vec3(hold),
+                   extra=MappingProxyType({**plan.extra, "servo_compensation": record}))
+
+
+def _vec3(v: np.ndarray) -> tuple[float, float, float]:
+    a, b, c = (float(x) for x in v)
+    return a, b, c
 
 
 
@@ -204,7 +157,7 @@ class Tuning:
     evaluations: int
 
 
-def _first_hop_cost(plan: dict[str, Any], result: Any) -> float:
+def _first_hop_cost(plan: PlanFile, result: Any) -> float:
     """How far the loop's first flight is from the plan's (dimensionless).
 
     Angular momentum about the COG at lift-off (0.005 kg m^2/s), landing x
@@ -222,10 +175,20 @@ def _first_hop_cost(plan: dict[str, Any], result: Any) -> float:
     rate = (s.theta[i + 3] - s.theta[i - 3]) / (s.t[i + 3] - s.t[i - 3])
     mu = float(dyn.angular_momentum_cog(result.robot, s.theta[i], rate))
     e = h.errors()
-    mu_plan = float(plan["flight"]["angular_momentum_cog"])
+    mu_plan = _planned_momentum(plan)
     return float(((mu - mu_plan) / 0.005) ** 2 + (e["landing_x"] / 0.01) ** 2
                  + (s.foot_angle[j] / 0.02) ** 2 + (e["apex_rise"] / 0.005) ** 2
                  + (max(0.0, 0.004 - h.min_clearance) / 0.002) ** 2 + 5.0 * h.index)
+
+
+def _planned_momentum(plan: PlanFile) -> float:
+    """The flight's angular momentum about the COG: the method's value where it wrote
+    one, else from the flight samples (it is constant over the flight, eq 19)."""
+    if plan.flight is not None:
+        return plan.flight.angular_momentum_cog
+    s = plan.samples
+    k = int(np.nonzero(s.flight)[0][0])
+    return float(dyn.angular_momentum_cog(plan.robot, s.theta[k], s.theta_dot[k]))
 
 
 def _tuned(x: np.ndarray) -> Compensation:
@@ -235,7 +198,7 @@ def _tuned(x: np.ndarray) -> Compensation:
                                     ("flight", float(x[7]) * 0.01)))
 
 
-def tune_first_hop(plan: dict[str, Any], fw: Any, evaluations: int = 150,
+def tune_first_hop(plan: PlanFile, fw: Any, evaluations: int = 150,
                    params: ServoParams | None = None) -> Tuning:
     """Per-joint feedforward scales and leads of launch and flight, by Nelder-Mead on the loop.
 

@@ -36,7 +36,8 @@ from hopbot.table.elf import symbol_address
 from hopbot.model import kinematics as kin
 from hopbot.sim import mjmodel as mm
 from hopbot.table import layout as L
-from hopbot.model.robot import Robot, robot_from_dict
+from hopbot.model.robot import Robot
+from hopbot.planfile import PlanFile, Reference
 from hopbot.table.pack import PackOptions, pack_plan
 from hopbot.model.servo import ServoBank, ServoParams
 from hopbot.table.codec import encode
@@ -177,7 +178,7 @@ class HopResult:
     clearance: dict[str, float]
     landed: bool
     cleared: bool
-    planned: dict[str, float]
+    planned: Reference
 
     @property
     def min_clearance(self) -> float:
@@ -194,14 +195,14 @@ class HopResult:
     def errors(self) -> dict[str, float]:
         """Loop minus plan."""
         p = self.planned
-        out = {"flight_time": self.flight_time - p["flight_time"],
-               "apex_rise": self.apex_rise - p["apex_rise"],
-               "foot_apex": self.foot_apex - p["foot_apex"],
-               "landing_x": self.landing_x - p["landing_x"],
-               "min_clearance": self.min_clearance - p["min_clearance"]}
+        out = {"flight_time": self.flight_time - p.flight_time,
+               "apex_rise": self.apex_rise - p.apex_rise,
+               "foot_apex": self.foot_apex - p.foot_apex,
+               "landing_x": self.landing_x - p.landing_x,
+               "min_clearance": self.min_clearance - p.min_clearance}
         if self.push_time is not None:
-            key = "launch_time" if self.index == 0 else "stance_time"
-            out["liftoff_time"] = self.push_time - p[key]
+            push = p.launch_time if self.index == 0 else p.stance_time
+            out["liftoff_time"] = self.push_time - push
         return out
 
 
@@ -249,58 +250,39 @@ class SilResult:
         return self.consecutive_ok() >= self.requested
 
 
-def planned_figures(robot: Robot, plan: dict[str, Any],
-                    obstacle: chk.Obstacle) -> dict[str, float]:
-    """The plan's own flight figures, the reference of every hop."""
-    s = plan["samples"]
-    fly = np.array(s["phase"]) == "flight"
-    theta = np.asarray(s["theta"], float)[fly]
-    foot = np.asarray(s["foot"], float)[fly]
-    fa = theta[:, 0] - np.asarray(s["servo"], float)[fly, 0]
-    segs = chk.body_segments(robot, theta, foot, fa)
-    clear = min(float(chk.segment_clearance(a, b, obstacle).min()) for a, b in segs.values())
-    fl = plan["flight"]
-    return {"flight_time": float(fl["duration"]), "apex_rise": float(fl["apex_rise"]),
-            "foot_apex": float(fl["foot_apex"]), "landing_x": float(fl["landing_x"]),
-            "min_clearance": clear, "stance_time": float(plan["stance"]["duration"]),
-            "launch_time": float(plan["launch"]["duration"])}
-
-
 def _scaled(robot: Robot, options: SilOptions) -> Robot:
     segs = tuple(replace(s, mass=s.mass * m, inertia=s.inertia * i)
                  for s, m, i in zip(robot.segments, options.mass_scale, options.inertia_scale))
     return replace(robot, segments=segs)
 
 
-def table_for(plan: dict[str, Any], options: SilOptions) -> bytes:
+def table_for(plan: PlanFile, options: SilOptions) -> bytes:
     pack = options.pack or PackOptions(hops=options.hops)
     table, _ = pack_plan(plan, pack)
     return encode(table)
 
 
-def standing_model(robot: Robot, plan: dict[str, Any], options: mm.ModelOptions):
+def standing_model(robot: Robot, plan: PlanFile, options: mm.ModelOptions):
     """MuJoCo model and data of the robot standing in the plan's posture, and
     that posture's servo angles (what the servos hold before the launch)."""
     import mujoco
 
     model, data = mm.build(robot, options)
-    stand_theta = np.asarray(plan["launch"]["stand_theta"], float)
-    stand = np.asarray(plan["stand"]["servo"], float)
-    mm.set_state(model, data, stand_theta, float(stand[0]), np.zeros(2))
+    stand = np.asarray(plan.stand, float)
+    mm.set_state(model, data, np.asarray(plan.stand_theta, float), float(stand[0]), np.zeros(2))
     mujoco.mj_forward(model, data)
     return model, data, stand
 
 
-def run_sil(plan: dict[str, Any], fw: FirmwareFiles, options: SilOptions = SilOptions(),
+def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(),
             table: bytes | None = None) -> SilResult:
     """Run the packed plan on the firmware in the loop; ``table`` overrides the packing."""
     import mujoco
 
-    plan_robot = robot_from_dict(plan["robot"])
+    plan_robot = plan.robot
     robot = _scaled(plan_robot, options)            # the "real" robot
-    ob = plan["obstacle"]
-    obstacle = chk.Obstacle(float(ob["height"]), float(ob["length"]), float(ob["near_edge_x"]))
-    planned = planned_figures(plan_robot, plan, obstacle)
+    obstacle = plan.obstacle.box
+    planned = plan.reference
     data_table = table if table is not None else table_for(plan, options)
     pack = options.pack or PackOptions(hops=options.hops)
     servo_params = options.servo or ServoParams.of(plan_robot)
@@ -309,8 +291,8 @@ def run_sil(plan: dict[str, Any], fw: FirmwareFiles, options: SilOptions = SilOp
     dt = model.opt.timestep
     servo_state = bank.start(stand)
 
-    t_end = (pack.idle + planned["launch_time"] + options.hops
-             * (planned["flight_time"] + planned["stance_time"]) + options.after + 0.1)
+    t_end = (pack.idle + planned.launch_time + options.hops
+             * (planned.flight_time + planned.stance_time) + options.after + 0.1)
     n_steps = int(np.ceil(t_end / dt))
     cpu = float(L.CPU_HZ)
     rec: dict[str, list] = {k: [] for k in ("t", "theta", "servo", "setpoint", "torque",
@@ -429,7 +411,7 @@ def _phase_start(series: SilSeries, before: float, after: float) -> float | None
     return float(ft[k])
 
 
-def hops_of(robot: Robot, s: SilSeries, obstacle: chk.Obstacle, planned: dict[str, float],
+def hops_of(robot: Robot, s: SilSeries, obstacle: chk.Obstacle, planned: Reference,
             fell: bool) -> tuple[HopResult, ...]:
     """Every flight of a recorded run, judged against the plan and the obstacle."""
     out = []
@@ -472,7 +454,7 @@ def summary(result: SilResult) -> str:
             f"{h.touchdown_time:.4f} s, flight {h.flight_time * 1000:.1f} ms "
             f"({e['flight_time'] * 1000:+.1f}), apex rise {h.apex_rise * 1000:.1f} mm "
             f"({e['apex_rise'] * 1000:+.1f}), clearance {h.min_clearance * 1000:.1f} mm "
-            f"(plan {h.planned['min_clearance'] * 1000:.1f}), landing {h.landing_x:.3f} m; "
+            f"(plan {h.planned.min_clearance * 1000:.1f}), landing {h.landing_x:.3f} m; "
             f"{'clears' if h.cleared else 'HITS'}, {'lands' if h.landed else 'does NOT land'}")
     lines.append(f"{result.consecutive_ok()} consecutive hop(s) clear and land "
                  f"(requested {result.requested})")
@@ -491,5 +473,5 @@ def result_to_dict(result: SilResult) -> dict[str, Any]:
                   "apex_rise": h.apex_rise, "foot_apex": h.foot_apex,
                   "clearance": h.clearance, "cleared": h.cleared, "landed": h.landed,
                   "errors": h.errors()} for h in result.hops],
-        "planned": result.hops[0].planned if result.hops else None,
+        "planned": result.hops[0].planned.to_dict() if result.hops else None,
     }

@@ -42,10 +42,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from hopbot.planner import checks as chk
 from hopbot.model import dynamics as dyn
 from hopbot.model import kinematics as kin
-from hopbot.model.robot import Robot, robot_from_dict
+from hopbot.model.robot import Robot
+from hopbot.planfile import PlanFile
+from hopbot.planner import checks as chk
+from hopbot.poly import Piecewise
 
 SAMPLE_DT = 5e-4          # spacing of the output series (as the plan's samples)
 SCAN_DT = 2.5e-4          # GRF scan for the lift-off root
@@ -64,56 +66,23 @@ SEGMENT_NAMES = ("sole", "lower_leg", "upper_leg", "body")
 
 
 class SimulationInputError(ValueError):
-    """The plan dict lacks what the simulation needs."""
-
-
-@dataclass(frozen=True)
-class _Poly:
-    """One phase's servo command: consecutive (3, 7) sextics in local time.
-
-    ``starts`` are the local start times of the pieces; a phase of one
-    polynomial has a single piece.
-    """
-
-    c: np.ndarray            # (k, 3, 7) and derivatives, ascending powers
-    dc: np.ndarray
-    ddc: np.ndarray
-    starts: np.ndarray       # (k,)
-    duration: float
-
-    @staticmethod
-    def of(pieces: list[tuple[Any, float]]) -> "_Poly":
-        c = np.array([np.asarray(coeffs, float) for coeffs, _ in pieces])
-        durations = np.array([float(d) for _, d in pieces])
-        k = np.arange(c.shape[-1])
-        dc = np.zeros_like(c)
-        dc[..., :-1] = c[..., 1:] * k[1:]
-        ddc = np.zeros_like(c)
-        ddc[..., :-1] = dc[..., 1:] * k[1:]
-        starts = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
-        return _Poly(c, dc, ddc, starts, float(durations.sum()))
-
-    def states(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        tau = np.asarray(tau, float)
-        i = np.searchsorted(self.starts[1:], tau, side="right")
-        p = (tau - self.starts[i])[..., None] ** np.arange(self.c.shape[-1])
-        return tuple(np.einsum("...jk,...k->...j", a[i], p)  # type: ignore[return-value]
-                     for a in (self.c, self.dc, self.ddc))
+    """The simulation's own arguments (start, number of hops) are out of range."""
 
 
 @dataclass(frozen=True)
 class _Piece:
     """One command piece: a polynomial from ``offset``, or its end value held."""
 
-    poly: _Poly
+    poly: Piecewise
     offset: float
     hold: bool
 
     def states(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self.hold:
-            s, _, _ = self.poly.states(np.full(np.shape(t), self.poly.duration))
+            s = self.poly(np.full(np.shape(t), self.poly.end))
             return s, np.zeros_like(s), np.zeros_like(s)
-        return self.poly.states(np.asarray(t, float) - self.offset)
+        # The schedule ends the piece itself: no hold inside the polynomial.
+        return self.poly.states(np.asarray(t, float) - self.offset, hold=False)
 
 
 @dataclass(frozen=True)
@@ -121,16 +90,16 @@ class _Schedule:
     """The commands of one hop: launch/stance from ``start``, then flight, then hold."""
 
     start: float
-    first: _Poly
-    flight: _Poly
+    first: Piecewise
+    flight: Piecewise
 
     @property
     def flight_start(self) -> float:
-        return self.start + self.first.duration
+        return self.start + self.first.end
 
     @property
     def flight_end(self) -> float:
-        return self.flight_start + self.flight.duration
+        return self.flight_start + self.flight.end
 
     def pieces(self) -> list[tuple[float, float, _Piece]]:
         return [(self.start, self.flight_start, _Piece(self.first, self.start, False)),
@@ -276,71 +245,6 @@ class Simulation:
         """Every requested hop happened, cleared the obstacle and landed beyond it."""
         return (self.failure is None and len(self.hops) == self.requested
                 and all(h.cleared and h.landed for h in self.hops))
-
-
-# --- plan input ---------------------------------------------------------------
-
-def _get(data: dict[str, Any], *keys: str) -> Any:
-    value: Any = data
-    for i, key in enumerate(keys):
-        if not isinstance(value, dict) or key not in value:
-            raise SimulationInputError(f"plan has no '{'.'.join(keys[:i + 1])}'")
-        value = value[key]
-    return value
-
-
-def phase_commands(plan: dict[str, Any]) -> dict[str, _Poly]:
-    """The launch, flight and stance commands.
-
-    A phase is one (3, 7) servo sextic or consecutive ones, (k, 3, 7) with
-    ``durations``; consecutive entries of one name join into one phase.
-    """
-    phases = _get(plan, "phases")
-    if not isinstance(phases, list):
-        raise SimulationInputError("plan 'phases' must be a list")
-    groups: list[tuple[str, list[tuple[Any, float]]]] = []
-    for ph in phases:
-        try:
-            name, duration = str(ph["name"]), float(ph["duration"])
-            coeffs = np.asarray(ph["servo_coeffs"], float)
-            coeffs = coeffs.reshape((-1,) + coeffs.shape[-2:])
-            durations = ph.get("durations", [duration] if len(coeffs) == 1 else None)
-        except (KeyError, TypeError, ValueError) as exc:
-            raise SimulationInputError(f"plan phase {str(ph)[:60]} is malformed: {exc}") from exc
-        if coeffs.shape[1:] != (3, 7) or durations is None or len(durations) != len(coeffs):
-            raise SimulationInputError(
-                f"plan phase '{name}' needs servo_coeffs of 3 x 7 (or k x 3 x 7 with "
-                f"k 'durations')")
-        if not min(durations) > 0 or abs(sum(durations) - duration) > 1e-9:
-            raise SimulationInputError(f"plan phase '{name}' needs positive durations "
-                                       f"adding up to its duration {duration}")
-        pieces = list(zip(coeffs, (float(d) for d in durations)))
-        if groups and groups[-1][0] == name:
-            groups[-1][1].extend(pieces)
-        else:
-            groups.append((name, pieces))
-    out = {name: _Poly.of(pieces) for name, pieces in groups}
-    for name in ("launch", "flight", "stance"):
-        if name not in out:
-            raise SimulationInputError(f"plan has no '{name}' phase")
-    return out
-
-
-def _planned(robot: Robot, plan: dict[str, Any], obstacle: chk.Obstacle) -> tuple[
-        Planned, float]:
-    """The cycle's planned values (stance-start version) and the launch duration."""
-    flying = np.array(_get(plan, "samples", "phase")) == "flight"
-    theta = np.asarray(_get(plan, "samples", "theta"), float)[flying]
-    foot = np.asarray(_get(plan, "samples", "foot"), float)[flying]
-    foot_angle = theta[:, 0] - np.asarray(_get(plan, "samples", "servo"), float)[flying, 0]
-    segs = chk.body_segments(robot, theta, foot, foot_angle)
-    clearance = {n: float(chk.segment_clearance(a, b, obstacle).min())
-                 for n, (a, b) in segs.items()}
-    fl = _get(plan, "flight")
-    return Planned(stance_time=float(_get(plan, "stance", "duration")),
-                   flight_time=float(fl["duration"]), apex_rise=float(fl["apex_rise"]),
-                   foot_apex=float(fl["foot_apex"]), landing_x=float(fl["landing_x"]),
-                   clearance=clearance), float(_get(plan, "launch", "duration"))
 
 
 # --- the phases of motion --------------------------------------------------------
@@ -538,8 +442,8 @@ def _hop(robot: Robot, index: int, first: str, sched: _Schedule, t_lo: float,
                heel=robot.heel, bounces=tuple(bounces), impact=impact, planned=planned)
 
 
-def simulate_plan(plan: dict[str, Any], hops: int = 3, start: str = "cycle") -> Simulation:
-    """Run ``hops`` consecutive hops of a plan dict (planfile.read_plan / plan_to_dict).
+def simulate_plan(plan: PlanFile, hops: int = 3, start: str = "cycle") -> Simulation:
+    """Run ``hops`` consecutive hops of a plan.
 
     ``start="cycle"`` begins where the plan's samples do, at the stance after
     an impact (the stance command at its start, foot at x = 0); ``"launch"``
@@ -550,12 +454,13 @@ def simulate_plan(plan: dict[str, Any], hops: int = 3, start: str = "cycle") -> 
         raise SimulationInputError(f"start must be 'cycle' or 'launch', got {start!r}")
     if hops < 1:
         raise SimulationInputError(f"number of hops must be >= 1, got {hops}")
-    robot = robot_from_dict(_get(plan, "robot"))
-    obstacle = chk.Obstacle(float(_get(plan, "obstacle", "height")),
-                            float(_get(plan, "obstacle", "length")),
-                            float(_get(plan, "obstacle", "near_edge_x")))
-    phases = phase_commands(plan)
-    cycle, launch_time = _planned(robot, plan, obstacle)
+    robot = plan.robot
+    obstacle = plan.obstacle.box
+    phases = {p.name: p.servo for p in plan.phases}
+    ref = plan.reference
+    cycle = Planned(ref.stance_time, ref.flight_time, ref.apex_rise, ref.foot_apex,
+                    ref.landing_x, dict(ref.clearance))
+    launch_time = ref.launch_time
     t, foot_x = 0.0, 0.0
     done: list[Hop] = []
     series: list[tuple[_Chunk, int]] = []

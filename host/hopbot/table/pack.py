@@ -1,4 +1,4 @@
-"""Plan JSON -> trajectory table: fold the servo calibration in, quantize, verify.
+"""Plan -> trajectory table: fold the servo calibration in, quantize, verify.
 
 Each phase/joint pulse polynomial (in timer ticks, local time) is cut into
 segments. A segment stores the forward differences of the polynomial at its
@@ -18,8 +18,9 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
 
+from hopbot.model.robot import JOINTS
+from hopbot.planfile import PlanFile
 from hopbot.table import layout as L
-from hopbot.model.robot import JOINTS, RobotConfigError, robot_from_dict
 from hopbot.table.codec import Joint, Phase, Segment, Table, encode
 
 KINDS = {"launch": L.KIND_LAUNCH, "flight": L.KIND_FLIGHT, "stance": L.KIND_STANCE}
@@ -67,13 +68,6 @@ class PackReport:
                 f"rounding {self.worst_pulse_error:.6f} ticks "
                 f"({self.worst_pulse_error * us:.6f} us)\n"
                 f"frames clamped to the servo limits: {clamp}")
-
-
-def _num(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-            not math.isfinite(value):
-        raise PackError(f"{where} must be a finite number, got {value!r}")
-    return float(value)
 
 
 def _pulse_poly(cal: Any, angle: list[float]) -> list[Fraction]:
@@ -203,68 +197,6 @@ def _why(where: str, n: int, T: Fraction, value: Fraction, diffs: list[Fraction]
     return f"{at}: no fixed-point segment meets 0.5 tick"
 
 
-PlanPhase = tuple[str, str, list[tuple[float, list[list[float]]]]]  # name, ends, pieces
-
-
-def _plan_phases(plan: dict[str, Any]) -> list[PlanPhase]:
-    """Phases of the plan; consecutive entries of one name are pieces of one phase,
-    each polynomial in its own local time (docs/plan-format.md)."""
-    phases = plan.get("phases")
-    if not isinstance(phases, list) or not phases:
-        raise PackError("plan has no 'phases' list: write it with hopbot plan")
-    out: list[PlanPhase] = []
-    for i, ph in enumerate(phases):
-        where = f"phases[{i}]"
-        if not isinstance(ph, dict):
-            raise PackError(f"{where} must be an object")
-        name, ends = ph.get("name"), ph.get("ends_on")
-        if name not in KINDS:
-            raise PackError(f"{where}.name {name!r} is not one of {', '.join(KINDS)}")
-        if ends not in ENDS:
-            raise PackError(f"{where}.ends_on {ends!r} is not one of {', '.join(ENDS)}")
-        duration = _num(ph.get("duration"), f"{where}.duration")
-        if duration <= 0:
-            raise PackError(f"{where}.duration must be positive, got {duration}")
-        coeffs = ph.get("servo_coeffs")
-        if isinstance(coeffs, list) and coeffs and isinstance(coeffs[0], list) \
-                and coeffs[0] and isinstance(coeffs[0][0], list):
-            durations = ph.get("durations")          # k x 3 x 7 form
-            if not isinstance(durations, list) or len(durations) != len(coeffs):
-                raise PackError(f"{where}: {len(coeffs)} polynomial pieces need as many "
-                                "'durations'")
-            durs = [_num(d, f"{where}.durations[{k}]") for k, d in enumerate(durations)]
-            if min(durs) <= 0 or abs(sum(durs) - duration) > 1e-9:
-                raise PackError(f"{where}.durations must be positive and add up to its "
-                                "duration")
-            blocks = list(zip(durs, coeffs))
-        else:
-            blocks = [(duration, coeffs)]
-        pieces = []
-        for k, (dur, rows) in enumerate(blocks):
-            if not isinstance(rows, list) or len(rows) != len(JOINTS) or any(
-                    not isinstance(r, list) or not 1 <= len(r) <= L.DIFFS for r in rows):
-                raise PackError(f"{where}.servo_coeffs must be {len(JOINTS)} lists of "
-                                f"1..{L.DIFFS} ascending coefficients")
-            pieces.append((dur, [[_num(c, f"{where}.servo_coeffs[{j}][{m}]")
-                                  for m, c in enumerate(r)] for j, r in enumerate(rows)]))
-        if out and out[-1][0] == name:
-            if out[-1][1] != ends:
-                raise PackError(f"{where}: pieces of the {name} phase disagree on ends_on")
-            out[-1][2].extend(pieces)
-        else:
-            out.append((name, ends, pieces))
-    if len(out) > L.MAX_PHASES:
-        raise PackError(f"plan has {len(out)} phases, a table holds {L.MAX_PHASES}")
-    return out
-
-
-def _posture(plan: dict[str, Any], key: str) -> list[float]:
-    value = plan.get(key, {}).get("servo") if isinstance(plan.get(key), dict) else None
-    if not isinstance(value, list) or len(value) != len(JOINTS):
-        raise PackError(f"plan has no '{key}.servo' with {len(JOINTS)} angles")
-    return [_num(v, f"{key}.servo[{j}]") for j, v in enumerate(value)]
-
-
 def frame_ticks_for(rate: float) -> int:
     if not math.isfinite(rate) or rate <= 0:
         raise PackError(f"--frame-rate must be a positive number of Hz, got {rate}")
@@ -276,15 +208,10 @@ def frame_ticks_for(rate: float) -> int:
     return ticks
 
 
-def pack_plan(plan: dict[str, Any], options: PackOptions = PackOptions(),
+def pack_plan(plan: PlanFile, options: PackOptions = PackOptions(),
               ) -> tuple[Table, PackReport]:
-    """The table for a plan (dict as read from the plan JSON) and its quantization report."""
-    if not isinstance(plan, dict) or not isinstance(plan.get("robot"), dict):
-        raise PackError("plan has no 'robot' object: write it with hopbot plan")
-    try:
-        robot = robot_from_dict(plan["robot"])
-    except RobotConfigError as exc:
-        raise PackError(f"plan robot: {exc}") from exc
+    """The table for a plan and its quantization report."""
+    robot = plan.robot
     cals = robot.calibration
     frame_ticks = frame_ticks_for(options.frame_rate)
     T = Fraction(frame_ticks, L.TIMER_HZ)
@@ -300,7 +227,7 @@ def pack_plan(plan: dict[str, Any], options: PackOptions = PackOptions(),
         def clamp(x: Fraction, lo: int = lo, hi: int = hi) -> int:
             return min(max(_round(x), lo), hi)
         joints.append((cal, lo, hi, clamp))
-    stand, hold = _posture(plan, "stand"), _posture(plan, "hold")
+    stand, hold = plan.stand, plan.hold
     table_joints = tuple(
         Joint(min_tick=lo, max_tick=hi, stand_tick=clamp(_pulse(cal, stand[j])),
               hold_tick=clamp(_pulse(cal, hold[j])),
@@ -309,12 +236,16 @@ def pack_plan(plan: dict[str, Any], options: PackOptions = PackOptions(),
               ticks_per_rad_q16=_round(TICKS_PER_US * Fraction(cal.us_per_rad) * 65536),
               zero_angle_q16=_round(Fraction(cal.zero_angle) * 65536))
         for j, (cal, lo, hi, clamp) in enumerate(joints))
-    raw = _plan_phases(plan)
-    n = len(raw)
-    loop_to = 1 if raw[0][0] == "launch" and n > 1 else 0
+    if len(plan.phases) > L.MAX_PHASES:
+        raise PackError(f"plan has {len(plan.phases)} phases, a table holds {L.MAX_PHASES}")
+    n = len(plan.phases)
+    loop_to = 1 if plan.phases[0].name == "launch" and n > 1 else 0
     phases, worst_v, worst_p, worst_at, nseg = [], 0.0, 0.0, "-", 0
     clamped = [0] * len(JOINTS)
-    for i, (name, ends, plan_pieces) in enumerate(raw):
+    for i, phase in enumerate(plan.phases):
+        name, ends = phase.name, phase.ends_on
+        plan_pieces = [(float(d), c.tolist())
+                       for d, c in zip(phase.servo.durations, phase.servo.coeffs)]
         duration = sum(d for d, _ in plan_pieces)
         frames = max(1, math.ceil(duration / float(T) - 1e-6))
         if frames > 0xFFFF:
