@@ -13,6 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from hopbot.model import dynamics as dyn
+from hopbot.model import joints
 from hopbot.model import kinematics as kin
 from hopbot.model import load_robot, robot_from_dict
 
@@ -178,10 +180,22 @@ def test_cog_velocity_is_jacobian_times_rate(robot, theta, theta_dot):
 @given(theta=thetas, foot_angle=st.floats(-1.0, 1.0, **finite))
 def test_servo_angles_are_relative_angles(theta, foot_angle):
     """servo_angles = (theta1 - foot angle, theta2 - theta1, theta3 - theta2); cumsum inverts it."""
-    servo = kin.servo_angles(theta, foot_angle)
+    servo = joints.servo_angles(theta, foot_angle)
     np.testing.assert_allclose(
         servo, [theta[0] - foot_angle, theta[1] - theta[0], theta[2] - theta[1]], atol=1e-15)
     np.testing.assert_allclose(np.cumsum(servo) + foot_angle, theta, atol=1e-12)
+    flat = joints.servo_angles(theta)
+    np.testing.assert_allclose(joints.SERVO_FROM_THETA @ theta, flat, atol=1e-15)
+    np.testing.assert_allclose(joints.theta_from_servo(flat), theta, atol=1e-12)
+    np.testing.assert_allclose(theta[2] + joints.BODY_RELATIVE @ flat, theta, atol=1e-12)
+    assert joints.foot_angle(theta, servo) == pytest.approx(foot_angle, abs=1e-12)
+
+
+def test_joint_maps_are_inverse_and_give_the_torque_input_matrix():
+    """THETA_FROM_SERVO inverts SERVO_FROM_THETA, and eq 3's B_s = -SERVO_FROM_THETA^T:
+    the servo torques do their work on the servo angles."""
+    np.testing.assert_array_equal(joints.THETA_FROM_SERVO @ joints.SERVO_FROM_THETA, np.eye(3))
+    np.testing.assert_array_equal(dyn.B_S, -joints.SERVO_FROM_THETA.T)
 
 
 @EXAMPLES
@@ -212,7 +226,7 @@ def test_batched_calls_equal_per_sample_calls(theta, theta_dot, foot):
         "point_jacobian": (lambda t, w, f: kin.point_jacobian(t, arms)),
         "point_jacobian_dot": (lambda t, w, f: kin.point_jacobian_dot(t, w, arms)),
         "jumping_angle": (lambda t, w, f: kin.jumping_angle(ROBOT, t)),
-        "servo_angles": (lambda t, w, f: kin.servo_angles(t)),
+        "servo_angles": (lambda t, w, f: joints.servo_angles(t)),
     }
     for name, f in funcs.items():
         batched = f(theta, theta_dot, foot)

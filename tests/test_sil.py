@@ -103,11 +103,11 @@ def test_standing_robot_is_static(robot, plan_files):
     mm.set_state(model, data, np.asarray(plan.stand_theta), stand[0], np.zeros(2))
     bank = ServoBank(ServoParams.of(robot), robot.calibration)
     state = bank.start(stand)
-    qi = np.array([5, 3, 4])
+    qi, vi = mm.servo_qpos(model), mm.servo_dofs(model)
     contact = []
     for _ in range(int(0.5 / model.opt.timestep)):
         state = bank.step(state, model.opt.timestep)
-        data.ctrl[:] = bank.torque(state, data.qpos[qi], data.qvel[qi])
+        data.ctrl[:] = bank.torque(state, data.qpos[qi], data.qvel[vi])
         mujoco.mj_step(model, data)
         contact.append(data.ncon > 0)
     theta, foot, _ = mm.paper_state(data)
@@ -115,6 +115,14 @@ def test_standing_robot_is_static(robot, plan_files):
     assert all(contact[settle:])
     assert abs(foot[1]) < 1e-3
     assert np.abs(theta - plan.stand_theta).max() < 0.1
+
+
+def test_joints_are_found_by_name(robot):
+    """JOINT_NAMES is the model's joint order; the servo hinges are looked up by name."""
+    model, _ = mm.build(robot)
+    assert tuple(model.joint(i).name for i in range(model.njnt)) == mm.JOINT_NAMES
+    np.testing.assert_array_equal(mm.servo_qpos(model), [5, 3, 4])
+    np.testing.assert_array_equal(mm.servo_dofs(model), [5, 3, 4])
 
 
 # --- the servo model ----------------------------------------------------------------

@@ -18,6 +18,8 @@ import numpy as np
 from hopbot.model import kinematics as kin
 from hopbot.model.robot import Robot
 
+# Gamma_s enters as B_s Gamma_s (eq 3): B_S = -joints.SERVO_FROM_THETA^T, the servo
+# torques doing work on the servo angles (tests/test_dynamics.py checks the relation).
 B_S = np.array([[-1.0, 1.0, 0.0],
                 [0.0, -1.0, 1.0],
                 [0.0, 0.0, -1.0]])

@@ -77,14 +77,6 @@ def jumping_angle(robot: Robot, theta: np.ndarray) -> np.ndarray:
     return np.arctan2(g[..., 1], g[..., 0])
 
 
-def servo_angles(theta: np.ndarray, foot_angle: np.ndarray | float = 0.0) -> np.ndarray:
-    """Servo angles (ankle, knee, hip) = (theta1 - foot, q1, q2), shape (..., 3)."""
-    theta = np.asarray(theta, float)
-    return np.stack([theta[..., 0] - foot_angle,
-                     theta[..., 1] - theta[..., 0],
-                     theta[..., 2] - theta[..., 1]], axis=-1)
-
-
 def sole(robot: Robot, foot: np.ndarray, foot_angle: np.ndarray | float = 0.0) -> np.ndarray:
     """Heel and toe points of the sole, shape (..., 2, 2)."""
     foot = np.asarray(foot, float)

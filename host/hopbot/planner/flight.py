@@ -20,6 +20,7 @@ import numpy as np
 from scipy.integrate import cumulative_simpson
 
 from hopbot.model import dynamics as dyn
+from hopbot.model import joints
 from hopbot.model import kinematics as kin
 from hopbot import poly
 from hopbot.model.robot import Robot
@@ -130,7 +131,7 @@ def _boundary(robot: Robot, spec: FlightSpec, body_rate: float):
 
 def _relative(theta, theta_dot, theta_ddot):
     """q1 = theta2 - theta1, q2 = theta3 - theta2 with derivatives, shape (2, 3)."""
-    d = np.array([[-1.0, 1.0, 0.0], [0.0, -1.0, 1.0]])
+    d = joints.SERVO_FROM_THETA[1:]
     return np.stack([d @ theta, d @ theta_dot, d @ theta_ddot], axis=-1)
 
 

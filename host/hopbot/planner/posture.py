@@ -20,6 +20,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from hopbot.model import dynamics as dyn
+from hopbot.model import joints
 from hopbot.model import kinematics as kin
 from hopbot.model.robot import Robot
 
@@ -147,8 +148,8 @@ def optimize_takeoff(robot: Robot, jump: float, band: float = 0.1,
     servo_lo, servo_hi = robot.range_min, robot.range_max
     cons = [
         {"type": "eq", "fun": lambda x: np.angle(np.exp(1j * (kin.jumping_angle(robot, x) - jump)))},
-        {"type": "ineq", "fun": lambda x: kin.servo_angles(x) - servo_lo},
-        {"type": "ineq", "fun": lambda x: servo_hi - kin.servo_angles(x)},
+        {"type": "ineq", "fun": lambda x: joints.servo_angles(x) - servo_lo},
+        {"type": "ineq", "fun": lambda x: servo_hi - joints.servo_angles(x)},
     ]
     res = minimize(objective, x0, method="SLSQP", constraints=cons,
                    bounds=list(zip(lo, hi)), options={"ftol": 1e-12, "maxiter": 200})

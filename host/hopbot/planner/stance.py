@@ -22,12 +22,10 @@ from scipy.integrate import simpson
 from hopbot.model import dynamics as dyn
 from hopbot.model import kinematics as kin
 from hopbot import poly
+from hopbot.model import joints
 from hopbot.model.robot import Robot
 
 SAMPLE_DT = 5e-4
-SERVO_FROM_THETA = np.array([[1.0, 0.0, 0.0],
-                             [-1.0, 1.0, 0.0],
-                             [0.0, -1.0, 1.0]])
 
 
 @dataclass(frozen=True)
@@ -94,14 +92,14 @@ def plan_stance_segments(robot: Robot, states: list[State], durations: list[floa
         local = local[(1 if i else 0):]
         parts.append(poly.states(tc, local))
         ts.append(t0 + local)
-        coeffs.append(SERVO_FROM_THETA @ tc)
+        coeffs.append(joints.SERVO_FROM_THETA @ tc)
         t0 += d
     th, thd, thdd = (np.concatenate([p[k] for p in parts]) for k in range(3))
     shape0 = tuple(float(v) for v in np.asarray(shapes[0], float))
     return Stance(
         duration=float(t0), shape=shape0, t=np.concatenate(ts),
         theta=th, theta_dot=thd, theta_ddot=thdd,
-        servo=th @ SERVO_FROM_THETA.T, servo_dot=thd @ SERVO_FROM_THETA.T,
+        servo=th @ joints.SERVO_FROM_THETA.T, servo_dot=thd @ joints.SERVO_FROM_THETA.T,
         torque=dyn.stance_torques(robot, th, thd, thdd),
         grf=dyn.stance_grf(robot, th, thd, thdd), cog=kin.cog(robot, th),
         coeffs=np.stack(coeffs), durations=tuple(float(d) for d in durations))

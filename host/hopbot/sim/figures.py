@@ -17,6 +17,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from hopbot.model import joints
 from hopbot.model import kinematics as kin
 from hopbot.table import layout as L
 from hopbot.model.robot import JOINTS
@@ -54,7 +55,7 @@ def plot_joints(result: SilResult, ideal: Simulation | None, path: Path) -> None
         ax.plot(s.t - t0, s.setpoint[:, j], lw=0.8, label="servo setpoint")
         if ideal is not None:
             th = ideal.series.theta
-            sv = kin.servo_angles(th, ideal.series.foot_angle)
+            sv = joints.servo_angles(th, ideal.series.foot_angle)
             ax.plot(ideal.series.t, sv[:, j], "--", label="plan, ideal servos")
         ax.set_ylabel(f"{name} (rad)")
         ax.set_xlim(-0.2, s.t[-1] - t0)

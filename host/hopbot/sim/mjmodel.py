@@ -25,16 +25,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hopbot.model import joints
 from hopbot.model.robot import Robot
 
-# q_mujoco = (x, z, theta1, q1, q2[, ankle]) ; q_hopbot = (theta1..3, X_F, Y_F)
-HOPBOT_FROM_MUJOCO = np.array([[0.0, 0.0, 1.0, 0.0, 0.0],
-                               [0.0, 0.0, 1.0, 1.0, 0.0],
-                               [0.0, 0.0, 1.0, 1.0, 1.0],
-                               [1.0, 0.0, 0.0, 0.0, 0.0],
-                               [0.0, 1.0, 0.0, 0.0, 0.0]])
+# q_mujoco = (x, z, theta1, q1, q2[, ankle]) ; q_hopbot = (theta1..3, X_F, Y_F): theta from
+# (theta1, q1, q2) is the joint map with the foot flat (joints.THETA_FROM_SERVO).
+HOPBOT_FROM_MUJOCO = np.block([[np.zeros((3, 2)), joints.THETA_FROM_SERVO],
+                               [np.eye(2), np.zeros((2, 3))]])
 
 JOINT_NAMES = ("x", "z", "theta1", "knee", "hip", "ankle")
+SERVO_JOINTS = ("ankle", "knee", "hip")     # the servos' hinges, in servo order
+
+
+def servo_qpos(model) -> np.ndarray:
+    """qpos indices of the ankle, knee and hip hinges, looked up by joint name."""
+    return np.array([model.joint(name).qposadr[0] for name in SERVO_JOINTS])
+
+
+def servo_dofs(model) -> np.ndarray:
+    """qvel (and qfrc) indices of the ankle, knee and hip hinges, by joint name."""
+    return np.array([model.joint(name).dofadr[0] for name in SERVO_JOINTS])
 
 
 @dataclass(frozen=True)
@@ -138,14 +148,13 @@ def set_state(model, data, theta: np.ndarray, ankle: float, foot: np.ndarray,
               theta_dot: np.ndarray | None = None, foot_vel: np.ndarray | None = None) -> None:
     """Put the paper's state (absolute theta, ankle servo angle, foot F) into MjData."""
     theta = np.asarray(theta, float)
-    q = np.array([foot[0], foot[1], theta[0], theta[1] - theta[0], theta[2] - theta[1]])
+    q = np.concatenate([foot[:2], joints.servo_angles(theta)])
     data.qpos[:5] = q
     if model.nq > 5:
         data.qpos[5] = ankle
     v = np.zeros(model.nv)
     if theta_dot is not None:
-        td = np.asarray(theta_dot, float)
-        v[2:5] = [td[0], td[1] - td[0], td[2] - td[1]]
+        v[2:5] = joints.servo_angles(theta_dot)
     if foot_vel is not None:
         v[:2] = foot_vel
     data.qvel[:] = v
@@ -154,7 +163,7 @@ def set_state(model, data, theta: np.ndarray, ankle: float, foot: np.ndarray,
 def paper_state(data) -> tuple[np.ndarray, np.ndarray, float]:
     """(theta, foot F, ankle servo angle) from MjData."""
     q = np.asarray(data.qpos)
-    theta = np.array([q[2], q[2] + q[3], q[2] + q[3] + q[4]])
+    theta = joints.theta_from_servo(q[2:5])
     ankle = float(q[5]) if len(q) > 5 else 0.0
     return theta, np.array([q[0], q[1]]), ankle
 

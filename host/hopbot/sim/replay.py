@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hopbot.model import joints
 from hopbot.model import kinematics as kin
 from hopbot.planfile import PlanFile
 from hopbot.poly import Piecewise
@@ -86,7 +87,7 @@ def replay(plan: PlanFile, options: ReplayOptions = ReplayOptions()) -> SilResul
     dt = model.opt.timestep
     kp, kd = np.asarray(options.kp, float), np.asarray(options.kd, float)
     ankle_tau = _ankle_torque(plan, dt) if options.ankle == "torque" else {}
-    qi = np.array([5, 3, 4])                    # qpos/qvel of ankle, knee, hip
+    qi, vi = mm.servo_qpos(model), mm.servo_dofs(model)
     t_end = (options.idle + phases["launch"].end + options.hops
              * (phases["flight"].end + phases["stance"].end) + options.after)
     rec: dict[str, list] = {k: [] for k in ("t", "theta", "servo", "setpoint", "torque",
@@ -110,7 +111,7 @@ def replay(plan: PlanFile, options: ReplayOptions = ReplayOptions()) -> SilResul
             angle, rate = hold, np.zeros(3)
         else:
             angle, rate = command(phases[name], local)
-        tau = kp * (angle - data.qpos[qi]) + kd * (rate - data.qvel[qi])
+        tau = kp * (angle - data.qpos[qi]) + kd * (rate - data.qvel[vi])
         if name in ankle_tau and data.ncon > 0:
             grid, values = ankle_tau[name]
             tau[0] = np.interp(local, grid, values)
@@ -129,7 +130,7 @@ def replay(plan: PlanFile, options: ReplayOptions = ReplayOptions()) -> SilResul
             theta, foot, ankle = mm.paper_state(data)
             rec["t"].append(t + dt)
             rec["theta"].append(theta)
-            rec["servo"].append(kin.servo_angles(theta, theta[0] - ankle))
+            rec["servo"].append(joints.servo_angles(theta, theta[0] - ankle))
             rec["setpoint"].append(np.asarray(angle, float).copy())
             rec["torque"].append(tau.copy())
             rec["foot"].append(foot)

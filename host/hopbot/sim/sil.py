@@ -33,6 +33,7 @@ import numpy as np
 
 from hopbot.planner import checks as chk
 from hopbot.table.elf import symbol_address
+from hopbot.model import joints
 from hopbot.model import kinematics as kin
 from hopbot.sim import mjmodel as mm
 from hopbot.table import layout as L
@@ -305,9 +306,7 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
     switch_state = True
     contact_prev = True
     fell = False
-    # qpos index of the servo joints: ankle (5), knee (3), hip (4)
-    qi = np.array([5, 3, 4])
-    vi = np.array([5, 3, 4])
+    qi, vi = mm.servo_qpos(model), mm.servo_dofs(model)
     wall0 = time.perf_counter()
     with Avr(fw, data_table) as avr:
         avr.set_switch(True)
@@ -359,7 +358,7 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
                 theta, foot, ankle = mm.paper_state(data)
                 rec["t"].append(t + dt)
                 rec["theta"].append(theta)
-                rec["servo"].append(kin.servo_angles(theta, theta[0] - ankle))
+                rec["servo"].append(joints.servo_angles(theta, theta[0] - ankle))
                 rec["setpoint"].append(servo_state.setpoint.copy())
                 rec["torque"].append(tau.copy())
                 rec["foot"].append(foot)

@@ -43,6 +43,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from hopbot.model import dynamics as dyn
+from hopbot.model import joints
 from hopbot.model import kinematics as kin
 from hopbot.model.robot import Robot
 from hopbot.planfile import PlanFile
@@ -57,12 +58,10 @@ MAX_FLIGHT = 2.0          # s: give up on a flight that never comes down
 MAX_BOUNCES = 20          # per hop: more is contact chatter, not a hop
 RTOL, ATOL = 1e-10, 1e-12
 
-# q_f = S u + r: theta = theta3 (1, 1, 1) + R (ankle, knee, hip) in flight.
+# q_f = S u + r with u = (theta3, X_F, Y_F): theta = theta3 (1, 1, 1) + R servo in flight.
 S = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0],
               [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-R = np.array([[0.0, -1.0, -1.0], [0.0, 0.0, -1.0], [0.0, 0.0, 0.0]])
-THETA_FROM_SERVO = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, 1.0, 1.0]])
-SEGMENT_NAMES = ("sole", "lower_leg", "upper_leg", "body")
+R = joints.BODY_RELATIVE
 
 
 class SimulationInputError(ValueError):
@@ -263,7 +262,7 @@ class _Chunk:
 def _pinned_motion(robot: Robot, sched: _Schedule, t: np.ndarray):
     """theta, theta', theta'' and GRF of the prescribed stance motion (foot flat)."""
     s, sd, sdd = sched.servo(t)
-    th, thd, thdd = (v @ THETA_FROM_SERVO.T for v in (s, sd, sdd))
+    th, thd, thdd = (v @ joints.THETA_FROM_SERVO.T for v in (s, sd, sdd))
     return th, thd, dyn.stance_grf(robot, th, thd, thdd)
 
 
@@ -411,7 +410,7 @@ def _impact(robot: Robot, sched_before: _Schedule, sched_after: _Schedule, t: fl
     e_minus = float(dyn.flight_energy(robot, q, qd_minus))
     e_plus = float(dyn.flight_energy(robot, q, qd_plus))
     c, cd, _ = sched_after.servo(np.array([t]))
-    th_cmd, thd_cmd = THETA_FROM_SERVO @ c[0], THETA_FROM_SERVO @ cd[0]
+    th_cmd, thd_cmd = joints.THETA_FROM_SERVO @ c[0], joints.THETA_FROM_SERVO @ cd[0]
     return Impact(time=t, q=tuple(float(v) for v in q),
                   q_dot_before=tuple(float(v) for v in qd_minus),
                   q_dot_after=tuple(float(v) for v in qd_plus), energy_before=e_minus, energy_lost=e_minus - e_plus,
