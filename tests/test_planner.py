@@ -12,7 +12,7 @@ from hopbot import cli
 
 from hopbot.model import dynamics as dyn, kinematics as kin
 from hopbot.planner.limits import highest_obstacle
-from hopbot.planner import PlanOptions, plan_hop
+from hopbot.planner import PlanError, PlanOptions, optimal, plan_hop
 from hopbot.poly import evaluate
 from hopbot.sim.simulate import simulate_plan
 
@@ -106,3 +106,11 @@ def test_limit_search_brackets_a_feasible_height(robot):
     assert found.upper is not None and found.upper > found.height
     assert [a.feasible for a in found.attempts if a.height == found.upper] == [False]
     assert "against its limit" in found.binding
+
+
+def test_a_seed_that_builds_no_cycle_is_a_plan_error(robot):
+    """PlanOptions(seed=...) of the right size that builds no motion: PlanError naming it."""
+    size = len(optimal._Cycle(robot, 0.01, 0.01, PlanOptions(), optimal._NODES[0]).seed())
+    with np.errstate(invalid="ignore", divide="ignore"):
+        with pytest.raises(PlanError, match="start builds no hop cycle"):
+            plan_hop(robot, 0.01, 0.01, PlanOptions(seed=(0.0,) * size))

@@ -10,6 +10,7 @@ servos. Every value is validated on load and a bad one raises
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from importlib import resources
@@ -119,10 +120,14 @@ class Robot:
     def range_max(self) -> np.ndarray:
         return np.array([r.max for r in self.joint_ranges])
 
-    def scaled(self, mass: float = 1.0, inertia: float = 1.0) -> "Robot":
-        """The same robot with every mass and inertia scaled (for Monte Carlo)."""
-        segs = tuple(replace(s, mass=s.mass * mass, inertia=s.inertia * inertia)
-                     for s in self.segments)
+    def scaled(self, mass: float | Sequence[float] = 1.0,
+               inertia: float | Sequence[float] = 1.0) -> "Robot":
+        """The same robot with masses and inertias scaled, all alike or per segment
+        (lower leg, upper leg, body): the perturbed robots of the Monte Carlo."""
+        n = len(self.segments)
+        ms, js = np.broadcast_to(mass, n), np.broadcast_to(inertia, n)
+        segs = tuple(replace(s, mass=s.mass * float(m), inertia=s.inertia * float(j))
+                     for s, m, j in zip(self.segments, ms, js))
         return replace(self, segments=segs)
 
     def to_dict(self) -> dict[str, Any]:

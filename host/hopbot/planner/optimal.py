@@ -194,6 +194,7 @@ class _Cycle:
                           "k2": 1, "flight_shape": 3, "body_rate": 1, "stance_time": 1,
                           "knots": 9 * (self.seg - 1), "stance_shape": 3 * self.seg})
         self._cache: dict[bytes, Any] = {}
+        self._n_rows: int | None = None     # counted at the first point that builds
 
     def spec(self, x: np.ndarray) -> FlightSpec:
         g = lambda n: self.v.get(x, n)   # noqa: E731
@@ -235,7 +236,7 @@ class _Cycle:
     def rows(self, z: np.ndarray) -> np.ndarray:
         built = self.build(z[1:])
         if built is None:
-            return np.full(self.n_rows, -10.0)
+            return _unbuilt_rows(self._n_rows, "hop cycle")
         s, (flight, stance), r = z[0], built, self.robot
         obstacle = self.obstacle(flight)
         line = self.opts.servo_limit == "line"
@@ -250,7 +251,9 @@ class _Cycle:
         parts.append(np.minimum(flight.foot[inner, 1], segs["sole"][1][inner, 1]) / 0.01)
         parts.append(np.array([flight.landing_x - r.heel - obstacle.far_edge_x - margin,
                                obstacle.near_edge_x - r.toe - margin]) / 0.01)
-        return np.concatenate(parts)
+        out = np.concatenate(parts)
+        self._n_rows = len(out)
+        return out
 
     def attitude(self, z: np.ndarray) -> float:
         built = self.build(z[1:])
@@ -312,6 +315,7 @@ class _Launch:
         self.v = _Vector({"stand": 3, "launch_time": 1, "knots": 9 * (self.seg - 1),
                           "shape": 3 * self.seg})
         self._cache: dict[bytes, Any] = {}
+        self._n_rows: int | None = None     # counted at the first point that builds
 
     def build(self, x: np.ndarray, sample_dt: float | None = None) -> Stance | None:
         key = x.tobytes()
@@ -337,14 +341,16 @@ class _Launch:
     def rows(self, z: np.ndarray) -> np.ndarray:
         st = self.build(z[1:])
         if st is None:
-            return np.full(self.n_rows, -10.0)
+            return _unbuilt_rows(self._n_rows, "launch")
         r = self.robot
         stand_x = kin.cog(r, self.v.get(z[1:], "stand"))[0]
         parts = _servo_rows(r, z[0], st.servo, st.servo_dot, st.torque,
                             self.opts.servo_limit == "line") + _contact_rows(r, st)
         # Standing still: the COG over the sole, with the margin of the contact rows.
         parts.append(np.array([r.toe - stand_x, stand_x + r.heel]) / 0.01 - 0.5)
-        return np.concatenate(parts)
+        out = np.concatenate(parts)
+        self._n_rows = len(out)
+        return out
 
     def bounds(self) -> list:
         out = {"stand": [(0.2, 2.9), (0.2, np.pi), (0.2, np.pi)],
@@ -376,6 +382,15 @@ def _met(res, rows) -> bool:
     return bool(res.x[0] <= 1.0 and rows(res.x).min() > -1e-6)
 
 
+def _unbuilt_rows(n_rows: int | None, what: str) -> np.ndarray:
+    """All rows violated where x builds no motion; SLSQP needs the count it saw first."""
+    if n_rows is None:
+        raise PlanError(f"the optimizer's start builds no {what} (a flight that never lands "
+                        "or a singular stance): pass PlanOptions(seed=...) a solution of the "
+                        "same problem, or no seed")
+    return np.full(n_rows, -10.0)
+
+
 def _solve_cycle(robot, height, length, opts):
     """The hop cycle, refined until the full-rate checks pass or nodes run out.
 
@@ -386,7 +401,7 @@ def _solve_cycle(robot, height, length, opts):
         cycle = _Cycle(robot, height, length, opts, nodes)
         if x is None:
             x = cycle.seed() if opts.seed is None else np.asarray(opts.seed, float)
-        cycle.n_rows = len(cycle.rows(np.concatenate([[2.0], x])))
+        cycle.rows(np.concatenate([[2.0], x]))       # the start must build
         res = _solve(cycle.rows, cycle.attitude, x, cycle.bounds())
         rough = cycle.build(res.x[1:])
         if rough is None:
@@ -415,7 +430,7 @@ def _solve_launch(robot, flight: Flight, opts):
         if y is None:
             y = problem.seed(stand_posture(robot, np.asarray(flight.spec.touchdown)),
                              opts.warm_start)
-        problem.n_rows = len(problem.rows(np.concatenate([[2.0], y])))
+        problem.rows(np.concatenate([[2.0], y]))     # the start must build
         res = _solve(problem.rows, None, y, problem.bounds())
         y = res.x[1:]
         launch = problem.build(y, SAMPLE_STEP)

@@ -11,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar, root
 
+from hopbot import poly
 from hopbot.model import kinematics as kin
 from hopbot.planner.flight import FlightError, FlightSpec, plan_flight
 from hopbot.model.robot import Robot
@@ -137,7 +138,7 @@ def _plan(robot, height, length, opts, takeoff, t_f) -> Plan:
     checks = evaluate_checks(robot, obstacle, flight, stance, launch, opts.margin,
                              opts.servo_limit == "line")
     choices = {"flight_time": t_f, "apex_time": float(t_star),
-               "correction_K": [float(v * t_star ** 3 * (t_f - t_star) ** 3) for v in c],
+               "correction_K": [float(v / poly.correction_scale(t_f, t_star)) for v in c],
                "correction_converged": bool(sol.success),
                "correction_residual": [float(v) for v in sol.fun],
                "stance_time": t_s, "stance_time_rule": stance_rule,

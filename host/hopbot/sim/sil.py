@@ -251,12 +251,6 @@ class SilResult:
         return self.consecutive_ok() >= self.requested
 
 
-def _scaled(robot: Robot, options: SilOptions) -> Robot:
-    segs = tuple(replace(s, mass=s.mass * m, inertia=s.inertia * i)
-                 for s, m, i in zip(robot.segments, options.mass_scale, options.inertia_scale))
-    return replace(robot, segments=segs)
-
-
 def table_for(plan: PlanFile, options: SilOptions) -> bytes:
     pack = options.pack or PackOptions(hops=options.hops)
     table, _ = pack_plan(plan, pack)
@@ -281,7 +275,7 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
     import mujoco
 
     plan_robot = plan.robot
-    robot = _scaled(plan_robot, options)            # the "real" robot
+    robot = plan_robot.scaled(options.mass_scale, options.inertia_scale)   # the "real" robot
     obstacle = plan.obstacle.box
     planned = plan.reference
     data_table = table if table is not None else table_for(plan, options)
