@@ -5,6 +5,7 @@ import json
 import shutil
 import subprocess
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,7 +21,7 @@ from hopbot.table.pack import PackError, PackOptions, pack_plan
 from hopbot.table.codec import TableError, crc16, decode, encode
 from plan_strategies import frame_rates, plans
 
-REPO = layoutgen.REPO
+REPO = Path(__file__).resolve().parents[1]
 
 
 def test_crc_check_value():
@@ -40,13 +41,18 @@ def test_crc_check_value():
 
 def test_generated_layout_files_are_current():
     """firmware/table_layout.h and host/hopbot/table/layout.py match layout.toml."""
-    assert layoutgen.main(["--check"]) == 0
+    assert layoutgen.main(["--check", "--root", str(REPO)]) == 0
+
+
+def test_layoutgen_outside_a_checkout_says_what_to_pass(tmp_path, capsys):
+    assert layoutgen.main(["--check", "--root", str(tmp_path)]) == 2
+    assert "--root DIR" in capsys.readouterr().err
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="needs a host C compiler")
 def test_c_header_agrees_with_python_layout(tmp_path):
     """Compile the C header and print every offset, size and constant it defines."""
-    names = [f"HBT_{n.upper()}" for n, _ in layoutgen.parse(layoutgen.SOURCE.read_text())
+    names = [f"HBT_{n.upper()}" for n, _ in layoutgen.parse((REPO / layoutgen.SOURCE).read_text())
              .constants]
     expect = {f"HBT_{n.upper()}": v for n, v in vars(L).items()
               if n.isupper() and isinstance(v, int)}

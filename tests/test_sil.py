@@ -4,6 +4,7 @@ docs/closed-loop.md describes the loop and what these tests found.
 """
 
 import json
+from pathlib import Path
 import math
 
 import numpy as np
@@ -25,12 +26,13 @@ from hopbot.table.codec import encode
 import firmware_sim as fs
 
 HOPS = 3
+REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="session")
 def loop_fw(tmp_path_factory):
     try:
-        return sil.build_firmware(tmp_path_factory.mktemp("lockstep"))
+        return sil.build_firmware(tmp_path_factory.mktemp("lockstep"), REPO / "firmware")
     except sil.SilError as exc:
         pytest.fail(str(exc))
 
@@ -91,6 +93,14 @@ def test_paper_state_roundtrip(robot):
     mm.set_state(model, data, theta, 0.7, foot)
     th, f, ankle = mm.paper_state(data)
     assert np.allclose(th, theta) and np.allclose(f, foot) and ankle == pytest.approx(0.7)
+
+
+def test_firmware_sources_are_found_by_option_or_environment(tmp_path):
+    assert sil.firmware_source(REPO / "firmware", environ={}) == (REPO / "firmware").resolve()
+    env = {sil.FIRMWARE_ENV: str(REPO / "firmware")}
+    assert sil.firmware_source(None, environ=env) == (REPO / "firmware").resolve()
+    with pytest.raises(sil.SilError, match="pass --firmware DIR .* or set HOPBOT_FIRMWARE"):
+        sil.firmware_source(tmp_path, environ={})
 
 
 def test_standing_robot_is_static(robot, plan_files):

@@ -375,7 +375,8 @@ def _add_sil_args(p: argparse.ArgumentParser) -> None:
                    help="servo torque limited by the DC motor's torque-speed line "
                         "(default: the box of stall torque and slew speed)")
     p.add_argument("--firmware", default=None, metavar="DIR",
-                   help="firmware source directory (default: the repo's firmware/)")
+                   help="firmware source directory (default: $HOPBOT_FIRMWARE, else "
+                        "./firmware when run from the checkout)")
     p.add_argument("--build-dir", default=None, metavar="DIR",
                    help="firmware build directory (default: DIR/build)")
 

@@ -22,10 +22,12 @@ lost for at least ``MIN_FLIGHT``.
 from __future__ import annotations
 
 import ctypes
+import os
 import shutil
 import subprocess
 import time
 from dataclasses import dataclass, field, replace
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -43,8 +45,8 @@ from hopbot.table.pack import PackOptions, pack_plan
 from hopbot.model.servo import ServoBank, ServoParams
 from hopbot.table.codec import encode
 
-REPO = Path(__file__).resolve().parents[3]
-FIRMWARE_DIR = REPO / "firmware"
+FIRMWARE_ENV = "HOPBOT_FIRMWARE"   # the firmware source directory, when not passed
+DEFAULT_FIRMWARE = Path("firmware")  # relative to the current directory: the checkout root
 MIN_FLIGHT = 0.010          # s of lost contact that counts as a flight
 FALLEN_HIP = 0.15           # m: hip below this is a fall
 SAMPLE_EVERY = 4            # record every 4th physics step (1 ms)
@@ -62,10 +64,23 @@ class FirmwareFiles:
     phase_addr: int          # data-space address of ctl_phase_id
 
 
+def firmware_source(source_dir: str | Path | None = None,
+                    environ: Mapping[str, str] = os.environ) -> Path:
+    """The firmware source directory: ``source_dir``, else $HOPBOT_FIRMWARE, else
+    ./firmware (run from the checkout). An installed hopbot has no firmware
+    sources of its own, so it never guesses from where the package lies."""
+    chosen = source_dir or environ.get(FIRMWARE_ENV) or DEFAULT_FIRMWARE
+    source = Path(chosen).resolve()
+    if not (source / "Makefile").is_file() or not (source / "sim" / "lockstep.c").is_file():
+        raise SilError(f"no firmware sources in {source}: pass --firmware DIR (the hopbot "
+                       f"checkout's firmware/) or set {FIRMWARE_ENV}, or run from the checkout")
+    return source
+
+
 def build_firmware(build_dir: Path | None = None,
-                   source_dir: Path | None = None) -> FirmwareFiles:
+                   source_dir: str | Path | None = None) -> FirmwareFiles:
     """Build the firmware ELF and liblockstep.so (make -C firmware all lockstep)."""
-    source = Path(source_dir or FIRMWARE_DIR).resolve()
+    source = firmware_source(source_dir)
     build_dir = Path(build_dir or source / "build").resolve()
     missing = [t for t in ("avr-gcc", "avr-nm", "cc", "make") if shutil.which(t) is None]
     if missing or not Path("/usr/include/simavr/sim_avr.h").exists():

@@ -6,6 +6,7 @@ hopbot has no shared/ directory); ``--check`` fails when they are stale.
 
     python -m hopbot.table.layoutgen --write     # regenerate both files
     python -m hopbot.table.layoutgen --check     # exit 1 if either is stale
+    (from the checkout's root, or with --root DIR)
 """
 
 from __future__ import annotations
@@ -18,10 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parents[3]
-SOURCE = REPO / "shared" / "trajectory_format" / "layout.toml"
-C_HEADER = REPO / "firmware" / "table_layout.h"
-PY_MODULE = REPO / "host" / "hopbot" / "table" / "layout.py"
+# Paths in the checkout, from its root: the generator is a tool of the checkout (an
+# installed hopbot carries only the generated module), run from the root as make does,
+# or with --root.
+SOURCE = Path("shared") / "trajectory_format" / "layout.toml"
+C_HEADER = Path("firmware") / "table_layout.h"
+PY_MODULE = Path("host") / "hopbot" / "table" / "layout.py"
 
 SIZES = {"u8": 1, "i8": 1, "u16": 2, "i16": 2, "u32": 4, "i32": 4}
 RECORDS = ("header", "joint", "phase", "segment", "trailer")
@@ -131,9 +134,14 @@ def py_module(layout: Layout) -> str:
     return "\n".join(out)
 
 
-def generated() -> dict[Path, str]:
-    layout = parse(SOURCE.read_text())
-    return {C_HEADER: c_header(layout), PY_MODULE: py_module(layout)}
+def generated(root: Path = Path(".")) -> dict[Path, str]:
+    """The generated files' paths under the checkout ``root`` and their text."""
+    source = root / SOURCE
+    if not source.is_file():
+        raise LayoutError(f"no {SOURCE} under {root.resolve()}: run from the hopbot checkout's "
+                          "root or pass --root DIR")
+    layout = parse(source.read_text())
+    return {root / C_HEADER: c_header(layout), root / PY_MODULE: py_module(layout)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -141,9 +149,16 @@ def main(argv: list[str] | None = None) -> int:
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument("--write", action="store_true")
     group.add_argument("--check", action="store_true")
+    parser.add_argument("--root", type=Path, default=Path("."), metavar="DIR",
+                        help="the hopbot checkout (default: the current directory)")
     args = parser.parse_args(argv)
+    try:
+        files = generated(args.root)
+    except LayoutError as exc:
+        print(f"layoutgen: {exc}", file=sys.stderr)
+        return 2
     stale = []
-    for path, text in generated().items():
+    for path, text in files.items():
         if args.write:
             path.write_text(text)
         elif not path.exists() or path.read_text() != text:
