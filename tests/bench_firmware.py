@@ -20,13 +20,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import firmware_sim as fs  # noqa: E402
+
+from hopbot.model import load_robot  # noqa: E402
+from hopbot.planfile import plan_file  # noqa: E402
+from hopbot.planner import PlanOptions, plan_hop  # noqa: E402
 from hopbot.table import expect as fm  # noqa: E402
 from hopbot.table import layout as L  # noqa: E402
-from hopbot.table.pack import PackOptions, pack_plan  # noqa: E402
-from hopbot.planfile import plan_file  # noqa: E402
-from hopbot.model import load_robot  # noqa: E402
-from hopbot.planner import PlanOptions, plan_hop  # noqa: E402
 from hopbot.table.codec import decode, encode  # noqa: E402
+from hopbot.table.pack import PackOptions, pack_plan  # noqa: E402
 
 
 def main() -> int:

@@ -22,9 +22,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import firmware_sim as fs  # noqa: E402
 import link_host as lh  # noqa: E402
-from hopbot import link  # noqa: E402
 from test_link_host import upload_stream  # noqa: E402
 from test_link_sim import PtyBoard  # noqa: E402
+
+from hopbot import link  # noqa: E402
 
 BAUD = 250_000
 RUNS = 7

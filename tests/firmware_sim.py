@@ -17,8 +17,8 @@ import numpy as np
 
 from hopbot.table import expect as fm
 from hopbot.table import layout as L
-from hopbot.table.elf import symbol_address
 from hopbot.table.codec import Table
+from hopbot.table.elf import symbol_address
 
 REPO = Path(__file__).resolve().parents[1]
 FIRMWARE = REPO / "firmware"

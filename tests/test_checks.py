@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 
-from hopbot.planner import optimal
+from hopbot.planner import PlanOptions, evaluate_checks, optimal
 from hopbot.planner.checks import line_checks, motor_line_use
-from hopbot.planner import PlanOptions, evaluate_checks
 
 
 def test_motoring_samples_use_the_line_braking_ones_the_box(robot):

@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from hopbot.model import dynamics as dyn
 from hopbot.cli import EXIT_INPUT, EXIT_VIOLATIONS, main
 from hopbot.model import default_robot_text, load_robot
+from hopbot.model import dynamics as dyn
 
 
 @pytest.fixture(scope="module")

@@ -32,11 +32,11 @@ ROBOT = load_robot()
 def _odd_robot():
     """A robot with unrelated numbers, so no Table 1 coincidence can hide a bug."""
     data = ROBOT.to_dict()
-    for name, (l, a, m, i) in zip(
+    for name, (length, a, m, i) in zip(
             ("lower_leg", "upper_leg", "body"),
             ((0.21, 0.30, 0.52, 4.1e-3), (0.47, 0.71, 0.33, 1.2e-3),
              (0.29, 0.46, 1.31, 2.3e-2))):
-        data["segments"][name] = {"length": l, "com_ratio": a, "mass": m, "inertia": i}
+        data["segments"][name] = {"length": length, "com_ratio": a, "mass": m, "inertia": i}
     data["ground"]["gravity"] = 9.7
     return robot_from_dict(data)
 
@@ -270,7 +270,8 @@ def test_stance_blocks_are_theta_block_of_flight(robot, theta, theta_dot):
 @EXAMPLES
 @given(theta=thetas, theta_dot=rates)
 def test_stance_matches_fixed_foot_pinocchio(robot, theta, theta_dot):
-    """stance_mass, stance_coriolis (matrix and times rate), stance_gravity vs the fixed-foot model."""
+    """stance_mass, stance_coriolis (matrix and times rate), stance_gravity vs the
+    fixed-foot model."""
     model, data = pin_model(robot, False)
     q_pin, v_pin = T_S @ theta, T_S @ theta_dot
     assert_close(dyn.stance_mass(robot, theta), T_S.T @ pin_mass(robot, False, q_pin) @ T_S)

@@ -7,18 +7,18 @@ what the hardware would latch into OCR1A/B/C each frame.
 
 import re
 
+import firmware_sim as fs
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from plan_strategies import frame_rates, plans
 
-import firmware_sim as fs
+from hopbot.planfile import plan_from_dict
 from hopbot.table import expect as fm
 from hopbot.table import layout as L
-from hopbot.planfile import plan_from_dict
-from hopbot.table.pack import PackOptions, pack_plan
 from hopbot.table.codec import decode, encode
-from plan_strategies import frame_rates, plans
+from hopbot.table.pack import PackOptions, pack_plan
 
 HOPS = 6          # five full stance + flight cycles after the launch
 WORK_GOAL = 1000  # cycles per frame for all three joints

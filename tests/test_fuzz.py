@@ -13,9 +13,8 @@ import re
 import shutil
 import subprocess
 
-import pytest
-
 import link_host as lh
+import pytest
 
 FUZZ_SECONDS = int(os.environ.get("HOPBOT_FUZZ_SECONDS", "60"))
 CORPUS = lh.FIRMWARE / "fuzz" / "corpus"

@@ -14,9 +14,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from hopbot.model import dynamics as dyn
-from hopbot.model import joints
+from hopbot.model import joints, load_robot, robot_from_dict
 from hopbot.model import kinematics as kin
-from hopbot.model import load_robot, robot_from_dict
 
 ROBOT = load_robot()
 
@@ -24,11 +23,11 @@ ROBOT = load_robot()
 def _odd_robot():
     """A robot with unrelated numbers, so no Table 1 coincidence can hide a bug."""
     data = ROBOT.to_dict()
-    for name, (l, a, m, i) in zip(
+    for name, (length, a, m, i) in zip(
             ("lower_leg", "upper_leg", "body"),
             ((0.21, 0.30, 0.52, 4.1e-3), (0.47, 0.71, 0.33, 1.2e-3),
              (0.29, 0.46, 1.31, 2.3e-2))):
-        data["segments"][name] = {"length": l, "com_ratio": a, "mass": m, "inertia": i}
+        data["segments"][name] = {"length": length, "com_ratio": a, "mass": m, "inertia": i}
     return robot_from_dict(data)
 
 
@@ -201,7 +200,8 @@ def test_joint_maps_are_inverse_and_give_the_torque_input_matrix():
 @EXAMPLES
 @given(foot=feet, foot_angle=st.floats(-1.0, 1.0, **finite))
 def test_sole_heel_and_toe(foot, foot_angle):
-    """sole(): heel behind and toe ahead of the ankle along the foot angle, at heel/toe distances."""
+    """sole(): heel behind and toe ahead of the ankle along the foot angle, at heel/toe
+    distances."""
     heel, toe = kin.sole(ROBOT, foot, foot_angle)
     d = np.array([np.cos(foot_angle), np.sin(foot_angle)])
     np.testing.assert_allclose(toe - foot, ROBOT.toe * d, atol=1e-15)

@@ -12,10 +12,10 @@ import struct
 import subprocess
 from dataclasses import replace
 
+import link_host as lh
 import numpy as np
 import pytest
 
-import link_host as lh
 from hopbot import link
 from hopbot.table import layout as L
 from hopbot.table.codec import decode, encode

@@ -17,14 +17,14 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-import pytest
-
 import firmware_sim as fs
 import link_host as lh
+import numpy as np
+import pytest
+from test_link_host import _mutate, upload_stream
+
 from hopbot import link
 from hopbot.table.codec import decode, encode
-from test_link_host import _mutate, upload_stream
 
 SIM_CORRUPT = 40
 SIM_POWER_CUTS = 200

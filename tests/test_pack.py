@@ -10,16 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
+from plan_strategies import frame_rates, plans
 
-from hopbot.table import expect as fm
-from hopbot.table import layoutgen
-from hopbot.table import layout as L
 from hopbot.cli import EXIT_INPUT, EXIT_OK, main
 from hopbot.model import JOINTS
 from hopbot.planfile import PlanFileError, plan_from_dict
-from hopbot.table.pack import PackError, PackOptions, pack_plan
+from hopbot.table import expect as fm
+from hopbot.table import layout as L
+from hopbot.table import layoutgen
 from hopbot.table.codec import TableError, crc16, decode, encode
-from plan_strategies import frame_rates, plans
+from hopbot.table.pack import PackError, PackOptions, pack_plan
 
 REPO = Path(__file__).resolve().parents[1]
 

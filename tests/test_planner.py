@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from hopbot import cli
-
-from hopbot.model import dynamics as dyn, kinematics as kin
-from hopbot.planner.limits import highest_obstacle
+from hopbot.model import dynamics as dyn
+from hopbot.model import kinematics as kin
 from hopbot.planner import PlanError, PlanOptions, optimal, plan_hop
+from hopbot.planner.limits import highest_obstacle
 from hopbot.poly import evaluate
 from hopbot.sim.simulate import simulate_plan
 

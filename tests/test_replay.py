@@ -9,10 +9,10 @@ import json
 import numpy as np
 import pytest
 
-from hopbot.sim import replay as rp
 from hopbot.cli import main
 from hopbot.planfile import PlanFileError, plan_from_dict
 from hopbot.poly import Piecewise
+from hopbot.sim import replay as rp
 
 
 @pytest.fixture(scope="module")

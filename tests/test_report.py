@@ -8,12 +8,11 @@ import pytest
 from matplotlib.image import imread
 from scipy.integrate import trapezoid
 
-from hopbot.model import kinematics as kin
 from hopbot import poly, report
-from hopbot.planner import posture
 from hopbot.cli import EXIT_INPUT, EXIT_OK, main
+from hopbot.model import kinematics as kin
 from hopbot.planfile import plan_file
-from hopbot.planner import PlanOptions, plan_hop
+from hopbot.planner import PlanOptions, plan_hop, posture
 
 PAPER_FIGURES = {3, 4, 6, 7, 9, 10, 11, 12, 13}
 

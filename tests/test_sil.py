@@ -4,26 +4,25 @@ docs/closed-loop.md describes the loop and what these tests found.
 """
 
 import json
-from pathlib import Path
 import math
+from pathlib import Path
 
+import firmware_sim as fs
 import numpy as np
 import pytest
 
+from hopbot.cli import main
 from hopbot.model import dynamics as dyn
-from hopbot.table import expect as fm
+from hopbot.model import load_robot
+from hopbot.model.servo import ServoBank, ServoParams, pulse_to_angle
 from hopbot.sim import mjmodel as mm
 from hopbot.sim import sil
-from hopbot.table import layout as L
-from hopbot.cli import main
-from hopbot.model import load_robot
-from hopbot.table.pack import PackOptions, pack_plan
 from hopbot.sim.robustness import Spread, monte_carlo
-from hopbot.model.servo import ServoBank, ServoParams, pulse_to_angle
 from hopbot.sim.servocomp import compensate, tune_first_hop
+from hopbot.table import expect as fm
+from hopbot.table import layout as L
 from hopbot.table.codec import encode
-
-import firmware_sim as fs
+from hopbot.table.pack import PackOptions, pack_plan
 
 HOPS = 3
 REPO = Path(__file__).resolve().parents[1]

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from hopbot.model import dynamics as dyn
 from hopbot.cli import EXIT_INPUT, EXIT_OK, EXIT_VIOLATIONS, main
+from hopbot.model import dynamics as dyn
 from hopbot.planfile import plan_from_dict
 from hopbot.sim.simulate import simulate_plan
 

@@ -8,12 +8,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from hopbot.planner.checks import motor_line_use
 from hopbot.model.robot import JOINTS, RobotConfigError, load_robot
-from hopbot.sim import simulate
 from hopbot.planfile import PlanFile, PlanFileError, read_plan, write_plan
+from hopbot.planner.checks import motor_line_use
 from hopbot.planner.planner import PAPER_TOUCHDOWN, Plan, PlanError, PlanOptions, plan_hop
 from hopbot.planner.posture import Interpretation
+from hopbot.sim import simulate
 
 EXIT_OK = 0
 EXIT_VIOLATIONS = 1      # a plan was written but some limit is broken
@@ -172,8 +172,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 def _cmd_pack(args: argparse.Namespace) -> int:
     """Pack a plan JSON into a firmware trajectory table (pack.py)."""
-    from hopbot.table.pack import PackOptions, c_header, pack_plan
     from hopbot.table.codec import encode
+    from hopbot.table.pack import PackOptions, c_header, pack_plan
 
     options = PackOptions(frame_rate=args.frame_rate, idle=args.idle, hops=args.hops,
                           debounce=args.debounce_ms / 1000.0, blank=args.blank)
@@ -412,8 +412,8 @@ def _connect(args: argparse.Namespace):
 def _table_bytes(path: str) -> bytes:
     """A .hbt file as is, or a plan JSON packed with the default options."""
     from hopbot.table import layout as L
-    from hopbot.table.pack import pack_plan
     from hopbot.table.codec import decode, encode
+    from hopbot.table.pack import pack_plan
 
     try:
         with open(path, "rb") as f:

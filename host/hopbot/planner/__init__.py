@@ -13,8 +13,15 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from hopbot.planner.planner import (PAPER_TOUCHDOWN, Plan, PlanError, PlanOptions,
-                                        evaluate_checks, plan_hop, stand_posture)
+    from hopbot.planner.planner import (
+        PAPER_TOUCHDOWN,
+        Plan,
+        PlanError,
+        PlanOptions,
+        evaluate_checks,
+        plan_hop,
+        stand_posture,
+    )
 
 __all__ = ["PAPER_TOUCHDOWN", "Plan", "PlanError", "PlanOptions", "evaluate_checks",
            "plan_hop", "stand_posture"]

@@ -14,15 +14,24 @@ from typing import Any
 import numpy as np
 from scipy.optimize import OptimizeResult, minimize
 
-from hopbot.planner import checks as chk
-from hopbot.model import kinematics as kin
 from hopbot import poly
-from hopbot.planner.flight import Flight, FlightError, FlightSpec, flight_for_body_rate, plan_flight
+from hopbot.model import kinematics as kin
 from hopbot.model.robot import Robot
-from hopbot.planner.plan import (Plan, PlanError, PlanOptions, centred_obstacle, evaluate_checks,
-                   rest_state, stand_posture, takeoff_state)
+from hopbot.planner import checks as chk
+from hopbot.planner.flight import Flight, FlightError, FlightSpec, flight_for_body_rate, plan_flight
+from hopbot.planner.plan import (
+    Plan,
+    PlanError,
+    PlanOptions,
+    centred_obstacle,
+    evaluate_checks,
+    rest_state,
+    stand_posture,
+    takeoff_state,
+)
 from hopbot.planner.posture import Posture, inertia_matching
-from hopbot.planner.stance import SAMPLE_DT as SAMPLE_STEP, Stance, plan_stance_segments, post_impact_state
+from hopbot.planner.stance import SAMPLE_DT as SAMPLE_STEP
+from hopbot.planner.stance import Stance, plan_stance_segments, post_impact_state
 
 # --- optimal method ---------------------------------------------------------
 #
@@ -30,8 +39,9 @@ from hopbot.planner.stance import SAMPLE_DT as SAMPLE_STEP, Stance, plan_stance_
 # in a flat vector x; SLSQP minimizes the peak servo use s (epigraph form)
 # with every limit of docs/design.md as an inequality at ``nodes`` instants
 # per phase or segment; where the full-rate checks still find a violation
-# between the nodes, it solves again from there with twice the nodes. The take-off body rate is a variable and theta3 landing
-# on its touchdown value an equality, so no eq 24 iteration runs inside the
+# between the nodes, it solves again from there with twice the nodes. The
+# take-off body rate is a variable and theta3 landing on its touchdown value
+# an equality, so no eq 24 iteration runs inside the
 # optimizer; the final flight is re-planned with the iteration at full rate.
 # The launch from standing is a second, smaller NLP once the cycle is fixed.
 
@@ -200,8 +210,9 @@ class _Cycle:
         g = lambda n: self.v.get(x, n)   # noqa: E731
         t_f = float(g("flight_time")[0])
         k = (self.opts.k[0], float(g("k2")[0]), self.opts.k[2], self.opts.k[3])
-        return FlightSpec(duration=t_f, takeoff=tuple(g("takeoff")), touchdown=tuple(g("touchdown")),
-                          k=k, shape=tuple(g("flight_shape") / (0.5 * t_f) ** 6),
+        return FlightSpec(duration=t_f, takeoff=tuple(g("takeoff")),
+                          touchdown=tuple(g("touchdown")), k=k,
+                          shape=tuple(g("flight_shape") / (0.5 * t_f) ** 6),
                           cog_vx=float(g("cog_vx")[0]))
 
     def stance(self, x: np.ndarray, flight: Flight, sample_dt: float | None = None) -> Stance:

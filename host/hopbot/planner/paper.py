@@ -13,10 +13,18 @@ from scipy.optimize import brentq, minimize_scalar, root
 
 from hopbot import poly
 from hopbot.model import kinematics as kin
-from hopbot.planner.flight import FlightError, FlightSpec, plan_flight
 from hopbot.model.robot import Robot
-from hopbot.planner.plan import (Plan, PlanError, PlanOptions, centred_obstacle, evaluate_checks,
-                   rest_state, stand_posture, takeoff_state)
+from hopbot.planner.flight import FlightError, FlightSpec, plan_flight
+from hopbot.planner.plan import (
+    Plan,
+    PlanError,
+    PlanOptions,
+    centred_obstacle,
+    evaluate_checks,
+    rest_state,
+    stand_posture,
+    takeoff_state,
+)
 from hopbot.planner.posture import Posture, PostureError, optimize_takeoff
 from hopbot.planner.stance import plan_stance, post_impact_state, zero_ankle_residual
 

@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from hopbot.planner import checks as chk
 from hopbot.model import kinematics as kin
-from hopbot.planner.flight import Flight
 from hopbot.model.robot import Robot
+from hopbot.planner import checks as chk
+from hopbot.planner.flight import Flight
 from hopbot.planner.posture import Interpretation, Posture
 from hopbot.planner.stance import Stance
 

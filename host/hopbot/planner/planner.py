@@ -18,8 +18,14 @@ from __future__ import annotations
 from hopbot.model.robot import Robot
 from hopbot.planner.optimal import plan_optimal
 from hopbot.planner.paper import plan_paper
-from hopbot.planner.plan import (PAPER_TOUCHDOWN, Plan, PlanError, PlanOptions, evaluate_checks,
-                   stand_posture)
+from hopbot.planner.plan import (
+    PAPER_TOUCHDOWN,
+    Plan,
+    PlanError,
+    PlanOptions,
+    evaluate_checks,
+    stand_posture,
+)
 
 __all__ = ["PAPER_TOUCHDOWN", "Plan", "PlanError", "PlanOptions", "evaluate_checks",
            "plan_hop", "stand_posture"]

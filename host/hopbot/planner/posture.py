@@ -147,7 +147,8 @@ def optimize_takeoff(robot: Robot, jump: float, band: float = 0.1,
     hi = np.array([hi1, np.inf, np.pi / 2 + band])
     servo_lo, servo_hi = robot.range_min, robot.range_max
     cons = [
-        {"type": "eq", "fun": lambda x: np.angle(np.exp(1j * (kin.jumping_angle(robot, x) - jump)))},
+        {"type": "eq",
+         "fun": lambda x: np.angle(np.exp(1j * (kin.jumping_angle(robot, x) - jump)))},
         {"type": "ineq", "fun": lambda x: joints.servo_angles(x) - servo_lo},
         {"type": "ineq", "fun": lambda x: servo_hi - joints.servo_angles(x)},
     ]

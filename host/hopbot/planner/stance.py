@@ -19,10 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import simpson
 
-from hopbot.model import dynamics as dyn
-from hopbot.model import kinematics as kin
 from hopbot import poly
+from hopbot.model import dynamics as dyn
 from hopbot.model import joints
+from hopbot.model import kinematics as kin
 from hopbot.model.robot import Robot
 
 SAMPLE_DT = 5e-4

@@ -19,10 +19,10 @@ from matplotlib.figure import Figure
 
 from hopbot.model import joints
 from hopbot.model import kinematics as kin
-from hopbot.table import layout as L
 from hopbot.model.robot import JOINTS
 from hopbot.sim.sil import SilResult, result_to_dict
 from hopbot.sim.simulate import Simulation
+from hopbot.table import layout as L
 
 
 def _fig(rows: int = 1, cols: int = 1, size: tuple[float, float] = (9, 6)):

@@ -87,7 +87,8 @@ def mjcf(robot: Robot, options: ModelOptions = ModelOptions()) -> str:
           <joint name="ankle" type="hinge" axis="0 1 0" damping="{_f(damp)}"
                  armature="{_f(options.ankle_armature)}"/>
           {_inertial(options.sole_mass, 0.0, options.sole_inertia)}
-          <geom name="sole_bar" type="capsule" fromto="{_f(-robot.heel)} 0 {_f(r)} {_f(robot.toe)} 0 {_f(r)}"
+          <geom name="sole_bar" type="capsule"
+                fromto="{_f(-robot.heel)} 0 {_f(r)} {_f(robot.toe)} 0 {_f(r)}"
                 size="{_f(r * 0.5)}" contype="0" conaffinity="0" rgba="0.2 0.2 0.2 1"/>
           <geom name="heel" type="sphere" pos="{_f(-robot.heel)} 0 {_f(r)}" size="{_f(r)}"
                 contype="1" conaffinity="1" condim="3" friction="{_f(robot.friction)} 0 0"
@@ -97,11 +98,13 @@ def mjcf(robot: Robot, options: ModelOptions = ModelOptions()) -> str:
                 mass="0"/>
         </body>"""
         actuators += '<motor name="ankle" joint="ankle" gear="1"/>'
-    actuators += '<motor name="knee" joint="knee" gear="1"/><motor name="hip" joint="hip" gear="1"/>'
+    actuators += ('<motor name="knee" joint="knee" gear="1"/>'
+                  '<motor name="hip" joint="hip" gear="1"/>')
     sr, si = options.solref, options.solimp
     return f"""<mujoco model="{robot.name}">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
-  <option timestep="{_f(options.timestep)}" gravity="0 0 {_f(-robot.gravity)}" integrator="implicitfast">
+  <option timestep="{_f(options.timestep)}" gravity="0 0 {_f(-robot.gravity)}"
+          integrator="implicitfast">
     <flag energy="enable"/>
   </option>
   <default>

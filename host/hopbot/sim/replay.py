@@ -34,8 +34,15 @@ from hopbot.model import kinematics as kin
 from hopbot.planfile import PlanFile
 from hopbot.poly import Piecewise
 from hopbot.sim import mjmodel as mm
-from hopbot.sim.sil import (FALLEN_HIP, MIN_FLIGHT, SAMPLE_EVERY, SilResult, SilSeries, hops_of,
-                            standing_model)
+from hopbot.sim.sil import (
+    FALLEN_HIP,
+    MIN_FLIGHT,
+    SAMPLE_EVERY,
+    SilResult,
+    SilSeries,
+    hops_of,
+    standing_model,
+)
 from hopbot.table import layout as L
 from hopbot.table.pack import KINDS
 

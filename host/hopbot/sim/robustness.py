@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 
 from hopbot.model.servo import ServoParams
-from hopbot.sim.sil import FirmwareFiles, SilOptions, run_sil
 from hopbot.planfile import PlanFile
+from hopbot.sim.sil import FirmwareFiles, SilOptions, run_sil
 
 
 @dataclass(frozen=True)

@@ -26,24 +26,24 @@ import os
 import shutil
 import subprocess
 import time
-from dataclasses import dataclass, field, replace
 from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from hopbot.planner import checks as chk
-from hopbot.table.elf import symbol_address
 from hopbot.model import joints
 from hopbot.model import kinematics as kin
+from hopbot.model.robot import Robot
+from hopbot.model.servo import ServoBank, ServoParams
+from hopbot.planfile import PlanFile, Reference
+from hopbot.planner import checks as chk
 from hopbot.sim import mjmodel as mm
 from hopbot.table import layout as L
-from hopbot.model.robot import Robot
-from hopbot.planfile import PlanFile, Reference
-from hopbot.table.pack import PackOptions, pack_plan
-from hopbot.model.servo import ServoBank, ServoParams
 from hopbot.table.codec import encode
+from hopbot.table.elf import symbol_address
+from hopbot.table.pack import PackOptions, pack_plan
 
 FIRMWARE_ENV = "HOPBOT_FIRMWARE"   # the firmware source directory, when not passed
 DEFAULT_FIRMWARE = Path("firmware")  # relative to the current directory: the checkout root

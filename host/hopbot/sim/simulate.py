@@ -413,7 +413,8 @@ def _impact(robot: Robot, sched_before: _Schedule, sched_after: _Schedule, t: fl
     th_cmd, thd_cmd = joints.THETA_FROM_SERVO @ c[0], joints.THETA_FROM_SERVO @ cd[0]
     return Impact(time=t, q=tuple(float(v) for v in q),
                   q_dot_before=tuple(float(v) for v in qd_minus),
-                  q_dot_after=tuple(float(v) for v in qd_plus), energy_before=e_minus, energy_lost=e_minus - e_plus,
+                  q_dot_after=tuple(float(v) for v in qd_plus), energy_before=e_minus,
+                  energy_lost=e_minus - e_plus,
                   foot_velocity_before=(float(y[4]), float(y[5])),
                   foot_velocity_after=(float(qd_plus[3]), float(qd_plus[4])),
                   foot_angle=float(theta[0] - s[0]),
@@ -423,7 +424,8 @@ def _impact(robot: Robot, sched_before: _Schedule, sched_after: _Schedule, t: fl
 # --- the hops -----------------------------------------------------------------------
 
 def _hop(robot: Robot, index: int, first: str, sched: _Schedule, t_lo: float,
-         t_td: float, takeoff_x: float, y_td: np.ndarray, flight_chunks: list[_Chunk], bounces: list[Impact], impact: Impact,
+         t_td: float, takeoff_x: float, y_td: np.ndarray, flight_chunks: list[_Chunk],
+         bounces: list[Impact], impact: Impact,
          obstacle: chk.Obstacle, planned: Planned) -> Hop:
     # Clearance over the flight from the final lift-off, as the plan's checks
     # count it; x from the take-off foot.
@@ -524,7 +526,8 @@ def _series(robot: Robot, chunks: list[tuple[_Chunk, int]]) -> Series:
 
 def _impact_dict(i: Impact) -> dict[str, Any]:
     return {"time": i.time, "q": list(i.q), "q_dot_before": list(i.q_dot_before),
-            "q_dot_after": list(i.q_dot_after), "energy_before": i.energy_before, "energy_lost": i.energy_lost,
+            "q_dot_after": list(i.q_dot_after), "energy_before": i.energy_before,
+            "energy_lost": i.energy_lost,
             "foot_velocity_before": list(i.foot_velocity_before),
             "foot_velocity_after": list(i.foot_velocity_after), "foot_angle": i.foot_angle,
             "theta_jump": list(i.theta_jump), "rate_jump": list(i.rate_jump)}
