@@ -199,7 +199,7 @@ def _cmd_pack(args: argparse.Namespace) -> int:
 
 
 def _cmd_expect(args: argparse.Namespace) -> int:
-    """Pulses the firmware emits for a table and a contact timeline (firmware_model.py)."""
+    """Pulses the firmware emits for a table and a contact timeline (table/expect.py)."""
     from hopbot.table import expect as fm
     from hopbot.table.codec import decode
 
