@@ -138,6 +138,8 @@ class Reference:
 
 @dataclass(frozen=True)
 class Takeoff:
+    """The take-off state and posture choice (eqs 4-13), as the method wrote it."""
+
     theta: tuple[float, float, float]
     theta_dot: tuple[float, float, float]
     inertia_matching: float
@@ -149,6 +151,8 @@ class Takeoff:
 
 @dataclass(frozen=True)
 class Touchdown:
+    """The touchdown posture, eq 16's k and the impact velocities (eqs 30-32)."""
+
     theta: tuple[float, float, float]
     k: tuple[float, float, float, float]
     theta_dot_before: tuple[float, float, float]
@@ -158,6 +162,8 @@ class Touchdown:
 
 @dataclass(frozen=True)
 class Flight:
+    """The flight's own figures (eqs 15-24); ``cog_vx`` is None in paper mode."""
+
     duration: float
     angular_momentum_cog: float
     iterations: int
@@ -171,12 +177,16 @@ class Flight:
 
 @dataclass(frozen=True)
 class Stance:
+    """The stance time and its sextics' shape coefficients (eqs 29-36)."""
+
     duration: float
     shape: tuple[float, ...]
 
 
 @dataclass(frozen=True)
 class Launch:
+    """The push-off from rest: time, shapes and the standing posture."""
+
     duration: float
     shape: tuple[float, ...]
     stand_theta: tuple[float, float, float]
@@ -184,7 +194,8 @@ class Launch:
 
 @dataclass(frozen=True)
 class PlanFile:
-    """A plan as read from its JSON; built only by :func:`plan_from_dict`."""
+    """A plan as read from its JSON, built by :func:`plan_from_dict` (a derived plan, e.g.
+    servocomp's compensated commands, by ``dataclasses.replace`` of one)."""
 
     format: str
     version: int
@@ -214,7 +225,12 @@ class PlanFile:
                                      self.reference))
 
     def phase(self, name: str) -> Phase:
-        return next(p for p in self.phases if p.name == name)
+        """The phase ``name`` (launch, flight and stance are always there)."""
+        for p in self.phases:
+            if p.name == name:
+                return p
+        raise KeyError(f"the plan has no {name!r} phase, only "
+                       f"{', '.join(p.name for p in self.phases)}")
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object (docs/plan-format.md) this plan was read from."""

@@ -144,7 +144,6 @@ def _vec3(v: np.ndarray) -> tuple[float, float, float]:
     return a, b, c
 
 
-
 # --- tuning the compensation in the loop ----------------------------------------------
 
 @dataclass(frozen=True)
