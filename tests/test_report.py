@@ -2,10 +2,12 @@
 
 import json
 import struct
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from matplotlib.image import imread
+from numpy.polynomial import Polynomial
 from scipy.integrate import trapezoid
 
 from hopbot import poly, report
@@ -87,6 +89,39 @@ def test_quintic_and_sextic_meet_the_same_boundary_conditions(plan, robot):
     # The change is real: the touchdown knee/hip velocities move.
     before, after = d.curves("quintic")
     assert np.abs(before(t_f, 1) - after(t_f, 1)).max() > 0.5
+
+
+def _with_flight(plan, servo):
+    return replace(plan, phases=tuple(replace(p, servo=servo) if p.name == "flight" else p
+                                      for p in plan.phases))
+
+
+def test_figs_3_4_read_the_whole_piecewise_flight(plan, robot):
+    """The flight cut into two pieces (each in its own local time) gives the same curves;
+    a second piece that ends elsewhere moves the quintic's end conditions with it."""
+    flight = plan.phase("flight")
+    (c,), (t_f,) = flight.servo.coeffs, flight.servo.durations
+    cut = 0.4 * t_f
+    shifted = [Polynomial(row)(Polynomial([cut, 1.0])).coef for row in c]   # c(cut + x)
+    later = np.array([np.pad(s, (0, c.shape[-1] - len(s))) for s in shifted])
+    two = poly.Piecewise([c, later], [cut, t_f - cut])
+    one, split = (report.polynomial_orders(p, robot) for p in (plan, _with_flight(plan, two)))
+    t = np.linspace(0.0, t_f, 201)
+    for which in ("quintic", "sextic"):
+        for a, b in zip(one.curves(which), split.curves(which)):
+            np.testing.assert_allclose(b(t), a(t), atol=1e-9)
+    np.testing.assert_allclose(split.sextic_after.coeffs, one.sextic_after.coeffs,
+                               rtol=1e-7, atol=1e-9)
+    bent = later.copy()
+    bent[1:, 3] += 5.0                      # knee and hip + 5 x^3 in the second piece
+    other = poly.Piecewise([c, bent], [cut, t_f - cut])
+    d = report.polynomial_orders(_with_flight(plan, other), robot)
+    np.testing.assert_allclose(d.sextic_before(t), other(t)[:, 1:], atol=1e-12)
+    ends = np.array([0.0, t_f])
+    for k in range(3):
+        np.testing.assert_allclose(d.quintic_before(ends, k), other(ends, k)[:, 1:],
+                                   atol=1e-8 * max(1.0, t_f ** -k))
+    assert np.abs(d.quintic_before(t_f) - one.quintic_before(t_f)).min() > 1e-3
 
 
 def test_sextic_refit_stays_closest_to_the_trajectory_before(plan, robot):
