@@ -406,7 +406,7 @@ def _reference(robot: Robot, obstacle: Obstacle, phases: tuple[Phase, ...],
     fly = samples.flight
     takeoff = int(np.nonzero(~fly)[0][-1])
     theta, foot = samples.theta[fly], samples.foot[fly]
-    foot_angle = theta[:, 0] - samples.servo[fly, 0]
+    foot_angle = joints.foot_angle(theta, samples.servo[fly])
     segs = chk.body_segments(robot, theta, foot, foot_angle)
     clearance = {n: float(chk.segment_clearance(a, b, obstacle.box).min())
                  for n, (a, b) in segs.items()}

@@ -39,6 +39,7 @@ from scipy.integrate import trapezoid
 
 from hopbot import poly
 from hopbot.model import dynamics as dyn
+from hopbot.model import joints
 from hopbot.model import kinematics as kin
 from hopbot.model.robot import JOINTS, Robot
 from hopbot.planfile import Obstacle, PlanFile, PlanFileError
@@ -237,7 +238,7 @@ def stick_hops(plan: PlanFile, robot: Robot, hops: int = STICK_HOPS,
     stride = float(cy.foot[-1, 0])
     picks = np.searchsorted(cy.t, np.arange(0.0, cy.t[-1], every))
     idx = np.unique(np.concatenate([picks, [cy.takeoff_index, len(cy.t) - 1]]))
-    foot_angle = cy.theta[idx, 0] - cy.servo[idx, 0]
+    foot_angle = joints.foot_angle(cy.theta[idx], cy.servo[idx])
     out = []
     for i in range(hops):
         shift = np.array([i * stride, 0.0])

@@ -256,7 +256,7 @@ def _assemble(robot: Robot, spec: FlightSpec, t: np.ndarray, body_rate: float, o
     return Flight(
         spec=spec, t=t, theta=theta, theta_dot=rate, theta_ddot=acc,
         servo=s, servo_dot=sd, foot=foot, foot_vel=foot_vel,
-        foot_angle=theta[:, 0] - s[:, 0], cog=cog, torque=torque,
+        foot_angle=joints.foot_angle(theta, s), cog=cog, torque=torque,
         residual=float(np.abs(residual).max()), momentum=mu,
         body_rate_takeoff=body_rate, iterations=iterations,
         theta3_error=float(err), cog_vel_takeoff=v_to, coeffs=coeffs,

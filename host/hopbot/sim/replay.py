@@ -137,11 +137,12 @@ def replay(plan: PlanFile, options: ReplayOptions = ReplayOptions()) -> SilResul
             theta, foot, ankle = mm.paper_state(data)
             rec["t"].append(t + dt)
             rec["theta"].append(theta)
-            rec["servo"].append(joints.servo_angles(theta, theta[0] - ankle))
+            foot_angle = float(joints.foot_angle(theta, (ankle,)))
+            rec["servo"].append(joints.servo_angles(theta, foot_angle))
             rec["setpoint"].append(np.asarray(angle, float).copy())
             rec["torque"].append(tau.copy())
             rec["foot"].append(foot)
-            rec["foot_angle"].append(theta[0] - ankle)
+            rec["foot_angle"].append(foot_angle)
             rec["contact"].append(contact)
             if kin.joints(robot, theta, foot)[2, 1] < FALLEN_HIP:
                 fell = True

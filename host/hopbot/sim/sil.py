@@ -367,11 +367,12 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
                 theta, foot, ankle = mm.paper_state(data)
                 rec["t"].append(t + dt)
                 rec["theta"].append(theta)
-                rec["servo"].append(joints.servo_angles(theta, theta[0] - ankle))
+                foot_angle = float(joints.foot_angle(theta, (ankle,)))
+                rec["servo"].append(joints.servo_angles(theta, foot_angle))
                 rec["setpoint"].append(servo_state.setpoint.copy())
                 rec["torque"].append(tau.copy())
                 rec["foot"].append(foot)
-                rec["foot_angle"].append(theta[0] - ankle)
+                rec["foot_angle"].append(foot_angle)
                 rec["contact"].append(contact)
                 hip = kin.joints(robot, theta, foot)[2, 1]
                 if options.stop_on_fall and hip < FALLEN_HIP:

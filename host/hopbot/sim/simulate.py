@@ -357,7 +357,7 @@ _touchdown_event.direction = -1.0   # type: ignore[attr-defined]
 def _flight_chunk(robot: Robot, piece: _Piece, t: np.ndarray, y: np.ndarray) -> _Chunk:
     s, sd, _ = piece.states(t)
     theta, theta_dot = _flight_theta(y, s, sd)
-    return _Chunk(t, theta, theta_dot, y[:, 1:3], theta[:, 0] - s[:, 0],
+    return _Chunk(t, theta, theta_dot, y[:, 1:3], joints.foot_angle(theta, s),
                   np.zeros((len(t), 2)), "flight")
 
 
