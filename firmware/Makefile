@@ -54,15 +54,18 @@ $(BUILD)/hopbot.hex: $(BUILD)/hopbot.elf
 
 sim: $(BUILD)/harness
 
-$(BUILD)/harness: sim/harness.c sim/simutil.h | $(BUILD)
-	cc -std=c99 -O2 -Wall -Wextra -Werror -I/usr/include/simavr $< \
-	   -o $@ -lsimavr -lm
+# The Timer1 buffer and pin model shared by the harness and the lockstep.
+PIN_MODEL := sim/timer1_pins.c sim/timer1_pins.h sim/simutil.h
+
+$(BUILD)/harness: sim/harness.c $(PIN_MODEL) | $(BUILD)
+	cc -std=c99 -O2 -Wall -Wextra -Werror -I/usr/include/simavr \
+	   sim/harness.c sim/timer1_pins.c -o $@ -lsimavr -lm
 
 lockstep: $(BUILD)/liblockstep.so
 
-$(BUILD)/liblockstep.so: sim/lockstep.c sim/simutil.h | $(BUILD)
-	cc -std=c99 -O2 -fPIC -shared -Wall -Wextra -Werror -I/usr/include/simavr $< \
-	   -o $@ -lsimavr
+$(BUILD)/liblockstep.so: sim/lockstep.c $(PIN_MODEL) | $(BUILD)
+	cc -std=c99 -O2 -fPIC -shared -Wall -Wextra -Werror \
+	   -I/usr/include/simavr sim/lockstep.c sim/timer1_pins.c -o $@ -lsimavr
 
 linksim: $(BUILD)/link_sim
 

@@ -186,6 +186,7 @@ void control_init(uint8_t fault)
     load_table();
     booted_fault = fault;
     MARK_DDR |= _BV(MARK_FRAME) | _BV(MARK_TOUCHDOWN);
+    pwm_init(tbl_u16(HBT_HEADER_FRAME_TICKS));
     if (fault) {
         q_state = Q_FAULT;
         ctl_phase_id = HBT_STATE_FAULT;
@@ -194,7 +195,7 @@ void control_init(uint8_t fault)
         begin_run();
     }
     /* The pulses just queued are frame 0's. */
-    pwm_start(tbl_u16(HBT_HEADER_FRAME_TICKS), OCR1A, OCR1B, OCR1C);
+    pwm_run();
 }
 
 /* A new frame has just latched the queued pulses: it becomes the running

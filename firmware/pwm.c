@@ -1,8 +1,7 @@
 /* pwm.c: Timer1 set-up for three servo pulses and the per-frame interrupt. */
 #include "pwm.h"
 
-void pwm_start(uint16_t frame_ticks, uint16_t ankle, uint16_t knee,
-               uint16_t hip)
+void pwm_init(uint16_t frame_ticks)
 {
     /* The timer drives PB5-PB7 only where DDRB says output; set it before
      * the timer runs and never touch PORTB/DDRB again. */
@@ -14,7 +13,10 @@ void pwm_start(uint16_t frame_ticks, uint16_t ankle, uint16_t knee,
     TCCR1A = _BV(COM1A1) | _BV(COM1B1) | _BV(COM1C1) | _BV(WGM11);
     TCCR1B = _BV(WGM13) | _BV(WGM12);
     ICR1 = frame_ticks - 1;
-    pwm_write(ankle, knee, hip);
+}
+
+void pwm_run(void)
+{
     /* Start at BOTTOM: the pins stay low until the first wrap, where the
      * buffers latch, the pins go high and frame 0 begins with its
      * interrupt. (simavr ignores a TCNT1 = TOP preset, so the start

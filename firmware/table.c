@@ -53,9 +53,10 @@ static uint8_t check_joints(uint8_t strict)
         uint16_t hold = tbl_u16(o + HBT_JOINT_HOLD_TICK);
         int8_t dir = (int8_t)tbl_u8(o + HBT_JOINT_DIRECTION);
 
-        /* A pulse as long as the frame would keep the pin high for ever
-         * on hardware (and low in simavr): keep one tick of low time. */
-        if (lo > hi || hi >= frame - 1)
+        /* The pin is high OCR1x + 1 ticks, so no pulse is shorter than
+         * one tick; one as long as the frame would keep the pin high for
+         * ever on hardware (and low in simavr): keep low time. */
+        if (lo == 0 || lo > hi || hi >= frame - 1)
             return TABLE_BAD_JOINT;
         if (stand < lo || stand > hi || hold < lo || hold > hi)
             return TABLE_BAD_JOINT;

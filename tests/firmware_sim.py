@@ -40,7 +40,8 @@ class Firmware:
 
 @dataclass(frozen=True)
 class SimRun:
-    pulses: np.ndarray      # (frames, 3) latched OCR1A/B/C
+    pulses: np.ndarray      # (frames, 3) OC1A/B/C pin high time, nearest tick
+    high_cycles: np.ndarray  # (frames, 3) the same in CPU cycles, as measured
     phase: np.ndarray       # (frames,) ctl_phase_id at each frame start
     work: np.ndarray        # (frames,) cycles of the frame computation
     frame_start: np.ndarray  # (frames,) cycle of each frame start
@@ -89,8 +90,9 @@ def run(fw: Firmware, frames: int, table: bytes | None = None,
         if csv.exists():
             data = np.loadtxt(csv, delimiter=",", skiprows=1, dtype=np.int64, ndmin=2)
         else:
-            data = np.zeros((0, 7), dtype=np.int64)
-    return SimRun(pulses=data[:, 2:5], phase=data[:, 5], work=data[:, 6],
+            data = np.zeros((0, 10), dtype=np.int64)
+    return SimRun(pulses=data[:, 2:5], high_cycles=data[:, 5:8], phase=data[:, 8],
+                  work=data[:, 9],
                   frame_start=data[:, 1], summary=summary, returncode=res.returncode,
                   stderr=res.stderr)
 

@@ -1,24 +1,26 @@
-/* harness.c: runs the firmware in simavr, logs the pulses hardware latches. */
+/* harness.c: runs the firmware in simavr, measures the servo pulse pins. */
 /*
  * usage: harness FIRMWARE.elf --frames N [--table FILE --table-addr HEX]
  *                [--contacts TIMELINE] [--watch HEX] [--out CSV] [--wdrf]
  *                [--expect-halt]
  *
- * simavr 1.6 gets OCR1x updates in Timer1 mode 14 wrong, so the harness
- * models the hardware double buffer itself: it wraps the OCR1xL write
- * handlers, keeps the last value written, and latches it at every frame
- * start: frame k starts at the timer start + (k + 1) * (ICR1 + 1) * 8
- * cycles (frame 0 begins at the first wrap). Timeline times count from
- * the start of frame 0. Per frame it writes
- * the latched OCR1A/B/C, the byte at --watch (the firmware's phase id) and
- * the cycles of the frame computation (PC0 high time) to --out.
+ * Timer1's double buffer and pins come from timer1_pins.c (simavr 1.6
+ * lacks the buffer in mode 14): frame k starts at the timer start +
+ * (k + 1) * (ICR1 + 1) * 8 cycles (frame 0 begins at the first wrap), and
+ * timeline times count from the start of frame 0. Per frame it writes to
+ * --out the high time of the OC1A/B/C pins (PB5-7) measured from their
+ * edges, in ticks (nearest) and cycles, the byte at --watch (the
+ * firmware's phase id) read as the frame's values latch, and the cycles
+ * of the frame computation (PC0 high time).
  *
  * Exit status 0 only if: the timer ran in mode 14 at clock/8 with all
  * three outputs non-inverting and DDRB5-7 set; every frame after frame 0
- * had exactly one frame computation; each PWM pin rose once per frame at
- * the frame start; no latched OCR reached TOP; the timer never restarted
- * (no watchdog reset); the core never crashed. With --expect-halt, 0 only
- * if the firmware stopped without ever starting the timer.
+ * had exactly one frame computation; each pin rose once in every frame,
+ * at its start, and fell within it, its high time within 2 cycles of
+ * whole ticks; no OCR1x write came between a latch and its frame start;
+ * no latched OCR reached TOP; the timer never restarted (no watchdog
+ * reset); the core never crashed. With --expect-halt, 0 only if the
+ * firmware stopped without ever starting the timer.
  */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
@@ -35,16 +37,16 @@
 #include <avr_extint.h>
 
 #include "simutil.h"
-
+#include "timer1_pins.h"
 
 #define CPU_HZ 16000000.0
-#define PRESCALER 8
 #define BOOT_LIMIT 8000000ULL      /* cycles until the timer must run */
-#define EDGE_SLACK 32              /* cycles a PWM rise may trail a frame */
 #define MAX_EDGES 4096
+#define EDGE_TOLERANCE 2           /* cycles a pin edge may be off a tick */
 
 struct frame_rec {
-    uint16_t ocr[3];
+    uint64_t high[3];   /* cycles each pin was high, 0 if no pulse */
+    uint8_t pulses[3];  /* pulses that started in the frame */
     uint8_t phase;
     int32_t work;       /* cycles of the frame computation, -1 if none */
     uint8_t marks;      /* frame computations that started in the frame */
@@ -52,21 +54,13 @@ struct frame_rec {
 
 static struct {
     avr_t *avr;
-    /* the wrapped OCR1xL write handlers */
-    avr_io_write_t orig_w[4];
-    void *orig_p[4];
-    uint16_t pending[3];
-    int started;
-    avr_cycle_count_t start, period;
-    uint32_t frames_wanted, frames_done, top;
+    struct t1p pins;
+    uint32_t frames_wanted, frames_done;
     struct frame_rec *rec;
     int watch;
     /* frame-work marker PC0 and touchdown marker PC1 */
     avr_cycle_count_t mark_rise[2];
     uint64_t td_count, td_max;
-    /* PWM pin checks */
-    uint32_t rises[3];
-    uint32_t late_rises;
     /* foot switch timeline */
     int initial_high;
     uint32_t n_edges, next_edge;
@@ -99,109 +93,73 @@ static void drive_switch(int high)
     avr_raise_irq(H.switch_irq, high ? 1 : 0);
 }
 
-static avr_cycle_count_t latch(avr_t *avr, avr_cycle_count_t when, void *p)
+static void on_frame(struct t1p *t, uint64_t k)
 {
-    (void)avr;
-    (void)p;
-    if (H.frames_done < H.frames_wanted) {
-        struct frame_rec *r = &H.rec[H.frames_done];
-        for (int j = 0; j < 3; j++) {
-            r->ocr[j] = H.pending[j];
-            if (H.pending[j] >= H.top)
-                fail("latched OCR at or above TOP in frame", H.frames_done);
-        }
-        r->phase = H.watch >= 0 ? H.avr->data[H.watch] : 0;
-        r->work = -1;
-        H.frames_done++;
-    }
-    return when + H.period;
+    (void)t;
+    if (k >= H.frames_wanted)
+        return;
+    H.rec[k].phase = H.watch >= 0 ? H.avr->data[H.watch] : 0;
+    H.rec[k].work = -1;
+    H.frames_done = (uint32_t)k + 1;
+}
+
+static void on_pulse(struct t1p *t, uint64_t k, int j, uint64_t cycles)
+{
+    (void)t;
+    if (k >= H.frames_wanted)
+        return;
+    H.rec[k].high[j] = cycles;
+    H.rec[k].pulses[j]++;
 }
 
 static avr_cycle_count_t edge(avr_t *avr, avr_cycle_count_t when, void *p)
 {
+    avr_cycle_count_t next;
+
     (void)avr;
     (void)p;
     drive_switch(H.edge_high[H.next_edge]);
     H.next_edge++;
-    if (H.next_edge < H.n_edges)
-        return H.start + H.edge_at[H.next_edge] > when ?
-            H.start + H.edge_at[H.next_edge] : when + 1;
-    return 0;
+    if (H.next_edge >= H.n_edges)
+        return 0;
+    next = H.pins.frame0 + H.edge_at[H.next_edge];
+    return next > when ? next : when + 1;
 }
 
-static void w_ocr(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
+static void on_start(struct t1p *t)
 {
-    int j = (int)(intptr_t)param;
-    static const avr_io_addr_t high[3] = { A_OCR1AH, A_OCR1BH, A_OCR1CH };
+    avr_t *avr = t->avr;
+    uint8_t a = avr->data[A_TCCR1A], b = avr->data[A_TCCR1B];
+    int wgm = ((b >> 3) & 3) << 2 | (a & 3);
+    uint32_t tcnt = (uint32_t)(avr->data[A_TCNT1H] << 8 | avr->data[A_TCNT1L]);
 
-    /* The 16-bit write lands here with the low byte; the high byte is
-     * already stored. */
-    H.pending[j] = (uint16_t)(avr->data[high[j]] << 8 | v);
-    if (H.orig_w[j])
-        H.orig_w[j](avr, addr, v, H.orig_p[j]);
-    else
-        avr->data[addr] = v;
-}
-
-static void w_tccr1b(struct avr_t *avr, avr_io_addr_t addr, uint8_t v,
-                     void *param)
-{
-    (void)param;
-    if (H.orig_w[3])
-        H.orig_w[3](avr, addr, v, H.orig_p[3]);
-    else
-        avr->data[addr] = v;
-    if ((v & 7) == 0)
-        return;
-    if (H.started) {
-        fail("Timer1 restarted (watchdog reset?) at cycle", avr->cycle);
-        return;
-    }
-    uint8_t a = avr->data[A_TCCR1A];
-    int wgm = ((v >> 3) & 3) << 2 | (a & 3);
     if (wgm != 14)
         fail("Timer1 waveform mode is not 14", (unsigned)wgm);
-    if ((v & 7) != 2)
-        fail("Timer1 clock select is not clk/8", v & 7u);
+    if ((b & 7) != 2)
+        fail("Timer1 clock select is not clk/8", b & 7u);
     if ((a & 0xFC) != 0xA8)
         fail("OC1A/B/C not all non-inverting PWM, TCCR1A", a);
     if ((avr->data[A_DDRB] & 0xE0) != 0xE0)
         fail("DDRB5-7 not outputs when the timer starts, DDRB",
              avr->data[A_DDRB]);
-    H.top = (uint32_t)(avr->data[A_ICR1H] << 8 | avr->data[A_ICR1L]);
-    uint32_t tcnt = (uint32_t)(avr->data[A_TCNT1H] << 8 | avr->data[A_TCNT1L]);
     if (tcnt != 0)
         fail("Timer1 not started at BOTTOM, TCNT1", tcnt);
-    H.period = (avr_cycle_count_t)(H.top + 1) * PRESCALER;
-    /* Frame 0 starts at the first wrap, one period after the start. */
-    H.start = avr->cycle + H.period;
-    H.started = 1;
-    avr_cycle_timer_register(avr, H.period, latch, NULL);
     if (H.n_edges)
-        avr_cycle_timer_register(avr, H.period + H.edge_at[0], edge, NULL);
-}
-
-static void wrap(int slot, avr_io_addr_t addr, avr_io_write_t fn, void *param)
-{
-    avr_io_addr_t io = AVR_DATA_TO_IO(addr);
-
-    H.orig_w[slot] = H.avr->io[io].w.c;
-    H.orig_p[slot] = H.avr->io[io].w.param;
-    H.avr->io[io].w.c = fn;
-    H.avr->io[io].w.param = param;
+        avr_cycle_timer_register(avr, t->period + H.edge_at[0], edge, NULL);
 }
 
 static void on_mark(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     int m = (int)(intptr_t)param;
     avr_cycle_count_t now = H.avr->cycle;
+    struct t1p *t = &H.pins;
 
     (void)irq;
     if (value) {
         H.mark_rise[m] = now;
         return;
     }
-    if (!H.started || H.mark_rise[m] == 0)
+    if (!t->started || H.mark_rise[m] == 0)
         return;
     uint64_t d = now - H.mark_rise[m];
     if (m == 1) {
@@ -210,27 +168,13 @@ static void on_mark(struct avr_irq_t *irq, uint32_t value, void *param)
             H.td_max = d;
         return;
     }
-    if (H.mark_rise[m] < H.start)
+    if (H.mark_rise[m] < t->frame0)
         return;
-    uint64_t k = (H.mark_rise[m] - H.start) / H.period;
+    uint64_t k = (H.mark_rise[m] - t->frame0) / t->period;
     if (k < H.frames_done) {
         H.rec[k].marks++;
         H.rec[k].work = (int32_t)d;
     }
-}
-
-static void on_pwm(struct avr_irq_t *irq, uint32_t value, void *param)
-{
-    int j = (int)(intptr_t)param;
-
-    (void)irq;
-    if (!value || !H.started || H.frames_done >= H.frames_wanted ||
-        H.avr->cycle + EDGE_SLACK < H.start)
-        return;
-    uint64_t off = (H.avr->cycle - H.start) % H.period;
-    H.rises[j]++;
-    if (off > EDGE_SLACK && off < H.period - EDGE_SLACK)
-        H.late_rises++;
 }
 
 static int read_timeline(const char *path)
@@ -373,49 +317,71 @@ int main(int argc, char **argv)
         avr_extint_set_strict_lvl_trig(H.avr, n, 0);
     H.switch_irq = avr_io_getirq(H.avr, AVR_IOCTL_IOPORT_GETIRQ('E'), 4);
     drive_switch(contacts ? H.initial_high : 0);
-    wrap(0, A_OCR1AL, w_ocr, (void *)(intptr_t)0);
-    wrap(1, A_OCR1BL, w_ocr, (void *)(intptr_t)1);
-    wrap(2, A_OCR1CL, w_ocr, (void *)(intptr_t)2);
-    wrap(3, A_TCCR1B, w_tccr1b, NULL);
+    H.pins.on_start = on_start;
+    H.pins.on_frame = on_frame;
+    H.pins.on_pulse = on_pulse;
+    if (t1p_attach(&H.pins, H.avr)) {
+        fprintf(stderr, "harness: simavr's %s has no Timer1\n", fw.mmcu);
+        return 2;
+    }
     for (int m = 0; m < 2; m++)
         avr_irq_register_notify(
             avr_io_getirq(H.avr, AVR_IOCTL_IOPORT_GETIRQ('C'), m), on_mark,
             (void *)(intptr_t)m);
-    for (int j = 0; j < 3; j++)
-        avr_irq_register_notify(
-            avr_io_getirq(H.avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 5 + j), on_pwm,
-            (void *)(intptr_t)j);
 
+    struct t1p *t = &H.pins;
     int state = cpu_Running;
     for (;;) {
         state = avr_run(H.avr);
         if (state == cpu_Done || state == cpu_Crashed)
             break;
-        if (!H.started && H.avr->cycle > BOOT_LIMIT)
+        if (!t->started && H.avr->cycle > BOOT_LIMIT)
             break;
-        if (H.started && H.frames_done >= H.frames_wanted &&
-            H.avr->cycle >= H.start + H.period * H.frames_wanted)
+        /* Past the end of the last frame: its pulses have all ended. */
+        if (t->started && H.frames_done >= H.frames_wanted &&
+            H.avr->cycle >= t->frame0 + t->period * H.frames_wanted)
             break;
     }
     if (expect_halt) {
-        int ok = state == cpu_Done && !H.started;
+        int ok = state == cpu_Done && !t->started;
         printf("halted=%d timer_started=%d cycle=%llu\n", state == cpu_Done,
-               H.started, (unsigned long long)H.avr->cycle);
+               t->started, (unsigned long long)H.avr->cycle);
         return ok ? 0 : 1;
     }
     if (state == cpu_Crashed)
         fail("core crashed at cycle", H.avr->cycle);
-    if (!H.started)
+    if (!t->started)
         fail("Timer1 never started; cycles run", H.avr->cycle);
+    if (t->restarts)
+        fail("Timer1 restarted (watchdog reset?), times", t->restarts);
     if (H.frames_done < H.frames_wanted)
         fail("frames latched", H.frames_done);
+    if (t->at_top)
+        fail("latched OCR1x values at or above TOP", t->at_top);
+    if (t->late_writes)
+        fail("OCR1x writes between a latch and its frame start",
+             t->late_writes);
+    if (t->stray_rises)
+        fail("PWM rises away from a frame start", t->stray_rises);
 
     uint64_t sum = 0, max = 0, n = 0;
+    uint32_t worst_off = 0;
     for (uint32_t k = 0; k < H.frames_done; k++) {
         struct frame_rec *r = &H.rec[k];
         /* TOV1 fires as every frame starts */
         if (r->marks != 1)
             fail("frame computations in frame", k);
+        for (int j = 0; j < 3; j++) {
+            uint32_t off;
+
+            if (r->pulses[j] != 1) {
+                fail("pulses on an OC1 pin in frame", k);
+                continue;
+            }
+            t1p_ticks(r->high[j], &off);
+            if (off > worst_off)
+                worst_off = off;
+        }
         if (r->work >= 0) {
             sum += (uint64_t)r->work;
             n++;
@@ -423,34 +389,37 @@ int main(int argc, char **argv)
                 max = (uint64_t)r->work;
         }
     }
-    for (int j = 0; j < 3; j++)
-        if (H.rises[j] + 2 < H.frames_done || H.rises[j] > H.frames_done + 1)
-            fail("PWM rises on OC1 pin vs frames", H.rises[j]);
-    if (H.late_rises)
-        fail("PWM rises away from a frame start", H.late_rises);
+    if (worst_off > EDGE_TOLERANCE)
+        fail("pin high time off whole ticks by cycles", worst_off);
     if (out) {
         FILE *f = fopen(out, "w");
         if (!f) {
             perror(out);
             return 2;
         }
-        fprintf(f, "frame,cycle,ankle,knee,hip,phase,work\n");
+        fprintf(f, "frame,cycle,ankle,knee,hip,ankle_cycles,knee_cycles,"
+                "hip_cycles,phase,work\n");
         for (uint32_t k = 0; k < H.frames_done; k++) {
             struct frame_rec *r = &H.rec[k];
-            fprintf(f, "%u,%llu,%u,%u,%u,%u,%d\n", k,
-                    (unsigned long long)(H.start + k * H.period), r->ocr[0],
-                    r->ocr[1], r->ocr[2], r->phase, r->work);
+            uint32_t off, tk[3];
+
+            for (int j = 0; j < 3; j++)
+                tk[j] = t1p_ticks(r->high[j], &off);
+            fprintf(f, "%u,%llu,%u,%u,%u,%llu,%llu,%llu,%u,%d\n", k,
+                    (unsigned long long)(t->frame0 + k * t->period), tk[0],
+                    tk[1], tk[2], (unsigned long long)r->high[0],
+                    (unsigned long long)r->high[1],
+                    (unsigned long long)r->high[2], r->phase, r->work);
         }
         fclose(f);
     }
     printf("frames=%u period_cycles=%llu start_cycle=%llu\n", H.frames_done,
-           (unsigned long long)H.period, (unsigned long long)H.start);
+           (unsigned long long)t->period, (unsigned long long)t->frame0);
     printf("work_mean=%.1f work_max=%llu work_frames=%llu\n",
            n ? (double)sum / (double)n : 0.0, (unsigned long long)max,
            (unsigned long long)n);
     printf("touchdown_writes=%llu touchdown_work_max=%llu\n",
            (unsigned long long)H.td_count, (unsigned long long)H.td_max);
-    printf("pwm_rises=%u,%u,%u failures=%d\n", H.rises[0], H.rises[1],
-           H.rises[2], H.failures);
+    printf("pin_edge_off_max=%u failures=%d\n", worst_off, H.failures);
     return H.failures ? 1 : 0;
 }

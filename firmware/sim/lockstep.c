@@ -2,15 +2,21 @@
 /*
  * Used by host/hopbot/sil.py through ctypes to run the firmware ELF in
  * lockstep with a physics model. Only the firmware's external interface is
- * touched: the flash table area (overwritten like harness.c does), the
- * OCR1A/B/C registers (latched at every frame start, modelling the
- * hardware double buffer simavr 1.6 lacks in Timer1 mode 14), TCCR1B (the
- * timer start fixes the frame grid) and the foot switch on PE4/INT4
- * (closed = low). Register addresses as in harness.c.
+ * touched: the flash table area (overwritten like harness.c does), Timer1
+ * and its OC1A/B/C pins through timer1_pins.c (the OCR1x double buffer
+ * simavr 1.6 lacks in mode 14, the frame grid, the pin edges) and the foot
+ * switch on PE4/INT4 (closed = low).
  *
  *   ls_open(elf, table, len, table_addr)   -> handle or NULL
  *   ls_run_to(h, cycle)                    run until the CPU cycle count
- *   ls_frames(h), ls_latched(h, out3)      frames latched, last latched OCRs
+ *   ls_frames(h)                           frames latched
+ *   ls_latched(h, out3)                    pin high times (ticks) the newest
+ *                                          frame's latched values give
+ *   ls_pins(h, out3), ls_pins_frame(h)     pin high times (ticks) measured
+ *                                          from the edges, newest frame whose
+ *                                          three pulses ended (-1: none yet)
+ *   ls_pin_mismatches(h)                   frames whose measured high times
+ *                                          differ from the latched ones
  *   ls_set_watch(h, addr), ls_latched_watch(h)   a data byte read at each latch
  *   ls_set_switch(h, closed)               drive PE4
  *   ls_cycle(h), ls_frame0(h), ls_period(h), ls_peek(h, addr), ls_close(h)
@@ -29,29 +35,27 @@
 #include <avr_extint.h>
 
 #include "simutil.h"
+#include "timer1_pins.h"
 
-#define PRESCALER 8
-
-struct ls;
-struct slot {
-    struct ls *h;
-    int j;
-};
+/* Latched widths of the frames whose pulses may still be on the pins. */
+#define RING 4
 
 typedef struct ls {
     avr_t *avr;
-    struct slot slots[4];
-    avr_io_write_t orig_w[4];
-    void *orig_p[4];
-    uint16_t pending[3];
-    uint16_t latched[3];
+    struct t1p pins;
     int watch;              /* data address recorded at each latch, -1 none */
     uint8_t latched_watch;
-    int started;
     int state;
-    uint64_t frame0, period, frames;
+    uint16_t width[RING][T1P_PINS];   /* latched pin widths, ticks */
+    uint16_t measured[T1P_PINS];      /* measured, ticks */
+    uint8_t seen;                     /* pins measured in frame `measuring` */
+    uint64_t measuring;
+    int64_t measured_frame;
+    uint64_t mismatches;
     avr_irq_t *switch_irq;
 } ls_t;
+
+void ls_close(ls_t *h);
 
 static void sleep_noop(avr_t *avr, avr_cycle_count_t how_long)
 {
@@ -59,55 +63,31 @@ static void sleep_noop(avr_t *avr, avr_cycle_count_t how_long)
     (void)how_long;
 }
 
-static avr_cycle_count_t latch(avr_t *avr, avr_cycle_count_t when, void *p)
+static void on_frame(struct t1p *t, uint64_t k)
 {
-    ls_t *h = p;
-    (void)avr;
-    memcpy(h->latched, h->pending, sizeof h->latched);
+    ls_t *h = t->user;
+
+    for (int j = 0; j < T1P_PINS; j++)
+        h->width[k % RING][j] = (uint16_t)(t->latched[j] + 1u);
     /* Read before this frame's computation runs, as harness.c does. */
     h->latched_watch = h->watch >= 0 ? h->avr->data[h->watch] : 0;
-    h->frames++;
-    return when + h->period;
 }
 
-static void w_ocr(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
+static void on_pulse(struct t1p *t, uint64_t k, int j, uint64_t cycles)
 {
-    static const avr_io_addr_t high[3] = { A_OCR1AH, A_OCR1BH, A_OCR1CH };
-    ls_t *h = ((struct slot *)param)->h;
-    int j = ((struct slot *)param)->j;
+    ls_t *h = t->user;
+    uint32_t off;
+    uint16_t ticks = (uint16_t)t1p_ticks(cycles, &off);
 
-    h->pending[j] = (uint16_t)(avr->data[high[j]] << 8 | v);
-    if (h->orig_w[j])
-        h->orig_w[j](avr, addr, v, h->orig_p[j]);
-    else
-        avr->data[addr] = v;
-}
-
-static void w_tccr1b(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
-{
-    ls_t *h = ((struct slot *)param)->h;
-    if (h->orig_w[3])
-        h->orig_w[3](avr, addr, v, h->orig_p[3]);
-    else
-        avr->data[addr] = v;
-    if ((v & 7) == 0 || h->started)
-        return;
-    uint32_t top = (uint32_t)(avr->data[A_ICR1H] << 8 | avr->data[A_ICR1L]);
-    h->period = (uint64_t)(top + 1) * PRESCALER;
-    h->frame0 = avr->cycle + h->period;     /* frame 0 begins at the first wrap */
-    h->started = 1;
-    avr_cycle_timer_register(avr, h->period, latch, h);
-}
-
-static void wrap(ls_t *h, int slot, avr_io_addr_t addr, avr_io_write_t fn)
-{
-    avr_io_addr_t io = AVR_DATA_TO_IO(addr);
-    h->slots[slot].h = h;
-    h->slots[slot].j = slot;
-    h->orig_w[slot] = h->avr->io[io].w.c;
-    h->orig_p[slot] = h->avr->io[io].w.param;
-    h->avr->io[io].w.c = fn;
-    h->avr->io[io].w.param = &h->slots[slot];
+    if (k != h->measuring) {
+        h->measuring = k;
+        h->seen = 0;
+    }
+    h->measured[j] = ticks;
+    if (ticks != h->width[k % RING][j] || off > 2)
+        h->mismatches++;
+    if (++h->seen == T1P_PINS)
+        h->measured_frame = (int64_t)k;
 }
 
 void ls_set_switch(ls_t *h, int closed)
@@ -152,34 +132,64 @@ ls_t *ls_open(const char *elf, const uint8_t *table, uint32_t len, uint32_t tabl
         avr_extint_set_strict_lvl_trig(h->avr, n, 0);
     h->switch_irq = avr_io_getirq(h->avr, AVR_IOCTL_IOPORT_GETIRQ('E'), 4);
     ls_set_switch(h, 1);
-    wrap(h, 0, A_OCR1AL, w_ocr);
-    wrap(h, 1, A_OCR1BL, w_ocr);
-    wrap(h, 2, A_OCR1CL, w_ocr);
-    wrap(h, 3, A_TCCR1B, w_tccr1b);
+    h->pins.on_frame = on_frame;
+    h->pins.on_pulse = on_pulse;
+    h->pins.user = h;
+    if (t1p_attach(&h->pins, h->avr)) {
+        ls_close(h);
+        return NULL;
+    }
     h->state = cpu_Running;
     h->watch = -1;
+    h->measuring = UINT64_MAX;
+    h->measured_frame = -1;
     return h;
 }
 
+static avr_cycle_count_t wake(avr_t *avr, avr_cycle_count_t when, void *p)
+{
+    (void)avr;
+    (void)when;
+    (void)p;
+    return 0;
+}
+
 /* Run until the cycle count reaches `cycle`; returns the simavr state
- * (cpu_Done / cpu_Crashed end the run for good). */
+ * (cpu_Done / cpu_Crashed end the run for good). A sleeping core jumps to
+ * the next cycle timer: one at `cycle` stops it there, so an input set
+ * next (the foot switch) is not applied up to a frame late. */
 int ls_run_to(ls_t *h, uint64_t cycle)
 {
+    if (h->avr->cycle < cycle)
+        avr_cycle_timer_register(h->avr, cycle - h->avr->cycle, wake, h);
     while (h->avr->cycle < cycle && h->state != cpu_Done && h->state != cpu_Crashed)
         h->state = avr_run(h->avr);
+    avr_cycle_timer_cancel(h->avr, wake, h);
     return h->state;
 }
 
-uint64_t ls_frames(ls_t *h) { return h->frames; }
+uint64_t ls_frames(ls_t *h) { return h->pins.frames; }
 uint64_t ls_cycle(ls_t *h) { return h->avr->cycle; }
-uint64_t ls_frame0(ls_t *h) { return h->started ? h->frame0 : 0; }
-uint64_t ls_period(ls_t *h) { return h->period; }
-int ls_started(ls_t *h) { return h->started; }
+uint64_t ls_frame0(ls_t *h) { return h->pins.started ? h->pins.frame0 : 0; }
+uint64_t ls_period(ls_t *h) { return h->pins.period; }
+int ls_started(ls_t *h) { return h->pins.started; }
 
+/* The newest frame latches at the TOP before it starts: sil.py reads it
+ * once the frame has begun, and its pulses end within the frame. */
 void ls_latched(ls_t *h, uint16_t *out)
 {
-    memcpy(out, h->latched, sizeof h->latched);
+    uint64_t k = h->pins.frames ? h->pins.frames - 1 : 0;
+
+    memcpy(out, h->width[k % RING], sizeof h->width[0]);
 }
+
+void ls_pins(ls_t *h, uint16_t *out)
+{
+    memcpy(out, h->measured, sizeof h->measured);
+}
+
+int64_t ls_pins_frame(ls_t *h) { return h->measured_frame; }
+uint64_t ls_pin_mismatches(ls_t *h) { return h->mismatches; }
 
 /* Record the data byte at addr (e.g. ctl_phase_id) at every frame start. */
 void ls_set_watch(ls_t *h, int addr)
