@@ -26,5 +26,12 @@ void pwm_run(void)
      * but simavr 1.6 never raises it in mode 14. */
     TIFR = _BV(TOV1);
     TIMSK |= _BV(TOIE1);
+    /* Timer3 (the foot switch debounce, running since footswitch_init)
+     * restarts its count next to Timer1's start: its ticks then keep one
+     * phase to the frame grid for every table and boot path, and the
+     * touchdown deadline is the same cycle in every frame (README of the
+     * table format). On silicon both count the one shared prescaler's
+     * ticks anyway; simavr times each timer from its own start. */
+    TCNT3 = 0;
     TCCR1B = _BV(WGM13) | _BV(WGM12) | _BV(CS11);
 }
