@@ -11,8 +11,8 @@
  * reads reach it; the harness overwrites it there to run other tables. */
 extern const uint8_t hb_table[HBT_CAPACITY] PROGMEM;
 
-/* A table from an EEPROM slot is copied here (tbl_in_ram = 1) and played
- * from RAM; the flash table is played in place (tbl_in_ram = 0). */
+/* A table from an EEPROM slot or an upload is played from here
+ * (tbl_in_ram = 1); the flash table is played in place (tbl_in_ram = 0). */
 extern uint8_t tbl_ram[STORE_CAPACITY];
 extern uint8_t tbl_in_ram;
 
@@ -20,17 +20,35 @@ extern uint8_t tbl_in_ram;
 struct active_info {
     uint16_t len, crc;
     uint16_t id;          /* slot sequence number, 0 for the flash table */
-    uint8_t src;          /* LINK_SRC_* */
+    uint8_t src;          /* LINK_SRC_*: where it is (being) saved */
 };
 extern struct active_info active;
 
 /* Boot: the newest valid EEPROM slot, else the flash table if it passes
- * table_validate. Returns TABLE_OK or the flash table's error. */
+ * table_validate. Returns TABLE_OK or the flash table's error. Also the
+ * way back to the table a reset would boot (the control loop stopped, no
+ * save running). */
 uint8_t active_boot(void);
 
-/* Copies slot s (already checked) into RAM and makes it the active table.
- * Only while the control loop does not read the table (stopped). */
-void active_from_slot(uint8_t s, const struct slot_info *info);
+/* Upload staging (the control loop stopped: it reads no table bytes):
+ * the RAM copy becomes the buffer the upload is received into, and the
+ * active table is read from its slot or flash meanwhile (active_u8).
+ * Returns the buffer (STORE_CAPACITY bytes). */
+uint8_t *active_stage(void);
+
+/* Nonzero while the RAM copy holds a staged upload. */
+uint8_t active_staging(void);
+
+/* The slot a new upload is saved into: never the one a reset boots. */
+uint8_t active_save_slot(void);
+
+/* The staged (checked) table becomes the active one, played from RAM at
+ * once, and its save into active_save_slot() starts in the background
+ * with sequence number active.id + 1. */
+void active_from_stage(uint16_t len, uint16_t crc);
+
+/* Main loop: advances the background save (never blocks). */
+void active_save_step(void);
 
 /* Byte off of the active table (link read-back, any context). */
 uint8_t active_u8(uint16_t off);

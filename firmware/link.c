@@ -10,13 +10,10 @@
 struct frame_stats link_stats;
 static struct frame_rx rx;
 
-/* The upload in progress: slot, announced length and CRC, bytes so far. */
-static uint8_t up_slot = STORE_NONE;
+/* The upload in progress: its RAM buffer (NULL: none), announced length
+ * and CRC, bytes so far. */
+static uint8_t *up_buf;
 static uint16_t up_len, up_crc, up_have;
-/* CRC of the staged bytes as read back, valid while chunks came in order
- * (run_ok); commit then skips a second pass over the EEPROM. */
-static uint16_t run_crc;
-static uint8_t run_ok;
 static uint8_t last_refusal;     /* table_status of the last refused commit */
 
 /* Duplicate suppression: a request with the sequence number, command and
@@ -35,7 +32,7 @@ static uint8_t gap_ticks, idle_ticks;
 void link_init(void)
 {
     frame_init(&rx);
-    up_slot = STORE_NONE;
+    up_buf = 0;
     have_last = 0;
     last_refusal = 0;
     dups = 0;
@@ -112,7 +109,7 @@ static void cmd_identify(void)
 
 static void cmd_status(void)
 {
-    uint8_t r[28];
+    uint8_t r[31];
 
     r[0] = LINK_OK;
     r[1] = control_state();
@@ -129,8 +126,10 @@ static void cmd_status(void)
     put16(r + 19, link_stats.skipped);
     put16(r + 21, link_rx_errors());
     put16(r + 23, dups);
-    r[25] = up_slot == STORE_NONE ? 0 : 1;
+    r[25] = up_buf ? 1 : 0;
     put16(r + 26, link_stats.gaps);
+    put16(r + 28, store_save_left());
+    r[30] = store_save_failed();
     reply(r, sizeof r);
 }
 
@@ -146,15 +145,19 @@ static void cmd_begin(void)
         reply_status(LINK_E_TOO_BIG);
         return;
     }
-    /* Stage into the slot that is not active (slot 0 if the flash table
-     * runs): the active table stays intact in its slot and in RAM. */
-    up_slot = active.src == LINK_SRC_SLOT0 ? 1 : 0;
+    /* The save of the previous upload still reads the RAM copy. */
+    if (store_save_left()) {
+        reply_status(LINK_E_SAVING);
+        return;
+    }
+    /* Safe point: stopped, the control loop reads no table bytes, so the
+     * RAM copy can take the upload; the active table stays intact in its
+     * slot (or flash) and is read from there meanwhile. */
+    control_stop();
+    up_buf = active_stage();
     up_len = len;
     up_crc = get16(rx.buf + 2);
     up_have = 0;
-    run_crc = 0;
-    run_ok = 1;
-    store_begin(up_slot);
     reply_status(LINK_OK);
 }
 
@@ -168,7 +171,7 @@ static void cmd_chunk(void)
         reply_status(LINK_E_LENGTH);
         return;
     }
-    if (up_slot == STORE_NONE) {
+    if (!up_buf) {
         reply_status(LINK_E_NO_UPLOAD);
         return;
     }
@@ -176,40 +179,39 @@ static void cmd_chunk(void)
         reply_status(LINK_E_OFFSET);
         return;
     }
-    uint8_t in_order = off == up_have;
-
+    for (uint8_t i = 0; i < n; i++)
+        up_buf[off + i] = rx.buf[2 + i];
     if (off + n > up_have)
         up_have = off + n;
     r[0] = LINK_OK;
     put16(r + 1, up_have);
-    /* Acknowledge first, then store: the host sends the next chunk while
-     * the EEPROM is written (the receive ring holds a whole frame). A
-     * commit checks every staged byte, so an early ACK risks nothing. */
     reply_cached(r, sizeof r);
-    store_write(up_slot, off, rx.buf + 2, n);
-    if (in_order) {
-        /* The table's CRC field (last 2 bytes) is not part of its CRC. */
-        uint16_t body = up_len - HBT_TRAILER_SIZE;
-        uint8_t k = off + n <= body ? n
-            : off < body ? (uint8_t)(body - off) : 0;
+}
 
-        run_crc = store_crc_update(up_slot, off, k, run_crc);
-    } else {
-        run_ok = 0;     /* a rewrite: recompute the CRC at commit */
-    }
+static uint8_t up_reader(uint16_t off)
+{
+    return up_buf[off];
+}
+
+/* An upload that will not be committed: the table a reset boots (the one
+ * that was active) is played again. */
+static void abandon(void)
+{
+    up_buf = 0;
+    active_boot();
+    control_reload();
 }
 
 static void cmd_commit(void)
 {
     uint8_t r[2];
-    struct slot_info info;
-    uint8_t s = up_slot, st;
+    uint8_t st;
 
     if (rx.len != 2) {
         reply_status(LINK_E_LENGTH);
         return;
     }
-    if (s == STORE_NONE) {
+    if (!up_buf) {
         reply_status(LINK_E_NO_UPLOAD);
         return;
     }
@@ -217,32 +219,29 @@ static void cmd_commit(void)
         reply_status(LINK_E_INCOMPLETE);
         return;
     }
-    up_slot = STORE_NONE;
     /* The CRC the host announced, the one it commits and the table's own
-     * CRC field must agree; store_commit then recomputes the CRC over the
-     * staged EEPROM bytes (table_validate) before it writes the header. */
-    if (get16(rx.buf) != up_crc
-        || (uint16_t)(store_read(s, up_len - 2)
-                      | store_read(s, up_len - 1) << 8) != up_crc) {
+     * CRC field must agree; table_validate then recomputes the CRC over
+     * the received bytes. */
+    if (get16(rx.buf) != up_crc || get16(up_buf + up_len - 2) != up_crc) {
+        abandon();
         reply_status(LINK_E_CRC);
         return;
     }
-    st = store_commit(s, up_len, (uint16_t)(active.id + 1), run_ok, run_crc);
-    /* Read the header back: only a slot whose header names this table is
-     * ever activated. */
-    if (st == TABLE_OK && (store_header(s, &info) || info.len != up_len
-                           || info.crc != up_crc))
-        st = TABLE_BAD_SLOT;
+    st = table_validate(up_reader, STORE_CAPACITY, TABLE_STRICT);
+    if (st == TABLE_OK && get16(up_buf + HBT_HEADER_LENGTH) != up_len)
+        st = TABLE_BAD_LENGTH;
     if (st != TABLE_OK) {
+        abandon();
         last_refusal = st;
         r[0] = LINK_E_REFUSED;
         r[1] = st;
         reply_cached(r, 2);
         return;
     }
-    /* Safe point: stopped, the control loop reads no table bytes. */
-    control_stop();
-    active_from_slot(s, &info);
+    /* Playable now, persisted in the background (active_save_step); the
+     * robot holds the new table's hold posture until start. */
+    up_buf = 0;
+    active_from_stage(up_len, up_crc);
     control_reload();
     gap_ticks = (uint8_t)(50000UL / active_frame_ticks() + 2);
     reply_status(LINK_OK);
@@ -278,6 +277,8 @@ static void cmd_start(void)
         reply_status(LINK_E_LENGTH);
         return;
     }
+    if (up_buf)
+        abandon();
     reply_status(control_start(hops) ? LINK_OK : LINK_E_BUSY);
 }
 
@@ -351,4 +352,5 @@ void link_poll(void)
         if (r != FRAME_NONE)
             port_service();
     }
+    active_save_step();
 }

@@ -9,9 +9,10 @@ extern struct frame_stats link_stats;
 
 void link_init(void);
 
-/* Main loop: parses every received byte and answers complete frames.
- * Uploads stage into the inactive EEPROM slot; a commit checks and
- * persists it, stops the robot and swaps the table (docs/protocol.md). */
+/* Main loop: parses every received byte, answers complete frames and
+ * advances the background save. An upload begin stops the robot and
+ * receives into RAM; a commit checks the table there, makes it active
+ * and starts saving it to the inactive EEPROM slot (docs/protocol.md). */
 void link_poll(void);
 
 /* Once per frame period (main loop): a frame left incomplete for about

@@ -32,6 +32,7 @@
 #define LINK_E_REFUSED 8          /* table invalid; 2nd byte: table_status */
 #define LINK_E_BUSY 9             /* start while the robot moves */
 #define LINK_E_RANGE 10           /* read outside the active table */
+#define LINK_E_SAVING 11          /* begin while the last upload is saved */
 
 /* Table sources in the status reply */
 #define LINK_SRC_FLASH 0

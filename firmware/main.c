@@ -10,6 +10,7 @@
 #include "footswitch.h"
 #include "link.h"
 #include "port.h"
+#include "store.h"
 #include "uart.h"
 #include "watchdog.h"
 
@@ -32,11 +33,11 @@ void port_service(void)
     control_stage();
 }
 
-void port_ee_write(uint16_t a, uint8_t v)
+/* Only wakes the main loop: the EEPROM finished a write of the background
+ * save. Level-triggered while EEWE is clear, so it turns itself off. */
+ISR(EE_READY_vect)
 {
-    while (!eeprom_is_ready())
-        port_service();
-    eeprom_update_byte((uint8_t *)a, v);
+    EECR &= ~_BV(EERIE);
 }
 
 uint16_t link_rx_errors(void)
@@ -69,9 +70,14 @@ int main(void)
         port_service();
         link_poll();
         /* Sleep only if no byte arrived meanwhile: the receive interrupt
-         * wakes the core, but one that came after the poll would wait. */
+         * wakes the core, but one that came after the poll would wait.
+         * While a table is saved, the EEPROM has a write in progress here
+         * (link_poll starts one whenever it is ready): its ready
+         * interrupt wakes the core for the next. */
         cli();
         if (!uart_pending()) {
+            if (store_save_left())
+                EECR |= _BV(EERIE);
             sei();              /* the next instruction runs before any */
             sleep_cpu();        /* interrupt: no wake-up is lost */
         }

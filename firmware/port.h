@@ -28,6 +28,19 @@ static inline void port_ee_read_block(uint8_t *dst, uint16_t a, uint16_t n)
     eeprom_read_block(dst, (const void *)a, n);
 }
 
+/* Nonzero when no EEPROM write is in progress (EEWE clear). */
+static inline uint8_t port_ee_ready(void)
+{
+    return eeprom_is_ready();
+}
+
+/* Starts writing one byte (the EEPROM must be ready) and returns at once:
+ * the write itself takes about 8.5 ms on silicon. */
+static inline void port_ee_write_start(uint16_t a, uint8_t v)
+{
+    eeprom_write_byte((uint8_t *)a, v);
+}
+
 static inline uint8_t port_rx(uint8_t *b)
 {
     return uart_rx(b);
@@ -40,10 +53,6 @@ static inline void port_tx(uint8_t b)
 #else
 #include "host/host_port.h"
 #endif
-
-/* Blocks until the byte is in EEPROM, keeping the board alive meanwhile
- * (watchdog, phase staging): about 8.5 ms per byte on silicon. */
-void port_ee_write(uint16_t a, uint8_t v);
 
 /* What the main loop does between long jobs: feed the watchdog when a
  * frame ran, stage the next phase (main.c; a no-op on the host). */

@@ -7,9 +7,9 @@
 /* The 4 KiB EEPROM holds two slots of 2048 bytes: an 8-byte header
  * (seq u16, length u16, table CRC u16, header CRC u16) and the table.
  * A slot counts only if its header CRC is right and the table in it
- * passes every check (CRC and table_validate). The header is written
- * last, after the table was read back and checked, so a reset during a
- * save leaves the old slot the newest valid one. */
+ * passes every check (CRC and table_validate). A save erases the header
+ * first and writes it last, after every table byte was read back, so a
+ * reset during a save leaves the other slot the newest valid one. */
 #define STORE_SLOT_SIZE 2048
 #define STORE_HDR_SIZE 8
 #define STORE_CAPACITY (STORE_SLOT_SIZE - STORE_HDR_SIZE)
@@ -24,31 +24,34 @@ struct slot_info {
  * nonzero enum table_status (or TABLE_BAD_SLOT for the header). */
 uint8_t store_check(uint8_t s, struct slot_info *info);
 
-/* Reads and checks slot s's header only (0 if its CRC is right). */
-uint8_t store_header(uint8_t s, struct slot_info *info);
-
 /* The newest valid slot (STORE_NONE if neither), info filled. */
 uint8_t store_newest(struct slot_info *info);
-
-/* Staging into slot s: erase its header first, so that the half-written
- * table can never be booted. */
-void store_begin(uint8_t s);
-void store_write(uint8_t s, uint16_t off, const uint8_t *p, uint8_t n);
-
-/* crc (CRC-16/XMODEM) updated with n staged bytes at off, read back from
- * the EEPROM: the CRC of what it holds, not of what was sent. */
-uint16_t store_crc_update(uint8_t s, uint16_t off, uint8_t n, uint16_t crc);
 
 /* The first len table bytes of slot s into dst. */
 void store_copy(uint8_t s, uint8_t *dst, uint16_t len);
 
-/* Checks the staged table (enum table_status) and, if valid, writes the
- * header with sequence seq: from then on the slot is the newest. known:
- * crc is the CRC of the staged bytes [0, len - 2) as read back while
- * they were written (else it is recomputed from EEPROM). */
-uint8_t store_commit(uint8_t s, uint16_t len, uint16_t seq, uint8_t known,
-                     uint16_t crc);
-
 uint8_t store_read(uint8_t s, uint16_t off);
+
+/* Boot: no save runs (a reset ends any). */
+void store_init(void);
+
+/* Saving in the background: an EEPROM byte takes ~8.5 ms on silicon, so
+ * the save starts here and store_save_step writes one byte whenever the
+ * EEPROM is ready. src (len bytes, a checked table) must stay unchanged
+ * until store_save_left() is 0. Bytes the slot already holds are not
+ * rewritten. */
+void store_save_start(uint8_t s, const uint8_t *src, uint16_t len,
+                      uint16_t seq);
+
+/* Main loop, never blocks: checks the byte written last (read back) and
+ * starts the next write if the EEPROM is ready. */
+void store_save_step(void);
+
+/* Bytes of the running save still to write (0: no save running). */
+uint16_t store_save_left(void);
+
+/* 1 if the last save stopped because a byte did not read back: its slot
+ * header stays erased (the slot is invalid). */
+uint8_t store_save_failed(void);
 
 #endif

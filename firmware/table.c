@@ -127,7 +127,7 @@ static uint8_t check_phases(uint16_t len)
 }
 
 uint8_t table_validate(table_reader reader, uint16_t capacity,
-                       uint8_t flags, uint16_t crc_done)
+                       uint8_t flags)
 {
     uint16_t len;
     uint16_t crc = 0;
@@ -142,14 +142,11 @@ uint8_t table_validate(table_reader reader, uint16_t capacity,
         return table_error = TABLE_BAD_VERSION;
     if (len < HBT_HEADER_SIZE + HBT_TRAILER_SIZE || len > capacity)
         return table_error = TABLE_BAD_LENGTH;
-    if (flags & TABLE_CRC_DONE)
-        crc = crc_done;
-    else
-        for (uint16_t i = 0; i < len - HBT_TRAILER_SIZE; i++) {
-            crc = _crc_xmodem_update(crc, tbl_u8(i));
-            if ((i & 63) == 63)
-                port_service();
-        }
+    for (uint16_t i = 0; i < len - HBT_TRAILER_SIZE; i++) {
+        crc = _crc_xmodem_update(crc, tbl_u8(i));
+        if ((i & 63) == 63)
+            port_service();
+    }
     if (crc != tbl_u16(len - HBT_TRAILER_SIZE + HBT_TRAILER_CRC))
         return table_error = TABLE_BAD_CRC;
     st = check_header(len);

@@ -34,14 +34,11 @@ extern uint8_t table_error;
 typedef uint8_t (*table_reader)(uint16_t off);
 
 #define TABLE_STRICT 1        /* also the servo range (uploads) */
-#define TABLE_CRC_DONE 2      /* the caller computed the CRC: crc_done */
 
 /* Checks magic, version, length (<= capacity), CRC and every structural
- * rule of shared/trajectory_format/README.md. With TABLE_CRC_DONE the
- * CRC is not recomputed but crc_done must equal the table's CRC field.
- * Returns enum table_status. */
+ * rule of shared/trajectory_format/README.md. Returns enum table_status. */
 uint8_t table_validate(table_reader reader, uint16_t capacity,
-                       uint8_t flags, uint16_t crc_done);
+                       uint8_t flags);
 
 static inline uint16_t tbl_joint(uint8_t j)
 {

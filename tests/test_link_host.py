@@ -323,16 +323,26 @@ def test_power_cuts_during_saves_boot_a_complete_table(board, tables):
     """>= 1000 power cuts at a random EEPROM write of an upload (that write leaves
     a random byte): every boot finds a complete valid table, the old or the new."""
     rng = np.random.default_rng(99)
-    # How many EEPROM writes one upload takes.
-    before = board.writes
+    # How many EEPROM writes one upload takes: the save skips bytes the slot
+    # already holds, so count what changed (the header is erased, then written).
+    before, image = board.writes, board.eeprom
     client(board).upload(tables[1])
-    per_upload = board.writes - before
-    assert per_upload >= len(tables[1])
+    first = board.writes - before
+    assert first == _writes_expected(image, board.eeprom)
+    assert first > len(tables[1]) * 0.9
     olds = news = 0
     cur = 1
     for n in range(POWER_CUTS):
         new = (cur + 1 + int(rng.integers(3))) % 4
         image = board.eeprom
+        # This save's writes, from a dry run (the tables differ in a few bytes).
+        assert board.power_on() == 0
+        before = board.writes
+        for f in upload_stream(tables[new], n):
+            board.feed(f)
+        per_upload = board.writes - before
+        assert per_upload == _writes_expected(image, board.eeprom), n
+        board.eeprom = image
         assert board.power_on() == 0
         # Uniform over the save's writes, or (a third) among its last 12:
         # the slot header, written last.
@@ -358,6 +368,41 @@ def test_power_cuts_during_saves_boot_a_complete_table(board, tables):
         cur = tables.index(act)
     assert olds > 100 and news > 5, (olds, news)
     print(f"power cuts {POWER_CUTS}: booted old {olds}, new {news}")
+
+
+def _writes_expected(old: bytes, new: bytes) -> int:
+    """EEPROM byte writes that turn old into new with a save to one slot: the slot
+    header erased (to 0xFF) first and written last, table bytes written if changed."""
+    (k,) = {i // 2048 for i in range(len(old)) if old[i] != new[i]} or {0}
+    slot_old, slot_new = old[k * 2048:(k + 1) * 2048], new[k * 2048:(k + 1) * 2048]
+    header = sum(b != 0xFF for b in slot_old[:8]) + sum(b != 0xFF for b in slot_new[:8])
+    return header + sum(a != b for a, b in zip(slot_old[8:], slot_new[8:]))
+
+
+def test_power_cut_before_the_last_save_write_boots_the_previous_table(board, tables):
+    """The table is active as soon as the commit is answered and saved in the
+    background; a power cut at any EEPROM write of that save but the last (the
+    slot header's CRC byte) boots the previous table, untouched in its slot."""
+    c = client(board)
+    c.upload(tables[1])                  # previous table: slot 0
+    image = board.eeprom
+    before = board.writes
+    c.upload(tables[2])                  # to slot 1, saved right away here
+    writes = board.writes - before
+    assert writes == _writes_expected(image, board.eeprom)
+    for cut in range(0, writes - 1):
+        board.eeprom = image
+        assert board.power_on() == 0
+        board.fail_after(cut, cut + 1)
+        for f in upload_stream(tables[2], cut):
+            board.feed(f)
+        replies = link.FrameParser().feed(board.take())
+        # Playable before the save: the commit was answered ok.
+        assert replies[-1].payload == bytes([link.OK]), cut
+        assert board.dead, cut
+        assert board.power_on() == 0
+        assert board.active() == (tables[1], link.SRC_SLOT0), cut
+        assert board.eeprom[:2048] == image[:2048], cut
 
 
 class _FakeIdentify:

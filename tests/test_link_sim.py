@@ -237,23 +237,29 @@ def test_sim_damaged_uploads(fw, tables, tmp_path):
 
 
 def test_sim_power_cuts_during_eeprom_saves(fw, tables, tmp_path):
-    """avr_reset() at random cycles while an upload is saved to EEPROM (half
-    uniformly over the save, half right at an EEPROM byte write): every boot
-    plays a complete valid table, the old or the new, never a mix."""
+    """avr_reset() at random cycles while an upload is saved to EEPROM in the
+    background, each byte write taking the ATmega128's 8.5 ms (half uniformly
+    over the save, half right at an EEPROM byte write): every boot plays a
+    complete valid table, the old or the new, never a mix; a cut before the
+    save's last write (the slot header's CRC byte) boots the old one."""
     rng = np.random.default_rng(11)
     img_a = _image(fw, tmp_path, tables[1])
     blank = _image(fw, tmp_path, None)
     (tmp_path / "up.bin").write_bytes(b"".join(upload_stream(tables[2], 0)))
     (tmp_path / "after.bin").write_bytes(_requests(100, 678))
+    ee = ("--ee-write-cycles", str(lh.EE_WRITE_CYCLES))
     # Dry run: the cycles of the EEPROM writes of this upload.
-    _sim(fw, "--eeprom-in", str(img_a), "--script", str(tmp_path / "up.bin"), "--cycles",
-         "3000000", "--log", str(tmp_path / "dry.log"))
+    kv = _sim(fw, "--eeprom-in", str(img_a), "--script", str(tmp_path / "up.bin"), "--cycles",
+              str(3_000_000 + 700 * lh.EE_WRITE_CYCLES), "--log", str(tmp_path / "dry.log"),
+              *ee)
+    assert kv["ee_early"] == "0"       # the writer waits for each write to end
     writes = [int(line.split()[0]) for line in (tmp_path / "dry.log").read_text().splitlines()
               if " ee " in line]
-    assert len(writes) >= 600          # eeprom_update_byte skips equal bytes
+    assert len(writes) >= 600          # bytes the slot already holds are skipped
+    assert min(np.diff(writes)) >= lh.EE_WRITE_CYCLES
     # Uniform over the save and a tenth beyond its last write; or at a byte
-    # write (the 30 cycles simavr gives it), a third of those at one of the
-    # 8 header bytes written last.
+    # write (during the 8.5 ms it takes), a third of those at one of the 8
+    # header bytes written last.
     lo, hi = writes[0], writes[-1] + (writes[-1] - writes[0]) // 10
     plan = []
     for n in range(SIM_POWER_CUTS):
@@ -261,7 +267,7 @@ def test_sim_power_cuts_during_eeprom_saves(fw, tables, tmp_path):
             at = int(rng.integers(lo, hi))
         else:
             pool = writes[-8:] if n % 3 == 0 else writes
-            at = pool[int(rng.integers(len(pool)))] + int(rng.integers(0, 40))
+            at = pool[int(rng.integers(len(pool)))] + int(rng.integers(0, lh.EE_WRITE_CYCLES))
         plan.append((n, at))
 
     def case(item: tuple[int, int]) -> str:
@@ -272,11 +278,13 @@ def test_sim_power_cuts_during_eeprom_saves(fw, tables, tmp_path):
             _sim(fw, "--eeprom-in", str(img_a if old else blank), "--script",
                  str(tmp_path / "up.bin"), "--reset-at", str(at), "--after-reset",
                  str(tmp_path / "after.bin"), "--cycles", str(at + 2_500_000),
-                 "--tx-out", str(out))
+                 "--tx-out", str(out), *ee)
             st, table = _answers(out.read_bytes(), 100, 678)
         assert st is not None, (n, at)
         assert table in (tables[old], tables[2]), (n, at)
         assert st.table_crc == struct.unpack_from("<H", table, 676)[0]
+        if at < writes[-1]:
+            assert table == tables[old], (n, at)
         return "new" if table == tables[2] else "old"
 
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:

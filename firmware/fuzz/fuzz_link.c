@@ -17,6 +17,7 @@
 #include "../active.h"
 #include "../store.h"
 #include "../default_table.h"
+#include "../link_proto.h"
 #include "../table.h"
 
 int hl_power_on(void);
@@ -40,11 +41,10 @@ static void prepare(void)
     ready = 1;
     memset(hl_eeprom(), 0xFF, 4096);
     hl_power_on();
-    store_begin(0);
-    store_write(0, 0, hb_table, 240);
-    store_write(0, 240, hb_table + 240, 240);
-    store_write(0, 480, hb_table + 480, (uint8_t)(len - 480));
-    if (store_commit(0, len, 1, 0, 0) != TABLE_OK)
+    store_save_start(0, hb_table, len, 1);
+    store_save_step();
+    if (store_save_left() || store_save_failed()
+        || hl_power_on() != TABLE_OK || active.src != LINK_SRC_SLOT0)
         abort();
     memcpy(saved, hl_eeprom(), 4096);
 }

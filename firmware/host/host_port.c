@@ -53,7 +53,14 @@ void port_ee_read_block(uint8_t *dst, uint16_t a, uint16_t n)
         dst[i] = port_ee_read((uint16_t)(a + i));
 }
 
-void port_ee_write(uint16_t a, uint8_t v)
+/* Writes complete at once here: a save runs to its end within the
+ * link_poll that starts it (unless the power is cut). */
+uint8_t port_ee_ready(void)
+{
+    return !dead;
+}
+
+void port_ee_write_start(uint16_t a, uint8_t v)
 {
     if (dead || a >= EE_SIZE)
         return;
@@ -209,5 +216,5 @@ int hl_validate(const uint8_t *p, unsigned n, int strict)
 {
     vbuf = p;
     vlen = n;
-    return table_validate(vreader, HBT_CAPACITY, strict ? TABLE_STRICT : 0, 0);
+    return table_validate(vreader, HBT_CAPACITY, strict ? TABLE_STRICT : 0);
 }

@@ -18,6 +18,8 @@ static inline uint8_t port_flash_u8(const uint8_t *p)
 
 uint8_t port_ee_read(uint16_t a);
 void port_ee_read_block(uint8_t *dst, uint16_t a, uint16_t n);
+uint8_t port_ee_ready(void);
+void port_ee_write_start(uint16_t a, uint8_t v);
 uint8_t port_rx(uint8_t *b);
 void port_tx(uint8_t b);
 

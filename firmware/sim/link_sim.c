@@ -4,6 +4,7 @@
  *                 [--later FILE --later-at CYCLE] [--reset-at CYCLE]
  *                 [--after-reset FILE] [--cycles N] [--tx-out FILE]
  *                 [--eeprom-in FILE] [--eeprom-out FILE] [--log FILE]
+ *                 [--ee-write-cycles N]
  *
  * --pty: opens a pseudo-terminal, prints "pty=/dev/pts/N" on stdout and
  *   bridges it to USART0 until killed; simulated time is held to wall
@@ -21,6 +22,12 @@
  * --log FILE: one line per UART byte, "cycle rx|tx hex" (rx: the cycle
  *   the byte entered simavr's UART queue), and "cycle ee ADDR" for each
  *   EEPROM byte write.
+ * --ee-write-cycles N: an EEPROM byte write keeps EEWE set for N cycles
+ *   (simavr finishes it at once; the ATmega128 takes 8.5 ms = 136000
+ *   cycles), and the EEPROM ready interrupt (EERIE) comes when it ends,
+ *   or at once when EERIE is set with no write running (the hardware's
+ *   is level-triggered). A write started while one is in progress is
+ *   counted (ee_early=).
  *
  * Injected bytes are paced by simavr's UART XOFF and by our own count of
  * its input queue (63 bytes; one byte per 704 cycles: the pacing assumes
@@ -79,6 +86,11 @@ static struct {
     avr_cycle_count_t ee_first, ee_last;
     avr_io_write_t eecr_w;
     void *eecr_p;
+    avr_io_read_t eecr_r;
+    void *eecr_rp;
+    avr_cycle_count_t ee_cycles, ee_busy_until;
+    uint64_t ee_early;
+    avr_eeprom_t *ee;
     struct timespec t0;
     avr_cycle_count_t mark_rise, last_tx, last_pump;
     uint64_t work_max, work_sum, work_n;
@@ -145,10 +157,32 @@ static void on_xoff(struct avr_irq_t *irq, uint32_t value, void *param)
     S.xoff_at = S.avr->cycle;
 }
 
+#define EEWE 0x02
+#define EEMWE 0x04
+#define EERIE 0x08
+
+static avr_cycle_count_t ee_done(avr_t *avr, avr_cycle_count_t when, void *p)
+{
+    (void)when;
+    (void)p;
+    if (avr->data[A_EECR] & EERIE)
+        avr_raise_interrupt(avr, &S.ee->ready);
+    return 0;
+}
+
 static void w_eecr(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *p)
 {
     (void)p;
-    if (v & 0x02) {                /* EEWE: a byte write starts */
+    if (S.ee_cycles && (v & EERIE) && avr->cycle >= S.ee_busy_until)
+        avr_cycle_timer_register(avr, 1, ee_done, NULL);
+    /* A write starts only with EEMWE set just before (as in simavr); an
+     * EECR read-modify-write may carry the EEWE this model reads back. */
+    if ((v & EEWE) && (avr->data[addr] & EEMWE)) {
+        if (avr->cycle < S.ee_busy_until)
+            S.ee_early++;
+        S.ee_busy_until = avr->cycle + S.ee_cycles;
+        if (S.ee_cycles)
+            avr_cycle_timer_register(avr, S.ee_cycles, ee_done, NULL);
         if (S.log)
             fprintf(S.log, "%llu ee %u\n", (unsigned long long)avr->cycle,
                     avr->data[A_EEARL] | (avr->data[A_EEARH] & 0x0F) << 8);
@@ -161,6 +195,20 @@ static void w_eecr(struct avr_t *avr, avr_io_addr_t addr, uint8_t v, void *p)
         S.eecr_w(avr, addr, v, S.eecr_p);
     else
         avr->data[addr] = v;
+}
+
+/* EEWE reads as set until the modelled write time has passed. simavr
+ * stores what this returns in EECR, so it is cleared again after (its own
+ * write ended long before). */
+static uint8_t r_eecr(struct avr_t *avr, avr_io_addr_t addr, void *p)
+{
+    uint8_t v = S.eecr_r ? S.eecr_r(avr, addr, S.eecr_rp) : avr->data[addr];
+
+    (void)p;
+    if (!S.ee_cycles)
+        return v;
+    return avr->cycle < S.ee_busy_until ? (uint8_t)(v | EEWE)
+        : (uint8_t)(v & ~EEWE);
 }
 
 static void on_mark(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -267,6 +315,7 @@ static void do_reset(avr_t *avr)
 {
     avr_reset(avr);
     S.reset_done = 1;
+    S.ee_busy_until = 0;           /* the cut ends a write in progress */
     S.xoff = 0;
     /* Bytes still queued belonged to the session the cut ended. */
     S.in_pos = S.in_len = 0;
@@ -340,6 +389,8 @@ int main(int argc, char **argv)
             ee_in = argv[++i];
         else if (!strcmp(a, "--eeprom-out") && more)
             ee_out = argv[++i];
+        else if (!strcmp(a, "--ee-write-cycles") && more)
+            S.ee_cycles = strtoull(argv[++i], NULL, 0);
         else if (!strcmp(a, "--log") && more) {
             if (!(S.log = fopen(argv[++i], "w"))) {
                 perror(argv[i]);
@@ -418,6 +469,15 @@ int main(int argc, char **argv)
     S.eecr_p = S.avr->io[AVR_DATA_TO_IO(A_EECR)].w.param;
     S.avr->io[AVR_DATA_TO_IO(A_EECR)].w.c = w_eecr;
     S.avr->io[AVR_DATA_TO_IO(A_EECR)].w.param = NULL;
+    for (avr_io_t *io = S.avr->io_port; io; io = io->next)
+        if (!strcmp(io->kind, "eeprom"))
+            S.ee = (avr_eeprom_t *)io;
+    if (!S.ee)
+        return 2;
+    S.eecr_r = S.avr->io[AVR_DATA_TO_IO(A_EECR)].r.c;
+    S.eecr_rp = S.avr->io[AVR_DATA_TO_IO(A_EECR)].r.param;
+    S.avr->io[AVR_DATA_TO_IO(A_EECR)].r.c = r_eecr;
+    S.avr->io[AVR_DATA_TO_IO(A_EECR)].r.param = NULL;
     if (script) {
         uint8_t *b;
         size_t n;
@@ -475,10 +535,11 @@ int main(int argc, char **argv)
         fclose(S.tx_out);
     if (S.log)
         fclose(S.log);
-    printf("ee_writes=%llu ee_first=%llu ee_last=%llu cycle=%llu state=%d\n",
+    printf("ee_writes=%llu ee_first=%llu ee_last=%llu ee_early=%llu "
+           "cycle=%llu state=%d\n",
            (unsigned long long)S.ee_writes, (unsigned long long)S.ee_first,
-           (unsigned long long)S.ee_last, (unsigned long long)S.avr->cycle,
-           state);
+           (unsigned long long)S.ee_last, (unsigned long long)S.ee_early,
+           (unsigned long long)S.avr->cycle, state);
     printf("work_max=%llu work_mean=%.1f work_frames=%llu\n",
            (unsigned long long)S.work_max,
            S.work_n ? (double)S.work_sum / (double)S.work_n : 0.0,
