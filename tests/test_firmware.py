@@ -6,6 +6,7 @@ what the hardware would latch into OCR1A/B/C each frame.
 """
 
 import re
+from dataclasses import replace
 
 import firmware_sim as fs
 import numpy as np
@@ -14,6 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from plan_strategies import frame_rates, plans
 
+from hopbot.model.robot import robot_from_dict
 from hopbot.planfile import plan_from_dict
 from hopbot.table import expect as fm
 from hopbot.table import layout as L
@@ -115,6 +117,118 @@ def test_stance_starts_first_frame_after_debounce(firmware, paper_table):
         assert close + db + guard <= starts[k] < close + db + guard + F
         checked += 1
     assert checked == HOPS
+
+
+def _exact_pulses(plan: dict, table, phase_ids: np.ndarray) -> np.ndarray:
+    """The exact (real-valued) pulse of every frame of a run, clamped to the servo
+    range, from the plan's own polynomials (docs/plan-format.md) and calibration:
+    pulse = 2 * (neutral_us + direction * us_per_rad * (angle - zero_angle)) ticks,
+    the phase's polynomial taken at local time n * frame period."""
+    cals = robot_from_dict(plan["robot"]).calibration
+    groups: list[tuple[str, list[tuple[float, list]]]] = []
+    for ph in plan["phases"]:
+        rows = ph["servo_coeffs"]
+        pieces = list(zip(ph["durations"], rows)) if isinstance(rows[0][0], list) \
+            else [(ph["duration"], rows)]
+        if groups and groups[-1][0] == ph["name"]:
+            groups[-1][1].extend(pieces)
+        else:
+            groups.append((ph["name"], list(pieces)))
+    kinds = {"launch": L.KIND_LAUNCH, "flight": L.KIND_FLIGHT, "stance": L.KIND_STANCE}
+    by_kind = {kinds[name]: pieces for name, pieces in groups}
+    assert len(by_kind) == len(groups) == len(table.phases)
+    period = table.frame_ticks / L.TIMER_HZ
+
+    def angles(pid: int, n: int) -> list[float]:
+        if pid == L.STATE_IDLE:
+            return plan["stand"]["servo"]
+        if pid not in by_kind:                    # hold, done, fault
+            return plan["hold"]["servo"]
+        t, start = n * period, 0.0
+        for dur, rows in by_kind[pid]:
+            if t < start + dur or (dur, rows) == by_kind[pid][-1]:
+                break
+            start += dur
+        return [float(np.polynomial.polynomial.polyval(t - start, r)) for r in rows]
+
+    out = np.zeros((len(phase_ids), 3))
+    n = 0
+    for k, pid in enumerate(phase_ids):
+        n = n + 1 if k and pid == phase_ids[k - 1] else 0
+        if pid == L.STATE_HOLD:                   # an overdue flight keeps its clock
+            n = n if phase_ids[k - 1] == L.STATE_HOLD else 0
+        for j, (cal, a) in enumerate(zip(cals, angles(int(pid), n))):
+            us = cal.neutral_us + cal.direction * cal.us_per_rad * (a - cal.zero_angle)
+            lo, hi = np.ceil(2 * cal.min_us), np.floor(2 * cal.max_us)
+            out[k, j] = min(max(2 * us, lo), hi)
+    return out
+
+
+@pytest.mark.parametrize("kind", fs.KINDS)
+def test_pins_are_the_planned_pulses(firmware, plan_dicts, kind):
+    """The pins in simavr, every frame of every phase, against the exact polynomial
+    of the plan: within half a tick (the packer's rounding), and equal to hopbot
+    expect bit for bit. Edges land on whole ticks (within simavr's 2 cycles)."""
+    plan = json.loads(json.dumps(plan_dicts["optimal"], default=float))
+    table, _ = pack_plan(plan, PackOptions(idle=0.2, hops=HOPS))
+    model, sim = check_against_model(firmware, table, encode(table), kind, seed=11)
+    assert np.abs(sim.high_cycles - L.PRESCALER * sim.pulses).max() <= 2
+    exact = _exact_pulses(plan, table, sim.phase)
+    err = np.abs(sim.pulses - exact)
+    assert err.max() <= 0.5 + 2.0 ** -16 + 1e-9, (np.unravel_index(err.argmax(), err.shape),
+                                                  err.max())
+    seen = set(sim.phase.tolist())
+    assert {L.STATE_IDLE, L.KIND_LAUNCH, L.KIND_FLIGHT, L.KIND_STANCE} <= seen
+    if kind == "late":
+        assert L.STATE_HOLD in seen
+    # The pulses are not one-tick or constant artefacts: they follow the plan.
+    assert err.mean() < 0.3 and np.ptp(sim.pulses, axis=0).min() > 100
+
+
+def _stance_frame(firmware, table, data, close: int, frames: int) -> tuple[int, int]:
+    """First stance frame in simavr and in hopbot expect for a landing at `close`."""
+    flight = table.idle_frames + table.phases[table.start_phase].frames
+    tl = fm.Timeline(True, ((flight * table.frame_cycles + 2000, False), (close, True)))
+    sim = fs.run(firmware, frames, data, tl)
+    assert sim.returncode == 0, sim.stderr
+    model = fm.simulate(table, tl, frames=frames)
+    return (int(np.nonzero(sim.phase == L.KIND_STANCE)[0][0]),
+            int(np.nonzero(model.phase == L.KIND_STANCE)[0][0]))
+
+
+def test_touchdown_deadline_is_the_models(firmware, plan_dicts):
+    """The latest landing that still starts stance at the next frame, found to the
+    cycle by bisection in simavr and in hopbot expect, is the same cycle: for
+    tables that boot through different paths (idle frames or none), debounce
+    times and frame rates, at two frames each."""
+    plan = json.loads(json.dumps(plan_dicts["optimal"], default=float))
+    base = decode(default_table_bytes())
+    t330, _ = pack_plan(plan, PackOptions(frame_rate=330, idle=0.05, debounce=0.003))
+    cases = [replace(base, idle_frames=0), replace(base, idle_frames=7), t330]
+    for table in cases:
+        data = encode(table)
+        F, db = table.frame_cycles, table.debounce_ticks * L.PRESCALER
+        launch = table.phases[table.start_phase]
+        first = table.idle_frames + launch.frames + table.phases[launch.next].blank_frames
+        for k in (first + 2 + db // F, first + 5 + db // F):
+            bounds = []
+            for side in (0, 1):
+                # close early enough for frame k + 1 and late enough for k + 2
+                a, b = (k + 1) * F - db - 2000, (k + 1) * F - db
+                assert _stance_frame(firmware, table, data, a, k + 4)[side] == k + 1
+                assert _stance_frame(firmware, table, data, b, k + 4)[side] == k + 2
+                while b - a > 1:
+                    m = (a + b) // 2
+                    if _stance_frame(firmware, table, data, m, k + 4)[side] == k + 1:
+                        a = m
+                    else:
+                        b = m
+                bounds.append(a)
+            assert bounds[0] == bounds[1], (table.frame_ticks, table.idle_frames, k, bounds)
+            # The deadline sits about the write guard before the frame end.
+            guard = (k + 1) * F - db - bounds[0]
+            assert L.WRITE_GUARD_TICKS * L.PRESCALER < guard < \
+                L.WRITE_GUARD_TICKS * L.PRESCALER + 200
 
 
 def test_corrupt_table_halts_with_outputs_off(firmware, paper_table):

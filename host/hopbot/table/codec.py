@@ -119,9 +119,10 @@ def validate(t: Table) -> None:
     if len(t.joints) != L.JOINTS:
         raise TableError(f"{len(t.joints)} joints: need {L.JOINTS}")
     for j, jt in enumerate(t.joints):
-        if not jt.min_tick <= jt.max_tick < t.frame_ticks - 1:
+        if not 1 <= jt.min_tick <= jt.max_tick < t.frame_ticks - 1:
             raise TableError(f"joint {j}: clamp {jt.min_tick}..{jt.max_tick} ticks must be "
-                             f"ordered and below the frame ({t.frame_ticks} ticks) minus 1")
+                             f"ordered, from 1 tick (a pin is high OCR1x + 1 ticks) and "
+                             f"below the frame ({t.frame_ticks} ticks) minus 1")
         for name in ("stand_tick", "hold_tick"):
             if not jt.min_tick <= getattr(jt, name) <= jt.max_tick:
                 raise TableError(f"joint {j}: {name} {getattr(jt, name)} outside the clamp")

@@ -1,9 +1,10 @@
-"""Bit-exact model of the firmware: the pulse of every joint in every PWM frame.
+"""Bit-exact model of the firmware: each servo pin's pulse width in every PWM frame.
 
 This is the specification of shared/trajectory_format/README.md ("Firmware
 behaviour") written as Python, independent of the C code in firmware/. It
 works in CPU cycles from the start of PWM frame 0 (Timer1 start): frame k
-spans [k F, (k + 1) F) with F = frame_ticks * prescaler.
+spans [k F, (k + 1) F) with F = frame_ticks * prescaler. A pulse is the time
+the OC1A/B/C pin stays high from the frame start, in ticks.
 
 The contact timeline (foot switch edges) is a text file:
 
@@ -158,12 +159,31 @@ def _touchdown(intervals: list[tuple[int, int]], blank_cycle: int) -> int | None
     return None
 
 
+# Cycles from the debounce end (closing edge + DB) to the firmware's check
+# of the write deadline (TCNT1 < frame_ticks - write_guard_ticks in
+# control_touchdown), in simavr, with the core asleep or in the main loop:
+#   24  INT4_vect: simavr takes the interrupt 3 cycles after the edge, the
+#       vector's jmp (3), the prologue (16) and the PINE test (2) come
+#       before TCNT3 is read for OCR3A = TCNT3 + debounce_ticks;
+#    6  the Timer3 compare match comes at the first tick after that count
+#       (1..8 cycles; Timer3 keeps one phase to the frame grid from
+#       pwm_run on, and the measured total puts it at 6);
+#   59  TIMER3_COMPA_vect: jmp (3), prologue (35), OCIE3A off, the PINE
+#       test and fsw_down (10), the call (4) and control_touchdown's
+#       checks of armed and TOV1 (7) before TCNT1 is read.
+# The touchdown thus takes effect a frame later when td + G + 89 cycles
+# reaches the frame end. Measured by a sweep over the deadline
+# (tests/test_firmware.py::test_touchdown_deadline_is_the_models); on
+# silicon each interrupt takes 4 (from sleep 8) cycles more to enter.
+TOUCHDOWN_LATENCY_CYCLES = 89
+
+
 def simulate(table: Table, tl: Timeline, frames: int | None = None,
              fault: bool = False) -> Run:
     """Pulses of every frame. Without ``frames``, run until 10 frames after the
     last hop landed, or until 2 s after the timeline's last edge if it never does."""
     F = table.frame_cycles
-    guard = L.WRITE_GUARD_TICKS * L.PRESCALER
+    guard = L.WRITE_GUARD_TICKS * L.PRESCALER + TOUCHDOWN_LATENCY_CYCLES
     hold = [jt.hold_tick for jt in table.joints]
     stand = [jt.stand_tick for jt in table.joints]
     last_edge = tl.edges[-1][0] if tl.edges else 0
@@ -246,7 +266,7 @@ def hazards(table: Table, tl: Timeline) -> list[str]:
     F = table.frame_cycles
     us = L.CPU_HZ // 1_000_000
     db = table.debounce_ticks * L.PRESCALER
-    guard = L.WRITE_GUARD_TICKS * L.PRESCALER
+    guard = L.WRITE_GUARD_TICKS * L.PRESCALER + TOUCHDOWN_LATENCY_CYCLES
     out = []
 
     def latency(cycle: int) -> int:
