@@ -16,9 +16,10 @@ BUILD    ?= build
 PROGRAMMER ?= avrisp2
 PORT     ?= usb
 # Fuses (docs/hardware.md): 16 MHz crystal with CKOPT, BOD at 4.0 V,
+# EESAVE (the chip erase of make flash keeps the uploaded tables),
 # ATmega103 compatibility (M103C) and always-on watchdog (WDTON) cleared.
 LFUSE    := 0x3F
-HFUSE    := 0xC9
+HFUSE    := 0xC1
 EFUSE    := 0xFF
 
 CC       := avr-gcc

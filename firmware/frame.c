@@ -1,6 +1,7 @@
 /* frame.c: link framing: byte-wise receive parser and frame transmitter. */
 #include "frame.h"
 
+#include "counter.h"
 #include "port.h"
 
 enum { S_HUNT, S_LEN, S_SEQ, S_CMD, S_DATA, S_CRC_LO, S_CRC_HI };
@@ -17,14 +18,14 @@ uint8_t frame_feed(struct frame_rx *r, struct frame_stats *st, uint8_t b)
         if (b == LINK_SOF)
             r->state = S_LEN;
         else
-            st->skipped++;
+            st->skipped = counter_inc(st->skipped);
         return FRAME_NONE;
     case S_LEN:
         if (b > LINK_MAX_PAYLOAD) {
             /* Not a frame start after all: hunt again from here. */
-            st->len_errors++;
+            st->len_errors = counter_inc(st->len_errors);
             r->state = b == LINK_SOF ? S_LEN : S_HUNT;
-            return FRAME_BAD;
+            return FRAME_BAD_LENGTH;
         }
         r->len = b;
         /* The CRC covers SOF too: a run of zero bytes after a stray SOF
@@ -56,10 +57,10 @@ uint8_t frame_feed(struct frame_rx *r, struct frame_stats *st, uint8_t b)
     default:
         r->state = S_HUNT;
         if ((uint16_t)(b << 8 | r->crc_lo) != r->crc) {
-            st->crc_errors++;
-            return FRAME_BAD;
+            st->crc_errors = counter_inc(st->crc_errors);
+            return FRAME_BAD_CRC;
         }
-        st->frames++;
+        st->frames = counter_inc(st->frames);
         return FRAME_OK;
     }
 }

@@ -24,13 +24,15 @@ struct frame_stats {
     uint16_t gaps;          /* frames abandoned after a silence mid-frame */
 };
 
-enum { FRAME_NONE, FRAME_OK, FRAME_BAD };
+enum { FRAME_NONE, FRAME_OK, FRAME_BAD_CRC, FRAME_BAD_LENGTH };
 
 void frame_init(struct frame_rx *r);
 
 /* Feeds one byte. Returns FRAME_OK when a whole frame with a good CRC has
- * arrived (fields in r), FRAME_BAD when a frame was dropped (CRC or
- * length), FRAME_NONE otherwise. Any byte stream is accepted: after a bad
+ * arrived (fields in r), FRAME_BAD_CRC when one was dropped for its CRC
+ * (r->seq is its SEQ as received), FRAME_BAD_LENGTH when a LEN above
+ * LINK_MAX_PAYLOAD dropped it before its SEQ came, FRAME_NONE otherwise.
+ * Counters saturate at 65535. Any byte stream is accepted: after a bad
  * frame the parser hunts for the next SOF. */
 uint8_t frame_feed(struct frame_rx *r, struct frame_stats *st, uint8_t b);
 

@@ -3,6 +3,7 @@
 
 #include "active.h"
 #include "control.h"
+#include "counter.h"
 #include "port.h"
 #include "store.h"
 #include "table.h"
@@ -49,7 +50,7 @@ void link_tick(void)
 {
     if (frame_partial(&rx) && ++idle_ticks >= gap_ticks) {
         frame_init(&rx);
-        link_stats.gaps++;
+        link_stats.gaps = counter_inc(link_stats.gaps);
         idle_ticks = 0;
     }
 }
@@ -95,41 +96,41 @@ static void put32(uint8_t *p, uint32_t v)
 
 static void cmd_identify(void)
 {
-    uint8_t r[12];
+    uint8_t r[LINK_IDENTIFY_SIZE];
 
     r[0] = LINK_OK;
-    r[1] = LINK_PROTO_VERSION;
-    put16(r + 2, HBT_VERSION);
-    put32(r + 4, HBT_FORMAT_HASH);
-    put16(r + 8, STORE_CAPACITY);
-    r[10] = LINK_MAX_CHUNK;
-    r[11] = 0;
+    r[LINK_IDENTIFY_PROTO_VERSION] = LINK_VERSION;
+    put16(r + LINK_IDENTIFY_FORMAT_VERSION, HBT_VERSION);
+    put32(r + LINK_IDENTIFY_FORMAT_HASH, HBT_FORMAT_HASH);
+    put16(r + LINK_IDENTIFY_CAPACITY, STORE_CAPACITY);
+    r[LINK_IDENTIFY_MAX_CHUNK] = LINK_MAX_CHUNK;
+    put32(r + LINK_IDENTIFY_PROTO_HASH, LINK_PROTO_HASH);
     reply(r, sizeof r);
 }
 
 static void cmd_status(void)
 {
-    uint8_t r[31];
+    uint8_t r[LINK_STATUS_SIZE];
 
     r[0] = LINK_OK;
-    r[1] = control_state();
-    r[2] = active.src;
-    put16(r + 3, active.id);
-    put16(r + 5, active.len);
-    put16(r + 7, active.crc);
-    put16(r + 9, control_hops_landed());
-    r[11] = control_fault();
-    r[12] = last_refusal;
-    put16(r + 13, link_stats.frames);
-    put16(r + 15, link_stats.crc_errors);
-    put16(r + 17, link_stats.len_errors);
-    put16(r + 19, link_stats.skipped);
-    put16(r + 21, link_rx_errors());
-    put16(r + 23, dups);
-    r[25] = up_buf ? 1 : 0;
-    put16(r + 26, link_stats.gaps);
-    put16(r + 28, store_save_left());
-    r[30] = store_save_failed();
+    r[LINK_STATUS_STATE] = control_state();
+    r[LINK_STATUS_SOURCE] = active.src;
+    put16(r + LINK_STATUS_TABLE_ID, active.id);
+    put16(r + LINK_STATUS_TABLE_LEN, active.len);
+    put16(r + LINK_STATUS_TABLE_CRC, active.crc);
+    put16(r + LINK_STATUS_HOPS_LANDED, control_hops_landed());
+    r[LINK_STATUS_FAULT] = control_fault();
+    r[LINK_STATUS_LAST_REFUSAL] = last_refusal;
+    put16(r + LINK_STATUS_FRAMES, link_stats.frames);
+    put16(r + LINK_STATUS_CRC_ERRORS, link_stats.crc_errors);
+    put16(r + LINK_STATUS_LEN_ERRORS, link_stats.len_errors);
+    put16(r + LINK_STATUS_SKIPPED, link_stats.skipped);
+    put16(r + LINK_STATUS_RX_ERRORS, link_rx_errors());
+    put16(r + LINK_STATUS_DUPLICATES, dups);
+    r[LINK_STATUS_UPLOADING] = up_buf ? 1 : 0;
+    put16(r + LINK_STATUS_GAPS, link_stats.gaps);
+    put16(r + LINK_STATUS_SAVE_LEFT, store_save_left());
+    r[LINK_STATUS_SAVE_FAILED] = store_save_failed();
     reply(r, sizeof r);
 }
 
@@ -289,7 +290,7 @@ static void handle(void)
 
     if (!idem && have_last && rx.seq == last_seq && rx.cmd == last_cmd
         && rx.crc == last_crc) {
-        dups++;
+        dups = counter_inc(dups);
         reply(cache, cache_len);
         return;
     }
@@ -341,10 +342,13 @@ void link_poll(void)
 
         if (r == FRAME_OK) {
             handle();
-        } else if (r == FRAME_BAD) {
-            /* Tell the host at once instead of letting it time out. */
-            frame_tx_begin(1, rx.seq, LINK_CMD_NAK);
-            frame_tx_byte(1);
+        } else if (r != FRAME_NONE) {
+            /* Tell the host at once instead of letting it time out: the
+             * dropped frame's SEQ, or none (0) if it never came. */
+            uint8_t crc = r == FRAME_BAD_CRC;
+
+            frame_tx_begin(1, crc ? rx.seq : 0, LINK_CMD_NAK);
+            frame_tx_byte(crc ? LINK_NAK_CRC : LINK_NAK_LENGTH);
             frame_tx_end();
         }
         /* Requests (or garbage) may keep coming for longer than the

@@ -63,7 +63,7 @@ static uint8_t check_joints(uint8_t strict)
         if (dir != 1 && dir != -1)
             return TABLE_BAD_JOINT;
         /* Uploaded tables must keep the servos in their hardware range. */
-        if (strict && (lo < HB_PULSE_MIN_TICKS || hi > HB_PULSE_MAX_TICKS))
+        if (strict && (lo < HBT_SERVO_MIN_TICK || hi > HBT_SERVO_MAX_TICK))
             return TABLE_BAD_PULSE;
     }
     return TABLE_OK;

@@ -3,31 +3,12 @@
 #define HB_TABLE_H
 
 #include <stdint.h>
+#include "link_proto.h"
 #include "table_layout.h"
 
-/* Why a table was rejected (0 = valid); the last result stays in
- * table_error for a debugger or the harness, and a refused upload
- * reports it over the link (docs/protocol.md). */
-enum table_status {
-    TABLE_OK = 0,
-    TABLE_BAD_MAGIC,
-    TABLE_BAD_VERSION,
-    TABLE_BAD_LENGTH,
-    TABLE_BAD_CRC,
-    TABLE_BAD_TIMER,
-    TABLE_BAD_HEADER,
-    TABLE_BAD_JOINT,
-    TABLE_BAD_PHASE,
-    TABLE_BAD_SEGMENT,
-    TABLE_BAD_PULSE,      /* a clamp outside the servo hardware range */
-    TABLE_BAD_SLOT        /* EEPROM slot header missing or inconsistent */
-};
-
-/* Servo pulse range of the hardware (500..2500 us), enforced on uploads:
- * docs/hardware.md. */
-#define HB_PULSE_MIN_TICKS 1000
-#define HB_PULSE_MAX_TICKS 5000
-
+/* Why a table was rejected: enum table_status of the link protocol
+ * (0 = valid). The last result stays in table_error for a debugger or the
+ * harness, and a refused upload reports it over the link. */
 extern uint8_t table_error;
 
 /* Byte off of the table being checked. */

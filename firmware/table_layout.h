@@ -18,6 +18,8 @@
 #define HBT_MIN_FRAME_TICKS 2000
 #define HBT_MAX_PHASES 8
 #define HBT_MAX_DEBOUNCE_TICKS 60000UL
+#define HBT_SERVO_MIN_TICK 1000
+#define HBT_SERVO_MAX_TICK 5000
 #define HBT_WRITE_GUARD_TICKS 200
 #define HBT_END_TIME 1
 #define HBT_END_TOUCHDOWN 2
@@ -29,7 +31,7 @@
 #define HBT_STATE_DONE 18
 #define HBT_STATE_FAULT 19
 /* SHA-256 of the canonical layout, first 4 bytes: serial handshake */
-#define HBT_FORMAT_HASH 0xd05162d2UL
+#define HBT_FORMAT_HASH 0x86358cdeUL
 
 #define HBT_HEADER_MAGIC 0
 #define HBT_HEADER_VERSION 4

@@ -4,6 +4,8 @@
 #include <avr/interrupt.h>
 #include <avr/io.h>
 
+#include "counter.h"
+
 #define UBRR_VALUE (F_CPU / (8UL * HB_BAUD) - 1)
 /* Only baud rates the 16 MHz clock divides exactly (0 % error). */
 typedef char baud_is_exact[
@@ -35,9 +37,9 @@ ISR(USART0_RX_vect)
     uint8_t next = (uint8_t)(h + 1);
 
     if (st & (_BV(FE0) | _BV(DOR0)))
-        errors++;
+        errors = counter_inc(errors);
     if (next == tail) {
-        errors++;
+        errors = counter_inc(errors);
         return;
     }
     ring[h] = b;

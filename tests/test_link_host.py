@@ -87,24 +87,68 @@ def test_host_crc_is_xmodem(libpath):
     assert c == 0x31C3
 
 
-def test_protocol_numbers_agree_with_c_header(tmp_path):
-    """Every LINK_* number in firmware/link_proto.h equals hopbot.link's."""
-    text = (lh.FIRMWARE / "link_proto.h").read_text()
-    names = re.findall(r"#define (LINK_\w+) ", text)
-    prog = ["#include <stdio.h>", f'#include "{lh.FIRMWARE}/link_proto.h"', "int main(void){"]
+def _c_values(tmp_path, header: str, names: list[str]) -> dict[str, int]:
+    """The values of C expressions, compiled against a firmware header."""
+    prog = ["#include <stdio.h>", f'#include "{lh.FIRMWARE}/{header}"', "int main(void){"]
     prog += [f'printf("{n} %ld\\n", (long)({n}));' for n in names] + ["return 0;}"]
     (tmp_path / "p.c").write_text("\n".join(prog))
     subprocess.run(["cc", "-o", str(tmp_path / "p"), str(tmp_path / "p.c")], check=True)
     out = subprocess.run([str(tmp_path / "p")], capture_output=True, text=True, check=True)
-    got = dict(line.split() for line in out.stdout.splitlines())
-    rename = {"LINK_PROTO_VERSION": "PROTO_VERSION", "LINK_SOF": "SOF",
-              "LINK_MAX_PAYLOAD": "MAX_PAYLOAD", "LINK_MAX_CHUNK": "MAX_CHUNK",
-              "LINK_REPLY": "REPLY", "LINK_STATE_STOPPED": "STATE_STOPPED",
-              "LINK_HOPS_TABLE": "HOPS_TABLE"}
+    return {k: int(v) for k, v in (line.split() for line in out.stdout.splitlines())}
+
+
+def test_generated_protocol_files_are_current():
+    from hopbot.link import protogen
+
+    assert protogen.main(["--check"]) == 0
+
+
+def test_protocol_numbers_agree_with_c_header(tmp_path):
+    """Every number and reply offset of firmware/link_proto.h, compiled, equals
+    hopbot.link's (both generated from shared/link_protocol/protocol.toml)."""
+    text = (lh.FIRMWARE / "link_proto.h").read_text()
+    names = re.findall(r"#define (LINK_\w+) ", text) + re.findall(r"^    (TABLE_\w+) =", text,
+                                                                  re.M)
+    got = _c_values(tmp_path, "link_proto.h", names)
+    offsets = {f"LINK_{reply.upper()}_{name.upper()}": off for reply, fields in
+               (("identify", link.IDENTIFY_FIELDS), ("status", link.STATUS_FIELDS))
+               for name, _, off in fields}
     for name, value in got.items():
-        py = rename.get(name, name[len("LINK_"):])
-        assert getattr(link, py) == int(value), name
-    assert len(got) >= 30
+        if name in offsets:
+            assert offsets[name] == value, name
+            continue
+        py = {"LINK_OK": "OK"}.get(name, name[len("LINK_"):] if name.startswith("LINK_")
+                                   else name)
+        assert getattr(link, py) == value, name
+    assert got["LINK_STATUS_SIZE"] == link.STATUS_SIZE and \
+        got["LINK_IDENTIFY_SIZE"] == link.IDENTIFY_SIZE
+    assert len(got) >= 70
+    # The refusal reasons are the validator's own results (enum table_status).
+    assert got["TABLE_BAD_PULSE"] == board_refusal_of_servo_range(tmp_path)
+
+
+def board_refusal_of_servo_range(tmp_path) -> int:
+    """The code the host build of the validator returns for a clamp below 500 us."""
+    b = lh.Board(lh.build(tmp_path / "v"))
+    data = bytearray(lh.default_table_bytes())
+    o = L.SIZES["header"] + dict((n, o) for n, _, _, o in L.RECORDS["joint"])["min_tick"]
+    struct.pack_into("<H", data, o, 900)
+    return b.lib.hl_validate(_resign(data), len(data), 1)
+
+
+def test_protocol_hash_follows_the_protocol_not_its_comments():
+    from hopbot.link import protogen
+
+    text = protogen.SOURCE.read_text()
+    base = protogen.proto_hash(protogen.parse(text))
+    assert base == link.PROTO_HASH
+    assert protogen.proto_hash(protogen.parse("# note\n" + text.replace(" = ", "="))) == base
+    retexted = text.replace('text = "bad magic"', 'text = "not a table"')
+    assert protogen.proto_hash(protogen.parse(retexted)) == base
+    moved = text.replace('name = "save_left"', 'name = "save_left2"')
+    assert protogen.proto_hash(protogen.parse(moved)) != base
+    renumbered = text.replace("code = 0x13", "code = 0x14")
+    assert protogen.proto_hash(protogen.parse(renumbered)) != base
 
 
 def test_c_header_format_hash_is_the_python_one(tmp_path):
@@ -119,8 +163,8 @@ def test_c_header_format_hash_is_the_python_one(tmp_path):
 def test_identify_and_clean_uploads(board, tables):
     c = client(board)
     ident = c.handshake()
-    assert (ident.proto_version, ident.format_version, ident.format_hash) == \
-        (1, L.VERSION, L.FORMAT_HASH)
+    assert (ident.proto_version, ident.format_version, ident.format_hash, ident.proto_hash) \
+        == (2, L.VERSION, L.FORMAT_HASH, link.PROTO_HASH)
     assert ident.capacity == 2048 - 8 == link.UPLOAD_CAPACITY
     act, src = board.active()
     assert act == tables[0] and src == link.SRC_FLASH
@@ -165,6 +209,33 @@ def test_start_stop_and_errors(board, tables):
     with pytest.raises(link.DeviceError) as exc:
         c._ok(link.CMD_READ, struct.pack("<HB", len(tables[0]) - 3, 4))
     assert exc.value.status == link.E_RANGE
+
+
+def test_naks_name_the_dropped_frame(board):
+    """A frame dropped for its CRC draws a NAK with that frame's SEQ and reason 1; a
+    LEN above 248 (the frame's SEQ has not come yet) a NAK with SEQ 0 and reason 2,
+    not the SEQ of the frame before it."""
+    good = link.encode_frame(41, link.CMD_STATUS)
+    board.feed(good)
+    bad = bytearray(link.encode_frame(77, link.CMD_STATUS))
+    bad[-1] ^= 0x55
+    board.feed(bytes(bad) + bytes([0x7E, 249]))
+    frames = link.FrameParser().feed(board.take())
+    assert [f.seq for f in frames if f.cmd == link.CMD_NAK] == [77, 0]
+    assert [f.payload for f in frames if f.cmd == link.CMD_NAK] == [b"\x01", b"\x02"]
+    assert frames[0].seq == 41 and frames[0].cmd == link.CMD_STATUS | link.REPLY
+
+
+def test_link_counters_saturate(board):
+    """70 000 stray bytes and 70 000 length errors: the 16-bit counters stop at
+    65535 instead of wrapping to a small number."""
+    for _ in range(7):
+        board.feed(b"\x00" * 10_000)
+        board.feed(bytes([0x7E, 0xFF]) * 10_000)
+        board.take()
+    st = client(board).status()
+    assert (st.skipped, st.len_errors) == (65535, 65535)
+    assert st.frames == 1 and st.crc_errors == 0
 
 
 def _resign(data: bytearray) -> bytes:
@@ -406,19 +477,22 @@ def test_power_cut_before_the_last_save_write_boots_the_previous_table(board, ta
 
 
 class _FakeIdentify:
-    """A board that answers identify with a chosen protocol and format hash."""
+    """A board that answers identify with a chosen protocol version and hash and
+    format hash (the reply laid out by hand, as docs/protocol.md gives it)."""
 
-    def __init__(self, proto: int, fmt_hash: int):
-        self.proto, self.hash = proto, fmt_hash
+    def __init__(self, proto: int, proto_hash: int, fmt_hash: int):
+        self.proto, self.proto_hash, self.hash = proto, proto_hash, fmt_hash
         self.out = b""
         self.now = 0.0
 
     def write(self, data: bytes) -> None:
         for f in link.FrameParser().feed(data):
-            if f is not None and f.cmd == link.CMD_IDENTIFY:
-                payload = struct.pack("<BBHIHBB", 0, self.proto, L.VERSION, self.hash,
-                                      2040, 240, 0)
-                self.out += link.encode_frame(f.seq, f.cmd | link.REPLY, payload)
+            if f is not None and f.cmd == 0x01:
+                payload = struct.pack("<BBHIHBI", 0, self.proto, L.VERSION, self.hash,
+                                      2040, 240, self.proto_hash)
+                if self.proto == 1:      # version 1 boards: no protocol hash
+                    payload = payload[:11] + b"\0"
+                self.out += link.encode_frame(f.seq, f.cmd | 0x80, payload)
 
     def read_some(self, timeout: float) -> bytes:
         out, self.out = self.out, b""
@@ -427,10 +501,12 @@ class _FakeIdentify:
         return out
 
 
-@pytest.mark.parametrize("proto,fmt_hash,ok", [
-    (1, L.FORMAT_HASH, True), (2, L.FORMAT_HASH, False), (1, L.FORMAT_HASH ^ 1, False)])
-def test_handshake_refuses_other_firmware(proto, fmt_hash, ok):
-    fake = _FakeIdentify(proto, fmt_hash)
+@pytest.mark.parametrize("proto,proto_hash,fmt_hash,ok", [
+    (2, link.PROTO_HASH, L.FORMAT_HASH, True), (1, 0, L.FORMAT_HASH, False),
+    (2, link.PROTO_HASH ^ 1, L.FORMAT_HASH, False),
+    (2, link.PROTO_HASH, L.FORMAT_HASH ^ 1, False)])
+def test_handshake_refuses_other_firmware(proto, proto_hash, fmt_hash, ok):
+    fake = _FakeIdentify(proto, proto_hash, fmt_hash)
     c = link.Client(fake, clock=lambda: fake.now)
     if ok:
         assert c.handshake().format_hash == L.FORMAT_HASH

@@ -24,6 +24,7 @@ import pytest
 from test_link_host import _mutate, upload_stream
 
 from hopbot import link
+from hopbot.table import layout as L
 from hopbot.table.codec import decode, encode
 
 SIM_CORRUPT = 40
@@ -184,7 +185,7 @@ def _answers(data: bytes, seq: int, length: int) -> tuple[link.Status | None, by
     table = bytearray()
     for f in frames:
         if f.cmd == link.CMD_STATUS | link.REPLY and f.seq == seq and f.payload[0] == 0:
-            st = link.Status(*struct.unpack_from("<BBBHHHHBBHHHHHHBH", f.payload)[1:])
+            st = link.Status.unpack(f.payload)
         if f.cmd == link.CMD_READ | link.REPLY and seq < f.seq <= seq + 4 and \
                 f.payload[0] == 0:
             table += f.payload[1:]
@@ -321,9 +322,9 @@ def test_ring_overflow_is_counted_and_survived(fw, tables, tmp_path):
     assert 0 < len(reads_ok) < 40
     assert all(f.payload[1:] == tables[0][:240] for f in reads_ok)
     assert len(status) == 1
-    st = link.Status(*struct.unpack_from("<BBBHHHHBBHHHHHHBH", status[0].payload)[1:])
+    st = link.Status.unpack(status[0].payload)
     assert st.rx_errors > 0
-    assert st.fault == 0 and st.state == link.L.STATE_IDLE   # no watchdog reset
+    assert st.fault == 0 and st.state == L.STATE_IDLE        # no watchdog reset
 
 
 def test_baud_rate_is_a_build_option(tmp_path):
@@ -338,7 +339,7 @@ def test_baud_rate_is_a_build_option(tmp_path):
               str(tmp_path / "out.bin"))
     assert kv["state"]
     (reply,) = [f for f in link.FrameParser().feed((tmp_path / "out.bin").read_bytes()) if f]
-    assert reply.seq == 7 and reply.payload[:2] == bytes([0, link.PROTO_VERSION])
+    assert reply.seq == 7 and reply.payload[:2] == bytes([0, link.VERSION])
     res = subprocess.run(["make", "-s", "-C", str(lh.FIRMWARE), f"BUILD={tmp_path / 'c'}",
                           "BAUD=115200", "all"], capture_output=True, text=True)
     assert res.returncode != 0 and "baud_is_exact" in res.stderr

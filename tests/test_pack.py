@@ -109,6 +109,23 @@ def test_encode_rejects_broken_rules(paper_plan):
         j = table.joints[0]
         encode(replace(table, joints=(replace(j, max_tick=table.frame_ticks),)
                        + table.joints[1:]))
+    # A pin is high OCR1x + 1 ticks: no clamp may allow a 0-tick pulse.
+    with pytest.raises(TableError, match="from 1 tick"):
+        j = table.joints[1]
+        encode(replace(table, joints=(table.joints[0], replace(j, min_tick=0, stand_tick=0,
+                                                              hold_tick=0), table.joints[2])))
+
+
+@pytest.mark.parametrize("joint,key,value", [("knee", "min_us", 450.0),
+                                             ("hip", "max_us", 2600.0)])
+def test_pulse_range_checked_at_pack_time(paper_plan, joint, key, value):
+    """A clamp outside the servo range 500..2500 us (docs/hardware.md) is refused when
+    packing, naming the joint, not only by the board at upload."""
+    plan = json.loads(json.dumps(paper_plan))
+    plan["robot"]["calibration"][joint][key] = value
+    with pytest.raises(PackError, match=rf"calibration\.{joint}\.{key} = {value} .*servo "
+                       r"range 500\.\.2500 us"):
+        pack_plan(plan)
 
 
 def _exact_ticks(plan, phase, joint, t):

@@ -1,8 +1,8 @@
 """The serial link to the board: framing, the client, and a pyserial transport.
 
-docs/protocol.md is the specification; the numbers below mirror
-firmware/link_proto.h (tests/test_link_host.py compiles that header and
-compares). A frame is
+docs/protocol.md is the specification; the numbers and reply layouts come
+from protocol.py, generated like firmware/link_proto.h from
+shared/link_protocol/protocol.toml (hopbot.link.protogen). A frame is
 
     SOF(0x7E) LEN SEQ CMD PAYLOAD[LEN] CRC16
 
@@ -23,41 +23,8 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
+from hopbot.link import protocol as P
 from hopbot.table import layout as L
-
-PROTO_VERSION = 1
-SOF = 0x7E
-MAX_PAYLOAD = 248
-MAX_CHUNK = 240
-REPLY = 0x80
-
-CMD_IDENTIFY = 0x01
-CMD_STATUS = 0x02
-CMD_BEGIN = 0x10
-CMD_CHUNK = 0x11
-CMD_COMMIT = 0x12
-CMD_READ = 0x13
-CMD_START = 0x20
-CMD_STOP = 0x21
-CMD_NAK = 0xFF
-
-OK = 0
-E_LENGTH = 1
-E_UNKNOWN = 2
-E_TOO_BIG = 3
-E_NO_UPLOAD = 4
-E_OFFSET = 5
-E_INCOMPLETE = 6
-E_CRC = 7
-E_REFUSED = 8
-E_BUSY = 9
-E_RANGE = 10
-
-SRC_FLASH = 0
-SRC_SLOT0 = 1
-SRC_SLOT1 = 2
-STATE_STOPPED = 0x14
-HOPS_TABLE = 0xFFFF
 
 DEFAULT_BAUD = 250_000
 # Largest table the board takes over the link: an EEPROM slot (2048 bytes)
@@ -67,38 +34,23 @@ UPLOAD_CAPACITY = 2040
 # partial frame the board may be stuck in (a truncated frame would otherwise
 # swallow the retransmission), after which its parser hunts for SOF again.
 # 0xFF: after a stray SOF it is an impossible LEN, so filler never frames.
-FILLER = b"\xff" * (MAX_PAYLOAD + 6)
+FILLER = b"\xff" * (P.MAX_PAYLOAD + 6)
 # After a NAK, how long to still wait for the reply (the NAK may have been
 # for stray bytes before the request) before retransmitting.
 NAK_GRACE_S = 0.03
-# One EEPROM byte write takes up to ~8.5 ms on the ATmega128: the board
-# answers an upload chunk only once its bytes are stored.
+# One EEPROM byte write takes up to ~8.5 ms on the ATmega128 (datasheet
+# 2467, Table 2: 8448 cycles of the 1 MHz calibrated oscillator): the board
+# saves an upload in the background at that rate.
 EEPROM_WRITE_S = 0.0095
+# How often to ask whether a background save has ended.
+SAVE_POLL_S = 0.05
 
-STATUS_TEXT = {
-    OK: "ok", E_LENGTH: "bad payload length", E_UNKNOWN: "unknown command",
-    E_TOO_BIG: "table larger than the upload capacity",
-    E_NO_UPLOAD: "no upload in progress", E_OFFSET: "chunk offset out of order",
-    E_INCOMPLETE: "upload incomplete", E_CRC: "staged bytes do not match the CRC",
-    E_REFUSED: "table refused", E_BUSY: "robot is moving (stop it first)",
-    E_RANGE: "read outside the active table",
-}
-# firmware/table.h enum table_status
-REFUSAL_TEXT = {
-    1: "bad magic", 2: "bad format version", 3: "bad length", 4: "bad CRC",
-    5: "timer_hz is not 2 MHz", 6: "bad header (frame, debounce, phases)",
-    7: "bad joint limits or postures", 8: "bad phase", 9: "bad segments",
-    10: "a joint clamp outside the servo range 500..2500 us",
-    11: "EEPROM slot did not read back valid",
-}
 STATE_TEXT = {
     L.KIND_LAUNCH: "launch", L.KIND_FLIGHT: "flight", L.KIND_STANCE: "stance",
     L.STATE_IDLE: "idle", L.STATE_HOLD: "hold (touchdown overdue)",
     L.STATE_DONE: "done (holding)", L.STATE_FAULT: "fault hold (watchdog reset)",
-    STATE_STOPPED: "stopped (holding)",
+    P.STATE_STOPPED: "stopped (holding)",
 }
-SOURCE_TEXT = {SRC_FLASH: "built-in flash table", SRC_SLOT0: "EEPROM slot 0",
-               SRC_SLOT1: "EEPROM slot 1"}
 REFLASH_HINT = ("reflash the board with this hopbot's firmware: "
                 "make -C firmware flash PROGRAMMER=avrisp2 PORT=usb "
                 "(docs/hardware.md)")
@@ -126,7 +78,7 @@ class Refused(LinkError):
     def __init__(self, reason: int):
         self.reason = reason
         super().__init__(f"table refused by the board: "
-                         f"{REFUSAL_TEXT.get(reason, f'reason {reason}')} (code {reason}); "
+                         f"{P.REFUSAL_TEXT.get(reason, f'reason {reason}')} (code {reason}); "
                          "the previous table stays active")
 
 
@@ -136,7 +88,7 @@ class DeviceError(LinkError):
     def __init__(self, cmd: int, status: int):
         self.status = status
         super().__init__(f"board error on command {cmd:#04x}: "
-                         f"{STATUS_TEXT.get(status, f'status {status}')}")
+                         f"{P.ERROR_TEXT.get(status, f'status {status}')}")
 
 
 def crc16(data: bytes) -> int:
@@ -144,9 +96,9 @@ def crc16(data: bytes) -> int:
 
 
 def encode_frame(seq: int, cmd: int, payload: bytes = b"") -> bytes:
-    if len(payload) > MAX_PAYLOAD:
-        raise ValueError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD}")
-    head = bytes([SOF, len(payload), seq & 0xFF, cmd & 0xFF]) + payload
+    if len(payload) > P.MAX_PAYLOAD:
+        raise ValueError(f"payload of {len(payload)} bytes exceeds {P.MAX_PAYLOAD}")
+    head = bytes([P.SOF, len(payload), seq & 0xFF, cmd & 0xFF]) + payload
     return head + struct.pack("<H", crc16(head))
 
 
@@ -169,7 +121,7 @@ class FrameParser:
         self.buf += data
         out: list[Frame | None] = []
         while True:
-            start = self.buf.find(SOF)
+            start = self.buf.find(P.SOF)
             if start < 0:
                 self.buf.clear()
                 return out
@@ -177,7 +129,7 @@ class FrameParser:
             if len(self.buf) < 2:
                 return out
             n = self.buf[1]
-            if n > MAX_PAYLOAD:
+            if n > P.MAX_PAYLOAD:
                 del self.buf[:1]
                 out.append(None)
                 continue
@@ -185,7 +137,7 @@ class FrameParser:
                 return out
             body = bytes(self.buf[1:n + 4])
             crc = self.buf[n + 4] | self.buf[n + 5] << 8
-            if crc16(bytes([SOF]) + body) != crc:
+            if crc16(bytes([P.SOF]) + body) != crc:
                 # Unlike the board, the host can afford to rescan: a frame
                 # may start inside the bytes this false start took.
                 del self.buf[:1]
@@ -232,51 +184,33 @@ class SerialTransport:
         self.ser.close()
 
 
-@dataclass(frozen=True)
-class Identity:
-    proto_version: int
-    format_version: int
-    format_hash: int
-    capacity: int
-    max_chunk: int
+Identity = P.IdentifyFields
 
 
-@dataclass(frozen=True)
-class Status:
-    state: int
-    source: int
-    table_id: int
-    table_len: int
-    table_crc: int
-    hops_landed: int
-    fault: int
-    last_refusal: int
-    frames: int
-    crc_errors: int
-    len_errors: int
-    skipped: int
-    rx_errors: int
-    duplicates: int
-    uploading: int
-    gaps: int
+class Status(P.StatusFields):
+    """The status reply, fields as in shared/link_protocol/protocol.toml."""
 
     def describe(self) -> str:
+        if self.save_left:
+            saved = (f"saving to EEPROM: {self.save_left} bytes to go (~"
+                     f"{self.save_left * EEPROM_WRITE_S:.1f} s); a reset before the end boots the "
+                     "previous table")
+        else:
+            saved = "save to EEPROM failed: a reset boots the previous table" \
+                if self.save_failed else "saved in EEPROM"
         return "\n".join([
             f"state: {STATE_TEXT.get(self.state, hex(self.state))}",
-            f"table: {SOURCE_TEXT.get(self.source, self.source)}, id {self.table_id}, "
-            f"{self.table_len} bytes, CRC {self.table_crc:#06x}",
+            f"table: {P.SOURCE_TEXT.get(self.source, self.source)}, id {self.table_id}, "
+            f"{self.table_len} bytes, CRC {self.table_crc:#06x}"
+            + (f"; {saved}" if self.source != P.SRC_FLASH else ""),
             f"hops landed: {self.hops_landed}",
             f"last fault: {'watchdog reset at boot' if self.fault else 'none'}; last refused "
-            f"table: {REFUSAL_TEXT.get(self.last_refusal, 'none') if self.last_refusal else 'none'}",
+            f"table: {P.REFUSAL_TEXT.get(self.last_refusal, self.last_refusal)}",
             f"link: {self.frames} frames, {self.crc_errors} CRC errors, {self.len_errors} "
             f"length errors, {self.skipped} stray bytes, {self.rx_errors} UART errors, "
             f"{self.duplicates} retransmissions answered from cache, {self.gaps} partial "
-            "frames dropped after a silence",
+            "frames dropped after a silence (counters stop at 65535)",
         ])
-
-
-_STATUS = struct.Struct("<BBBHHHHBBHHHHHHBH")
-_IDENT = struct.Struct("<BBHIHBB")
 
 
 class Client:
@@ -311,10 +245,10 @@ class Client:
                 for f in self.parser.feed(self.t.read_some(left)):
                     if f is None:
                         continue
-                    if f.cmd == CMD_NAK:
+                    if f.cmd == P.CMD_NAK:
                         self.naks += 1
                         deadline = min(deadline, self.clock() + NAK_GRACE_S)
-                    elif f.seq == self.seq and f.cmd == cmd | REPLY and f.payload:
+                    elif f.seq == self.seq and f.cmd == cmd | P.REPLY and f.payload:
                         return f.payload
         raise NoAnswer(f"no answer from the board to command {cmd:#04x} after "
                        f"{self.retries + 1} tries (is it powered, on this port, at this "
@@ -322,24 +256,28 @@ class Client:
 
     def _ok(self, cmd: int, payload: bytes = b"", extra_timeout: float = 0.0) -> bytes:
         r = self.request(cmd, payload, extra_timeout)
-        if r[0] == E_REFUSED and len(r) > 1:
+        if r[0] == P.E_REFUSED and len(r) > 1:
             raise Refused(r[1])
-        if r[0] != OK:
+        if r[0] != P.OK:
             raise DeviceError(cmd, r[0])
         return r
 
     def identify(self) -> Identity:
-        r = self._ok(CMD_IDENTIFY)
-        if len(r) < _IDENT.size:
+        r = self._ok(P.CMD_IDENTIFY)
+        if len(r) >= 2 and r[1] != P.VERSION:
+            raise VersionMismatch(f"board speaks serial protocol {r[1]}, this hopbot speaks "
+                                  f"{P.VERSION}: {REFLASH_HINT}")
+        if len(r) < P.IDENTIFY_SIZE:
             raise LinkError(f"short identify reply ({len(r)} bytes)")
-        v = _IDENT.unpack_from(r)
-        return Identity(*v[1:6])
+        return Identity.unpack(r)
 
     def handshake(self) -> Identity:
         ident = self.identify()
-        if ident.proto_version != PROTO_VERSION:
-            raise VersionMismatch(f"board speaks serial protocol {ident.proto_version}, this "
-                                  f"hopbot speaks {PROTO_VERSION}: {REFLASH_HINT}")
+        if ident.proto_hash != P.PROTO_HASH:
+            raise VersionMismatch(
+                f"board firmware speaks protocol {ident.proto_version} with hash "
+                f"{ident.proto_hash:#010x}, this hopbot's is {P.PROTO_HASH:#010x}: "
+                f"{REFLASH_HINT}")
         if ident.format_version != L.VERSION or ident.format_hash != L.FORMAT_HASH:
             raise VersionMismatch(
                 f"board firmware was built for table format {ident.format_version} "
@@ -348,14 +286,33 @@ class Client:
         return ident
 
     def status(self) -> Status:
-        r = self._ok(CMD_STATUS)
-        if len(r) < _STATUS.size:
+        r = self._ok(P.CMD_STATUS)
+        if len(r) < P.STATUS_SIZE:
             raise LinkError(f"short status reply ({len(r)} bytes)")
-        return Status(*_STATUS.unpack_from(r)[1:])
+        return Status.unpack(r)
 
-    def upload(self, data: bytes, capacity: int | None = None, chunk: int = MAX_CHUNK,
+    def wait_saved(self, sleep: Callable[[float], None] = time.sleep) -> Status:
+        """Wait until the board has saved its last upload to EEPROM (each byte takes
+        ~8.5 ms on silicon); raises LinkError if the save failed."""
+        st = self.status()
+        deadline = self.clock() + st.save_left * EEPROM_WRITE_S + 1.0
+        while st.save_left:
+            if self.clock() > deadline:
+                raise LinkError(f"the board is still saving ({st.save_left} bytes to go)")
+            sleep(SAVE_POLL_S)
+            st = self.status()
+        if st.save_failed:
+            raise LinkError("the board could not save the table to EEPROM (a byte did not "
+                            "read back): it plays it until a reset, then the previous one")
+        return st
+
+    def upload(self, data: bytes, capacity: int | None = None, chunk: int = P.MAX_CHUNK,
                progress: Callable[[int, int], None] | None = None) -> None:
-        """Stage, commit and activate a table; raises Refused with the board's reason."""
+        """Stage, commit and activate a table; raises Refused with the board's reason.
+
+        The table plays as soon as this returns; the board saves it to EEPROM in
+        the background (:meth:`wait_saved`). An upload while the previous one is
+        still being saved waits for that save first."""
         if capacity is not None and len(data) > capacity:
             raise LinkError(f"table of {len(data)} bytes exceeds the board's upload "
                             f"capacity of {capacity} bytes: use a lower --frame-rate or "
@@ -363,19 +320,27 @@ class Client:
         if len(data) < L.SIZES["header"] + L.SIZES["trailer"]:
             raise LinkError(f"{len(data)} bytes is too short for a table")
         crc = crc16(data[:-2])
-        self._ok(CMD_BEGIN, struct.pack("<HH", len(data), crc), 8 * EEPROM_WRITE_S)
+        begin = struct.pack("<HH", len(data), crc)
+        try:
+            self._ok(P.CMD_BEGIN, begin)
+        except DeviceError as exc:
+            if exc.status != P.E_SAVING:
+                raise
+            self.wait_saved()
+            self._ok(P.CMD_BEGIN, begin)
         for off in range(0, len(data), chunk):
             part = data[off:off + chunk]
-            self._ok(CMD_CHUNK, struct.pack("<H", off) + part, len(part) * EEPROM_WRITE_S)
+            self._ok(P.CMD_CHUNK, struct.pack("<H", off) + part)
             if progress:
                 progress(off + len(part), len(data))
-        self._ok(CMD_COMMIT, struct.pack("<H", crc), 0.5)
+        # Validation in RAM; a refusal reloads the previous table from EEPROM.
+        self._ok(P.CMD_COMMIT, struct.pack("<H", crc), 0.1)
 
-    def read_table(self, length: int, chunk: int = MAX_CHUNK) -> bytes:
+    def read_table(self, length: int, chunk: int = P.MAX_CHUNK) -> bytes:
         out = bytearray()
         while len(out) < length:
             n = min(chunk, length - len(out))
-            r = self._ok(CMD_READ, struct.pack("<HB", len(out), n))
+            r = self._ok(P.CMD_READ, struct.pack("<HB", len(out), n))
             if len(r) != n + 1:
                 raise LinkError(f"read reply of {len(r) - 1} bytes, asked for {n}")
             out += r[1:]
@@ -383,7 +348,7 @@ class Client:
 
     def start(self, hops: int | None = None) -> None:
         payload = b"" if hops is None else struct.pack("<H", hops)
-        self._ok(CMD_START, payload)
+        self._ok(P.CMD_START, payload)
 
     def stop(self) -> None:
-        self._ok(CMD_STOP)
+        self._ok(P.CMD_STOP)

@@ -15,6 +15,8 @@ MAX_SEGMENT_FRAMES = 255
 MIN_FRAME_TICKS = 2000
 MAX_PHASES = 8
 MAX_DEBOUNCE_TICKS = 60000
+SERVO_MIN_TICK = 1000
+SERVO_MAX_TICK = 5000
 WRITE_GUARD_TICKS = 200
 END_TIME = 1
 END_TOUCHDOWN = 2
@@ -26,7 +28,7 @@ STATE_HOLD = 17
 STATE_DONE = 18
 STATE_FAULT = 19
 # SHA-256 of the canonical layout, first 4 bytes: serial handshake
-FORMAT_HASH = 0xd05162d2
+FORMAT_HASH = 0x86358cde
 
 # record -> ((field, type, count, offset), ...)
 RECORDS = {

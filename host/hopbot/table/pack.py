@@ -219,6 +219,14 @@ def pack_plan(plan: PlanFile, options: PackOptions = PackOptions(),
     for name, cal in zip(JOINTS, cals):
         lo = math.ceil(TICKS_PER_US * Fraction(cal.min_us))
         hi = math.floor(TICKS_PER_US * Fraction(cal.max_us))
+        # The board refuses an upload whose clamp leaves the servo range.
+        for key, ticks, ok in (("min_us", lo, lo >= L.SERVO_MIN_TICK),
+                               ("max_us", hi, hi <= L.SERVO_MAX_TICK)):
+            if not ok:
+                raise PackError(
+                    f"calibration.{name}.{key} = {getattr(cal, key)} ({ticks} ticks) is "
+                    f"outside the servo range {float(L.SERVO_MIN_TICK / TICKS_PER_US):g}.."
+                    f"{float(L.SERVO_MAX_TICK / TICKS_PER_US):g} us the board accepts")
         if hi >= frame_ticks - 1:
             raise PackError(f"calibration.{name}.max_us = {cal.max_us} needs {hi} ticks, the "
                             f"{frame_ticks}-tick frame at {options.frame_rate:g} Hz is too "
