@@ -1,10 +1,13 @@
 """Serial link figures for docs/benchmarks.md (`make bench-link`).
 
-1. Upload + commit of the default table at 250000 baud: hopbot.link.Client over
-   the pty of firmware/sim/link_sim.c (simulated time held to wall time), timed
-   in simulated cycles from the first byte of the upload-begin frame entering
-   the UART to the last byte of the commit reply, against the raw line time of
-   the table's bytes (10 bits per byte).
+1. Upload of the default table at 250000 baud: hopbot.link.Client over the
+   pty of firmware/sim/link_sim.c (simulated time held to wall time), each
+   EEPROM byte write taking the ATmega128's 8.5 ms (--ee-write-cycles), a
+   fresh board with a blank EEPROM per run. Timed in simulated cycles from the
+   first byte of the upload-begin frame entering the UART to
+   - playable: the last byte of the commit reply (the table is active), and
+   - persisted: the end of the background save's last EEPROM write,
+   against the raw line time of the table's bytes (10 bits per byte).
 2. Frame computation (PC0 high) when the table is played from the RAM copy of
    an EEPROM slot, against the flash table, over 6 s of hopping with the foot
    switch closed.
@@ -28,11 +31,16 @@ from test_link_sim import PtyBoard  # noqa: E402
 from hopbot import link  # noqa: E402
 
 BAUD = 250_000
-RUNS = 7
+RUNS = 5
 
 
 def upload_cycles(log: Path) -> list[int]:
     """Cycles from each upload-begin frame's first byte to its commit reply's end."""
+    return [e - s for s, e in upload_spans(log)]
+
+
+def upload_spans(log: Path) -> list[tuple[int, int]]:
+    """(first byte of each upload-begin frame, last byte of its commit reply), cycles."""
     rows = [line.split() for line in log.read_text().splitlines()]
     rx = [(int(c), int(b, 16)) for c, d, b in rows if d == "rx"]
     tx = [(int(c), int(b, 16)) for c, d, b in rows if d == "tx"]
@@ -41,9 +49,14 @@ def upload_cycles(log: Path) -> list[int]:
     ends = []
     for i in range(len(tx) - 4):
         if tx[i][1] == link.SOF and tx[i + 1][1] == 1 and \
-                tx[i + 3][1] == link.CMD_COMMIT | link.REPLY:
+                tx[i + 3][1] == link.CMD_COMMIT | link.REPLY and tx[i + 4][1] == link.OK:
             ends.append(tx[i + 6][0])       # SOF LEN SEQ CMD status CRC CRC
-    return [e - s for s, e in zip(starts, ends)]
+    return list(zip(starts, ends))
+
+
+def ee_writes(log: Path) -> list[int]:
+    """Cycles at which each EEPROM byte write started."""
+    return [int(line.split()[0]) for line in log.read_text().splitlines() if " ee " in line]
 
 
 def main() -> int:
@@ -52,31 +65,37 @@ def main() -> int:
         fw = fs.build(tmp)
         sim = lh.build(tmp, "linksim")
         data = lh.default_table_bytes()
-        board = PtyBoard(fw.elf, sim, tmp / "uart.log")
-        walls = []
-        try:
-            t = link.SerialTransport(board.port, BAUD)
-            c = link.Client(t)
-            ident = c.handshake()
-            import time
-            for _ in range(RUNS):
-                t0 = time.perf_counter()
+        playable, persisted, writes = [], [], []
+        for run in range(RUNS):
+            log = tmp / f"uart{run}.log"
+            board = PtyBoard(fw.elf, sim, log, "--ee-write-cycles", str(lh.EE_WRITE_CYCLES))
+            try:
+                t = link.SerialTransport(board.port, BAUD)
+                c = link.Client(t)
+                ident = c.handshake()
                 c.upload(data, ident.capacity)
-                walls.append(time.perf_counter() - t0)
+                st = c.wait_saved()
+                assert (st.table_len, st.save_left) == (len(data), 0)
                 assert c.read_table(len(data)) == data
-            t.close()
-        finally:
-            board.close()
-        cyc = upload_cycles(tmp / "uart.log")
-        assert len(cyc) == RUNS, cyc
+                t.close()
+            finally:
+                board.close()
+            ((start, end),) = upload_spans(log)
+            ee = ee_writes(log)
+            assert ee[0] > end              # the save starts after the commit reply
+            playable.append((end - start) / 16e6)
+            persisted.append((ee[-1] + lh.EE_WRITE_CYCLES - start) / 16e6)
+            writes.append(len(ee))
         raw = len(data) * 10 / BAUD
-        sims = [x / 16e6 for x in cyc]
-        print(f"upload + commit of the default table ({len(data)} bytes) at {BAUD} baud, "
-              f"{RUNS} runs: simulated {statistics.median(sims) * 1000:.1f} ms median "
-              f"({min(sims) * 1000:.1f}..{max(sims) * 1000:.1f}), wall "
-              f"{statistics.median(walls) * 1000:.1f} ms median; raw line time "
-              f"{raw * 1000:.2f} ms; ratio {statistics.median(sims) / raw:.2f} median "
-              f"({min(sims) / raw:.2f}..{max(sims) / raw:.2f}); goal <= 1.5")
+        med = statistics.median
+        print(f"upload of the default table ({len(data)} bytes) at {BAUD} baud, {RUNS} runs, "
+              f"blank EEPROM, EEPROM writes of {lh.EE_WRITE_S * 1000:g} ms: playable "
+              f"{med(playable) * 1000:.1f} ms median ({min(playable) * 1000:.1f}.."
+              f"{max(playable) * 1000:.1f}) = {med(playable) / raw:.2f} x the raw line time "
+              f"{raw * 1000:.2f} ms ({min(playable) / raw:.2f}..{max(playable) / raw:.2f}; "
+              f"goal <= 2); persisted {med(persisted):.2f} s median "
+              f"({min(persisted):.2f}..{max(persisted):.2f}) after {med(writes):.0f} EEPROM "
+              "writes in the background")
 
         # Frame computation from RAM (EEPROM slot) and from flash.
         (tmp / "up.bin").write_bytes(b"".join(upload_stream(data, 0)))

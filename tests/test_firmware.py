@@ -1,10 +1,11 @@
 """The AVR firmware in simavr emits, frame by frame, exactly the pulses of the model.
 
 The firmware (C, firmware/) and hopbot.table.expect (Python) are two
-implementations of shared/trajectory_format/README.md; the harness records
-what the hardware would latch into OCR1A/B/C each frame.
+implementations of shared/trajectory_format/README.md; the harness measures
+how long each servo pin (OC1A/B/C) stays high in every frame, from its edges.
 """
 
+import json
 import re
 from dataclasses import replace
 
@@ -170,7 +171,7 @@ def test_pins_are_the_planned_pulses(firmware, plan_dicts, kind):
     of the plan: within half a tick (the packer's rounding), and equal to hopbot
     expect bit for bit. Edges land on whole ticks (within simavr's 2 cycles)."""
     plan = json.loads(json.dumps(plan_dicts["optimal"], default=float))
-    table, _ = pack_plan(plan, PackOptions(idle=0.2, hops=HOPS))
+    table, _ = pack_plan(plan_from_dict(plan), PackOptions(idle=0.2, hops=HOPS))
     model, sim = check_against_model(firmware, table, encode(table), kind, seed=11)
     assert np.abs(sim.high_cycles - L.PRESCALER * sim.pulses).max() <= 2
     exact = _exact_pulses(plan, table, sim.phase)
@@ -203,7 +204,8 @@ def test_touchdown_deadline_is_the_models(firmware, plan_dicts):
     times and frame rates, at two frames each."""
     plan = json.loads(json.dumps(plan_dicts["optimal"], default=float))
     base = decode(default_table_bytes())
-    t330, _ = pack_plan(plan, PackOptions(frame_rate=330, idle=0.05, debounce=0.003))
+    t330, _ = pack_plan(plan_from_dict(plan), PackOptions(frame_rate=330, idle=0.05,
+                                                          debounce=0.003))
     cases = [replace(base, idle_frames=0), replace(base, idle_frames=7), t330]
     for table in cases:
         data = encode(table)

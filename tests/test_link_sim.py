@@ -51,10 +51,11 @@ def tables():
 
 
 class PtyBoard:
-    def __init__(self, elf: Path, sim: Path, log: Path):
+    def __init__(self, elf: Path, sim: Path, log: Path, *options: str):
         self.log = log
         self.err = open(log.with_suffix(".err"), "w+")
-        self.proc = subprocess.Popen([str(sim), str(elf), "--pty", "--log", str(log)],
+        self.proc = subprocess.Popen([str(sim), str(elf), "--pty", "--log", str(log),
+                                      *options],
                                      stdout=subprocess.PIPE, stderr=self.err, text=True)
         m = None
         for _ in range(20):          # simavr's own "Loaded ..." lines come first

@@ -125,7 +125,7 @@ def test_pulse_range_checked_at_pack_time(paper_plan, joint, key, value):
     plan["robot"]["calibration"][joint][key] = value
     with pytest.raises(PackError, match=rf"calibration\.{joint}\.{key} = {value} .*servo "
                        r"range 500\.\.2500 us"):
-        pack_plan(plan)
+        pack_plan(plan_from_dict(plan))
 
 
 def _exact_ticks(plan, phase, joint, t):
