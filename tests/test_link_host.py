@@ -100,7 +100,7 @@ def _c_values(tmp_path, header: str, names: list[str]) -> dict[str, int]:
 def test_generated_protocol_files_are_current():
     from hopbot.link import protogen
 
-    assert protogen.main(["--check"]) == 0
+    assert protogen.main(["--check", "--root", str(lh.REPO)]) == 0
 
 
 def test_protocol_numbers_agree_with_c_header(tmp_path):
@@ -139,7 +139,7 @@ def board_refusal_of_servo_range(tmp_path) -> int:
 def test_protocol_hash_follows_the_protocol_not_its_comments():
     from hopbot.link import protogen
 
-    text = protogen.SOURCE.read_text()
+    text = (lh.REPO / protogen.SOURCE).read_text()
     base = protogen.proto_hash(protogen.parse(text))
     assert base == link.PROTO_HASH
     assert protogen.proto_hash(protogen.parse("# note\n" + text.replace(" = ", "="))) == base
@@ -519,7 +519,7 @@ def test_handshake_refuses_other_firmware(proto, proto_hash, fmt_hash, ok):
 def test_format_hash_follows_the_layout_not_its_comments():
     from hopbot.table import layoutgen
 
-    text = layoutgen.SOURCE.read_text()
+    text = (lh.REPO / layoutgen.SOURCE).read_text()
     base = layoutgen.format_hash(layoutgen.parse(text))
     assert base == L.FORMAT_HASH
     assert layoutgen.format_hash(layoutgen.parse("# note\n" + text.replace(" = ", "="))) \

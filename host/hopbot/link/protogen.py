@@ -8,6 +8,7 @@ stale.
 
     python -m hopbot.link.protogen --write     # regenerate both files
     python -m hopbot.link.protogen --check     # exit 1 if either is stale
+    (from the checkout's root, or with --root DIR)
 """
 
 from __future__ import annotations
@@ -20,10 +21,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parents[3]
-SOURCE = REPO / "shared" / "link_protocol" / "protocol.toml"
-C_HEADER = REPO / "firmware" / "link_proto.h"
-PY_MODULE = REPO / "host" / "hopbot" / "link" / "protocol.py"
+# Paths in the checkout, from its root, as for hopbot.table.layoutgen: the
+# generator is a tool of the checkout (an installed hopbot carries only the
+# generated module), run from the root as make does, or with --root.
+SOURCE = Path("shared") / "link_protocol" / "protocol.toml"
+C_HEADER = Path("firmware") / "link_proto.h"
+PY_MODULE = Path("host") / "hopbot" / "link" / "protocol.py"
 
 SIZES = {"u8": 1, "u16": 2, "u32": 4}
 STRUCT = {"u8": "B", "u16": "H", "u32": "I"}
@@ -213,9 +216,14 @@ def py_module(p: Protocol) -> str:
     return "\n".join(out)
 
 
-def generated() -> dict[Path, str]:
-    proto = parse(SOURCE.read_text())
-    return {C_HEADER: c_header(proto), PY_MODULE: py_module(proto)}
+def generated(root: Path = Path(".")) -> dict[Path, str]:
+    """The generated files' paths under the checkout ``root`` and their text."""
+    source = root / SOURCE
+    if not source.is_file():
+        raise ProtocolError(f"no {SOURCE} under {root.resolve()}: run from the hopbot "
+                            "checkout's root or pass --root DIR")
+    proto = parse(source.read_text())
+    return {root / C_HEADER: c_header(proto), root / PY_MODULE: py_module(proto)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -223,9 +231,16 @@ def main(argv: list[str] | None = None) -> int:
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument("--write", action="store_true")
     group.add_argument("--check", action="store_true")
+    parser.add_argument("--root", type=Path, default=Path("."), metavar="DIR",
+                        help="the hopbot checkout (default: the current directory)")
     args = parser.parse_args(argv)
+    try:
+        files = generated(args.root)
+    except ProtocolError as exc:
+        print(f"protogen: {exc}", file=sys.stderr)
+        return 2
     stale = []
-    for path, text in generated().items():
+    for path, text in files.items():
         if args.write:
             path.write_text(text)
         elif not path.exists() or path.read_text() != text:
