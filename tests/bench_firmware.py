@@ -53,7 +53,7 @@ def main() -> int:
             print(f"fixed-point error at {rate:g} Hz: {report.describe().splitlines()[1]}")
         print()
         for name, table, data_bytes in cases:
-            works, maxes, lat_frames, lat_edge, lat_db = [], [], [], [], []
+            works, maxes, lat_frames, lat_edge, lat_db, td = [], [], [], [], [], []
             for n, kind in enumerate(fs.KINDS):
                 tl = fs.make_timeline(table, kind, np.random.default_rng(n))
                 model = fm.simulate(table, tl)
@@ -63,6 +63,7 @@ def main() -> int:
                     return 1
                 moving = sim.phase < L.STATE_IDLE
                 works.append(sim.work[moving])
+                td.append(int(sim.summary["touchdown_work_max"]))
                 maxes.append(int(sim.work.max()))
                 F = table.frame_cycles
                 db = table.debounce_ticks * L.PRESCALER
@@ -80,7 +81,8 @@ def main() -> int:
             w = np.concatenate(works)
             print(f"{name}: frame computation (3 joints + phase logic) mean {w.mean():.0f}, "
                   f"max {max(maxes)} cycles over {w.size} moving frames "
-                  f"({max(maxes) / 16:.1f} us)")
+                  f"({max(maxes) / 16:.1f} us); touchdown applied mid-frame (PC1) max "
+                  f"{max(td)} cycles")
             print(f"  touchdown -> first stance pulse: {min(lat_frames)}..{max(lat_frames)} "
                   f"frame(s) after the debounce; {np.mean(lat_db):.0f} us mean "
                   f"({min(lat_db):.0f}..{max(lat_db):.0f}) after the debounce ends, "
