@@ -1,4 +1,4 @@
-/* active.c: the table the robot plays: built-in flash table or EEPROM copy. */
+/* active.c: the table the robot plays (flash, EEPROM, upload) and its save. */
 #include "active.h"
 
 #include "default_table.h"
@@ -81,19 +81,11 @@ uint8_t *active_stage(void)
     return tbl_ram;
 }
 
-uint8_t active_staging(void)
-{
-    return staging;
-}
-
-uint8_t active_save_slot(void)
-{
-    return boot_slot == 0 ? 1 : 0;
-}
-
 void active_from_stage(uint16_t len, uint16_t crc)
 {
-    uint8_t s = active_save_slot();
+    /* Never the slot a reset boots: it keeps the previous table until the
+     * new slot's header is written. */
+    uint8_t s = boot_slot == 0 ? 1 : 0;
 
     active.len = len;
     active.crc = crc;

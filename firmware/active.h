@@ -1,4 +1,4 @@
-/* active.h: the table the robot plays: built-in flash table or EEPROM copy. */
+/* active.h: the table the robot plays (flash, EEPROM, upload) and its save. */
 #ifndef HB_ACTIVE_H
 #define HB_ACTIVE_H
 
@@ -36,15 +36,9 @@ uint8_t active_boot(void);
  * Returns the buffer (STORE_CAPACITY bytes). */
 uint8_t *active_stage(void);
 
-/* Nonzero while the RAM copy holds a staged upload. */
-uint8_t active_staging(void);
-
-/* The slot a new upload is saved into: never the one a reset boots. */
-uint8_t active_save_slot(void);
-
 /* The staged (checked) table becomes the active one, played from RAM at
- * once, and its save into active_save_slot() starts in the background
- * with sequence number active.id + 1. */
+ * once, and its save starts in the background with sequence number
+ * active.id + 1, into the slot a reset does not boot. */
 void active_from_stage(uint16_t len, uint16_t crc);
 
 /* Main loop: advances the background save (never blocks). */

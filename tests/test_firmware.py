@@ -233,6 +233,60 @@ def test_touchdown_deadline_is_the_models(firmware, plan_dicts):
                 L.WRITE_GUARD_TICKS * L.PRESCALER + 200
 
 
+def test_lockstep_library_measures_the_pins(firmware, paper_table, tmp_path):
+    """The lockstep library (hopbot sil) shares the harness's pin model: stepped over
+    a contact timeline, the pins it measures from their edges equal hopbot expect in
+    every frame, and so do the widths it reports at each frame start."""
+    import ctypes
+    import subprocess
+
+    res = subprocess.run(["make", "-s", "-C", str(fs.FIRMWARE), f"BUILD={tmp_path}",
+                          "lockstep"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    lib = ctypes.CDLL(str(tmp_path / "liblockstep.so"))
+    h_t, u16p = ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint16)
+    lib.ls_open.restype = h_t
+    lib.ls_open.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_uint32, ctypes.c_uint32]
+    for name, res_t, args in (("ls_run_to", ctypes.c_int, [h_t, ctypes.c_uint64]),
+                              ("ls_set_switch", None, [h_t, ctypes.c_int]),
+                              ("ls_frame0", ctypes.c_uint64, [h_t]),
+                              ("ls_period", ctypes.c_uint64, [h_t]),
+                              ("ls_cycle", ctypes.c_uint64, [h_t]),
+                              ("ls_latched", None, [h_t, u16p]), ("ls_pins", None, [h_t, u16p]),
+                              ("ls_pins_frame", ctypes.c_int64, [h_t]),
+                              ("ls_pin_mismatches", ctypes.c_uint64, [h_t]),
+                              ("ls_close", None, [h_t])):
+        getattr(lib, name).restype = res_t
+        getattr(lib, name).argtypes = args
+    table = paper_table
+    data = encode(table)
+    tl = fs.make_timeline(table, "bounce", np.random.default_rng(3))
+    model = fm.simulate(table, tl)
+    h = lib.ls_open(str(firmware.elf).encode(), data, len(data), firmware.table_addr)
+    assert h
+    buf = (ctypes.c_uint16 * 3)()
+    try:
+        lib.ls_set_switch(h, int(tl.initial_closed))
+        while lib.ls_frame0(h) == 0:
+            lib.ls_run_to(h, lib.ls_cycle(h) + 16000)
+        f0, period = lib.ls_frame0(h), lib.ls_period(h)
+        events = sorted([(f0 + c, 0, closed) for c, closed in tl.edges] +
+                        [(f0 + k * period + 8, 1, k) for k in range(1, len(model.pulses))])
+        for cycle, kind, value in events:
+            lib.ls_run_to(h, cycle)
+            if kind == 0:
+                lib.ls_set_switch(h, int(value))
+                continue
+            lib.ls_latched(h, buf)
+            assert list(buf) == model.pulses[value].tolist(), value
+            assert lib.ls_pins_frame(h) == value - 1
+            lib.ls_pins(h, buf)
+            assert list(buf) == model.pulses[value - 1].tolist(), value - 1
+        assert lib.ls_pin_mismatches(h) == 0
+    finally:
+        lib.ls_close(h)
+
+
 def test_corrupt_table_halts_with_outputs_off(firmware, paper_table):
     data = bytearray(encode(paper_table))
     data[40] ^= 0x01

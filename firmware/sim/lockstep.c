@@ -1,4 +1,4 @@
-/* lockstep.c: the firmware in simavr as a shared library, stepped from a host loop. */
+/* lockstep.c: the firmware in simavr as a library stepped from a host loop. */
 /*
  * Used by host/hopbot/sil.py through ctypes to run the firmware ELF in
  * lockstep with a physics model. Only the firmware's external interface is
@@ -99,7 +99,8 @@ void ls_set_switch(ls_t *h, int closed)
     avr_raise_irq(h->switch_irq, closed ? 0 : 1);
 }
 
-ls_t *ls_open(const char *elf, const uint8_t *table, uint32_t len, uint32_t table_addr)
+ls_t *ls_open(const char *elf, const uint8_t *table, uint32_t len,
+              uint32_t table_addr)
 {
     elf_firmware_t fw;
     ls_t *h;
@@ -162,7 +163,8 @@ int ls_run_to(ls_t *h, uint64_t cycle)
 {
     if (h->avr->cycle < cycle)
         avr_cycle_timer_register(h->avr, cycle - h->avr->cycle, wake, h);
-    while (h->avr->cycle < cycle && h->state != cpu_Done && h->state != cpu_Crashed)
+    while (h->avr->cycle < cycle && h->state != cpu_Done
+           && h->state != cpu_Crashed)
         h->state = avr_run(h->avr);
     avr_cycle_timer_cancel(h->avr, wake, h);
     return h->state;
