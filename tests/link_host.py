@@ -17,7 +17,8 @@ FIRMWARE = REPO / "firmware"
 EE_SIZE = 4096
 # One EEPROM byte write from the CPU on the ATmega128: 8448 cycles of the
 # calibrated 1 MHz RC oscillator, 8.5 ms typical, whatever the CPU clock
-# (datasheet 2467, "EEPROM Data Memory", Table 2 "EEPROM Programming Time").
+# (datasheet 2467, section "EEPROM Data Memory", table "EEPROM Programming
+# Time").
 # simavr finishes a write at once; link_sim --ee-write-cycles restores it.
 EE_WRITE_S = 0.0085
 EE_WRITE_CYCLES = round(EE_WRITE_S * 16e6)       # 136000 at 16 MHz

@@ -38,9 +38,9 @@ FILLER = b"\xff" * (P.MAX_PAYLOAD + 6)
 # After a NAK, how long to still wait for the reply (the NAK may have been
 # for stray bytes before the request) before retransmitting.
 NAK_GRACE_S = 0.03
-# One EEPROM byte write takes up to ~8.5 ms on the ATmega128 (datasheet
-# 2467, Table 2: 8448 cycles of the 1 MHz calibrated oscillator): the board
-# saves an upload in the background at that rate.
+# One EEPROM byte write takes ~8.5 ms on the ATmega128 (datasheet 2467,
+# "EEPROM Programming Time": 8448 cycles of the 1 MHz calibrated oscillator),
+# a margin added: the board saves an upload in the background at that rate.
 EEPROM_WRITE_S = 0.0095
 # How often to ask whether a background save has ended.
 SAVE_POLL_S = 0.05
