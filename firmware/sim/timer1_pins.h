@@ -6,8 +6,10 @@
  * simavr 1.6 runs Timer1 mode 14 as a phase-correct kind and ignores OCR1x
  * writes once the timer runs. This model gives the pins the hardware's
  * behaviour back: the OCR1x writes go to a buffer, the buffer latches at
- * TOP (one tick before each frame start), and the latched values become
- * simavr's compare times, so its own compare match clears each pin. The
+ * TOP (one tick before each frame start; AVR datasheets give TOP or BOTTOM
+ * for fast PWM by part and revision, and any OCR1x write in that tick is
+ * counted as late), and the latched values become simavr's compare times,
+ * so its own compare match clears each pin. The
  * pin is set at BOTTOM and cleared at the match TCNT1 == OCR1x, so it is
  * high OCR1x + 1 ticks (ATmega128 datasheet, fast PWM mode). Each pin's
  * high time is then measured from its edges (IOPORT IRQs), in cycles.
