@@ -296,6 +296,78 @@ def test_sim_power_cuts_during_eeprom_saves(fw, tables, tmp_path):
           f"new {results.count('new')}")
 
 
+def test_table_plays_while_it_is_saved(fw, tables, tmp_path):
+    """With 8.5 ms EEPROM writes: right after the commit the new table is active and
+    the robot starts on it while the save runs; a second upload's begin is refused
+    (saving) until the save is done, then goes through; a reset then boots it."""
+    up = upload_stream(tables[1], 0)
+    first = b"".join(up) + link.encode_frame(20, link.CMD_STATUS) + \
+        link.encode_frame(21, link.CMD_START, struct.pack("<H", 0)) + \
+        link.encode_frame(22, link.CMD_STATUS) + \
+        link.encode_frame(23, link.CMD_BEGIN, struct.pack("<HH", 678, 0))
+    later = link.encode_frame(30, link.CMD_STATUS) + \
+        b"".join(upload_stream(tables[2], 40)) + link.encode_frame(50, link.CMD_STATUS)
+    (tmp_path / "a.bin").write_bytes(first)
+    (tmp_path / "b.bin").write_bytes(later)
+    save = 700 * lh.EE_WRITE_CYCLES                  # > 678 + 16 writes of 8.5 ms
+    ee = tmp_path / "ee.bin"
+    kv = _sim(fw, "--script", str(tmp_path / "a.bin"), "--later", str(tmp_path / "b.bin"),
+              "--later-at", str(2_000_000 + save), "--cycles", str(4_000_000 + 2 * save),
+              "--ee-write-cycles", str(lh.EE_WRITE_CYCLES), "--tx-out", str(tmp_path / "o"),
+              "--eeprom-out", str(ee))
+    assert kv["ee_early"] == "0"
+    got = {(f.seq, f.cmd): f.payload for f in
+           link.FrameParser().feed((tmp_path / "o").read_bytes()) if f}
+    status = {seq: link.Status.unpack(got[seq, link.CMD_STATUS | link.REPLY])
+              for seq in (20, 22, 30, 50)}
+    commit = got[len(up) - 1, link.CMD_COMMIT | link.REPLY]
+    assert commit == bytes([link.OK])
+    # Active and playing at once, long before it is saved.
+    assert status[20].source == link.SRC_SLOT0 and status[20].table_len == 678
+    assert status[20].save_left > 600 and status[22].save_left > 600
+    assert got[21, link.CMD_START | link.REPLY] == bytes([link.OK])
+    assert status[22].state != link.STATE_STOPPED
+    assert got[23, link.CMD_BEGIN | link.REPLY] == bytes([link.E_SAVING])
+    assert (status[30].save_left, status[30].save_failed) == (0, 0)
+    assert status[50].source == link.SRC_SLOT1 and status[50].table_id == 2
+    # Booted from the image after the second save: its table.
+    (tmp_path / "r.bin").write_bytes(_requests(60, 678))
+    _sim(fw, "--eeprom-in", str(ee), "--script", str(tmp_path / "r.bin"), "--cycles",
+         str(4_000_000 + save), "--tx-out", str(tmp_path / "r"))
+    st, table = _answers((tmp_path / "r").read_bytes(), 60, 678)
+    assert st is not None and (st.source, st.table_id) == (link.SRC_SLOT1, 2)
+    assert table == tables[2]
+
+
+def test_client_waits_for_a_running_save(fw, tables, tmp_path):
+    """Two uploads in a row through the pty, EEPROM writes of 8.5 ms: the second
+    begin finds the first table still being saved (simulated time runs at wall
+    time here); the client waits for the save and then uploads."""
+    import time
+
+    board = PtyBoard(*fw, tmp_path / "uart.log", "--ee-write-cycles", str(lh.EE_WRITE_CYCLES))
+    try:
+        t = link.SerialTransport(board.port)
+        c = link.Client(t)
+        c.handshake()
+        c.upload(tables[1])
+        assert c.status().save_left > 600
+        t0 = time.monotonic()
+        c.upload(tables[2])
+        waited = time.monotonic() - t0
+        st = c.status()
+        t.close()
+    finally:
+        board.close()
+    assert waited > 3.0                 # most of the first save's ~5.8 s
+    assert (st.source, st.table_id, st.table_len) == (link.SRC_SLOT1, 2, 678)
+    sent = bytes(int(line.split()[2], 16) for line in
+                 (tmp_path / "uart.log").read_text().splitlines() if " tx " in line)
+    begins = [f.payload for f in link.FrameParser().feed(sent)
+              if f and f.cmd == link.CMD_BEGIN | link.REPLY]
+    assert begins == [bytes([link.OK]), bytes([link.E_SAVING]), bytes([link.OK])]
+
+
 def test_frame_budget_with_an_eeprom_table(fw, tables, tmp_path):
     """Played from the RAM copy of an EEPROM slot, the frame computation stays
     within the 1000-cycle budget over 6 s of hops (foot switch held closed)."""
