@@ -316,6 +316,7 @@ def test_table_plays_while_it_is_saved(fw, tables, tmp_path):
               "--ee-write-cycles", str(lh.EE_WRITE_CYCLES), "--tx-out", str(tmp_path / "o"),
               "--eeprom-out", str(ee))
     assert kv["ee_early"] == "0"
+    assert 0 < int(kv["work_max"]) <= 1000     # hopping while the EEPROM is written
     got = {(f.seq, f.cmd): f.payload for f in
            link.FrameParser().feed((tmp_path / "o").read_bytes()) if f}
     status = {seq: link.Status.unpack(got[seq, link.CMD_STATUS | link.REPLY])
