@@ -50,8 +50,8 @@ void store_save_step(void);
 /* Bytes of the running save still to write (0: no save running). */
 uint16_t store_save_left(void);
 
-/* 1 if the last save stopped because a byte did not read back: its slot
- * header stays erased (the slot is invalid). */
+/* 1 if the last save stopped because a byte did not read back: the slot's
+ * header CRC is never completed, so the slot stays invalid. */
 uint8_t store_save_failed(void);
 
 #endif
