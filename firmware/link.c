@@ -3,6 +3,7 @@
 
 #include "active.h"
 #include "control.h"
+#include "counter.h"
 #include "port.h"
 #include "store.h"
 #include "table.h"
@@ -10,13 +11,10 @@
 struct frame_stats link_stats;
 static struct frame_rx rx;
 
-/* The upload in progress: slot, announced length and CRC, bytes so far. */
-static uint8_t up_slot = STORE_NONE;
+/* The upload in progress: its RAM buffer (NULL: none), announced length
+ * and CRC, bytes so far. */
+static uint8_t *up_buf;
 static uint16_t up_len, up_crc, up_have;
-/* CRC of the staged bytes as read back, valid while chunks came in order
- * (run_ok); commit then skips a second pass over the EEPROM. */
-static uint16_t run_crc;
-static uint8_t run_ok;
 static uint8_t last_refusal;     /* table_status of the last refused commit */
 
 /* Duplicate suppression: a request with the sequence number, command and
@@ -35,7 +33,7 @@ static uint8_t gap_ticks, idle_ticks;
 void link_init(void)
 {
     frame_init(&rx);
-    up_slot = STORE_NONE;
+    up_buf = 0;
     have_last = 0;
     last_refusal = 0;
     dups = 0;
@@ -52,7 +50,7 @@ void link_tick(void)
 {
     if (frame_partial(&rx) && ++idle_ticks >= gap_ticks) {
         frame_init(&rx);
-        link_stats.gaps++;
+        link_stats.gaps = counter_inc(link_stats.gaps);
         idle_ticks = 0;
     }
 }
@@ -98,39 +96,41 @@ static void put32(uint8_t *p, uint32_t v)
 
 static void cmd_identify(void)
 {
-    uint8_t r[12];
+    uint8_t r[LINK_IDENTIFY_SIZE];
 
     r[0] = LINK_OK;
-    r[1] = LINK_PROTO_VERSION;
-    put16(r + 2, HBT_VERSION);
-    put32(r + 4, HBT_FORMAT_HASH);
-    put16(r + 8, STORE_CAPACITY);
-    r[10] = LINK_MAX_CHUNK;
-    r[11] = 0;
+    r[LINK_IDENTIFY_PROTO_VERSION] = LINK_VERSION;
+    put16(r + LINK_IDENTIFY_FORMAT_VERSION, HBT_VERSION);
+    put32(r + LINK_IDENTIFY_FORMAT_HASH, HBT_FORMAT_HASH);
+    put16(r + LINK_IDENTIFY_CAPACITY, STORE_CAPACITY);
+    r[LINK_IDENTIFY_MAX_CHUNK] = LINK_MAX_CHUNK;
+    put32(r + LINK_IDENTIFY_PROTO_HASH, LINK_PROTO_HASH);
     reply(r, sizeof r);
 }
 
 static void cmd_status(void)
 {
-    uint8_t r[28];
+    uint8_t r[LINK_STATUS_SIZE];
 
     r[0] = LINK_OK;
-    r[1] = control_state();
-    r[2] = active.src;
-    put16(r + 3, active.id);
-    put16(r + 5, active.len);
-    put16(r + 7, active.crc);
-    put16(r + 9, control_hops_landed());
-    r[11] = control_fault();
-    r[12] = last_refusal;
-    put16(r + 13, link_stats.frames);
-    put16(r + 15, link_stats.crc_errors);
-    put16(r + 17, link_stats.len_errors);
-    put16(r + 19, link_stats.skipped);
-    put16(r + 21, link_rx_errors());
-    put16(r + 23, dups);
-    r[25] = up_slot == STORE_NONE ? 0 : 1;
-    put16(r + 26, link_stats.gaps);
+    r[LINK_STATUS_STATE] = control_state();
+    r[LINK_STATUS_SOURCE] = active.src;
+    put16(r + LINK_STATUS_TABLE_ID, active.id);
+    put16(r + LINK_STATUS_TABLE_LEN, active.len);
+    put16(r + LINK_STATUS_TABLE_CRC, active.crc);
+    put16(r + LINK_STATUS_HOPS_LANDED, control_hops_landed());
+    r[LINK_STATUS_FAULT] = control_fault();
+    r[LINK_STATUS_LAST_REFUSAL] = last_refusal;
+    put16(r + LINK_STATUS_FRAMES, link_stats.frames);
+    put16(r + LINK_STATUS_CRC_ERRORS, link_stats.crc_errors);
+    put16(r + LINK_STATUS_LEN_ERRORS, link_stats.len_errors);
+    put16(r + LINK_STATUS_SKIPPED, link_stats.skipped);
+    put16(r + LINK_STATUS_RX_ERRORS, link_rx_errors());
+    put16(r + LINK_STATUS_DUPLICATES, dups);
+    r[LINK_STATUS_UPLOADING] = up_buf ? 1 : 0;
+    put16(r + LINK_STATUS_GAPS, link_stats.gaps);
+    put16(r + LINK_STATUS_SAVE_LEFT, store_save_left());
+    r[LINK_STATUS_SAVE_FAILED] = store_save_failed();
     reply(r, sizeof r);
 }
 
@@ -146,15 +146,19 @@ static void cmd_begin(void)
         reply_status(LINK_E_TOO_BIG);
         return;
     }
-    /* Stage into the slot that is not active (slot 0 if the flash table
-     * runs): the active table stays intact in its slot and in RAM. */
-    up_slot = active.src == LINK_SRC_SLOT0 ? 1 : 0;
+    /* The save of the previous upload still reads the RAM copy. */
+    if (store_save_left()) {
+        reply_status(LINK_E_SAVING);
+        return;
+    }
+    /* Safe point: stopped, the control loop reads no table bytes, so the
+     * RAM copy can take the upload; the active table stays intact in its
+     * slot (or flash) and is read from there meanwhile. */
+    control_stop();
+    up_buf = active_stage();
     up_len = len;
     up_crc = get16(rx.buf + 2);
     up_have = 0;
-    run_crc = 0;
-    run_ok = 1;
-    store_begin(up_slot);
     reply_status(LINK_OK);
 }
 
@@ -168,7 +172,7 @@ static void cmd_chunk(void)
         reply_status(LINK_E_LENGTH);
         return;
     }
-    if (up_slot == STORE_NONE) {
+    if (!up_buf) {
         reply_status(LINK_E_NO_UPLOAD);
         return;
     }
@@ -176,40 +180,39 @@ static void cmd_chunk(void)
         reply_status(LINK_E_OFFSET);
         return;
     }
-    uint8_t in_order = off == up_have;
-
+    for (uint8_t i = 0; i < n; i++)
+        up_buf[off + i] = rx.buf[2 + i];
     if (off + n > up_have)
         up_have = off + n;
     r[0] = LINK_OK;
     put16(r + 1, up_have);
-    /* Acknowledge first, then store: the host sends the next chunk while
-     * the EEPROM is written (the receive ring holds a whole frame). A
-     * commit checks every staged byte, so an early ACK risks nothing. */
     reply_cached(r, sizeof r);
-    store_write(up_slot, off, rx.buf + 2, n);
-    if (in_order) {
-        /* The table's CRC field (last 2 bytes) is not part of its CRC. */
-        uint16_t body = up_len - HBT_TRAILER_SIZE;
-        uint8_t k = off + n <= body ? n
-            : off < body ? (uint8_t)(body - off) : 0;
+}
 
-        run_crc = store_crc_update(up_slot, off, k, run_crc);
-    } else {
-        run_ok = 0;     /* a rewrite: recompute the CRC at commit */
-    }
+static uint8_t up_reader(uint16_t off)
+{
+    return up_buf[off];
+}
+
+/* An upload that will not be committed: the table a reset boots (the one
+ * that was active) is played again. */
+static void abandon(void)
+{
+    up_buf = 0;
+    active_boot();
+    control_reload();
 }
 
 static void cmd_commit(void)
 {
     uint8_t r[2];
-    struct slot_info info;
-    uint8_t s = up_slot, st;
+    uint8_t st;
 
     if (rx.len != 2) {
         reply_status(LINK_E_LENGTH);
         return;
     }
-    if (s == STORE_NONE) {
+    if (!up_buf) {
         reply_status(LINK_E_NO_UPLOAD);
         return;
     }
@@ -217,32 +220,29 @@ static void cmd_commit(void)
         reply_status(LINK_E_INCOMPLETE);
         return;
     }
-    up_slot = STORE_NONE;
     /* The CRC the host announced, the one it commits and the table's own
-     * CRC field must agree; store_commit then recomputes the CRC over the
-     * staged EEPROM bytes (table_validate) before it writes the header. */
-    if (get16(rx.buf) != up_crc
-        || (uint16_t)(store_read(s, up_len - 2)
-                      | store_read(s, up_len - 1) << 8) != up_crc) {
+     * CRC field must agree; table_validate then recomputes the CRC over
+     * the received bytes. */
+    if (get16(rx.buf) != up_crc || get16(up_buf + up_len - 2) != up_crc) {
+        abandon();
         reply_status(LINK_E_CRC);
         return;
     }
-    st = store_commit(s, up_len, (uint16_t)(active.id + 1), run_ok, run_crc);
-    /* Read the header back: only a slot whose header names this table is
-     * ever activated. */
-    if (st == TABLE_OK && (store_header(s, &info) || info.len != up_len
-                           || info.crc != up_crc))
-        st = TABLE_BAD_SLOT;
+    st = table_validate(up_reader, STORE_CAPACITY, TABLE_STRICT);
+    if (st == TABLE_OK && get16(up_buf + HBT_HEADER_LENGTH) != up_len)
+        st = TABLE_BAD_LENGTH;
     if (st != TABLE_OK) {
+        abandon();
         last_refusal = st;
         r[0] = LINK_E_REFUSED;
         r[1] = st;
         reply_cached(r, 2);
         return;
     }
-    /* Safe point: stopped, the control loop reads no table bytes. */
-    control_stop();
-    active_from_slot(s, &info);
+    /* Playable now, persisted in the background (active_save_step); the
+     * robot holds the new table's hold posture until start. */
+    up_buf = 0;
+    active_from_stage(up_len, up_crc);
     control_reload();
     gap_ticks = (uint8_t)(50000UL / active_frame_ticks() + 2);
     reply_status(LINK_OK);
@@ -278,6 +278,8 @@ static void cmd_start(void)
         reply_status(LINK_E_LENGTH);
         return;
     }
+    if (up_buf)
+        abandon();
     reply_status(control_start(hops) ? LINK_OK : LINK_E_BUSY);
 }
 
@@ -288,7 +290,7 @@ static void handle(void)
 
     if (!idem && have_last && rx.seq == last_seq && rx.cmd == last_cmd
         && rx.crc == last_crc) {
-        dups++;
+        dups = counter_inc(dups);
         reply(cache, cache_len);
         return;
     }
@@ -340,10 +342,13 @@ void link_poll(void)
 
         if (r == FRAME_OK) {
             handle();
-        } else if (r == FRAME_BAD) {
-            /* Tell the host at once instead of letting it time out. */
-            frame_tx_begin(1, rx.seq, LINK_CMD_NAK);
-            frame_tx_byte(1);
+        } else if (r != FRAME_NONE) {
+            /* Tell the host at once instead of letting it time out: the
+             * dropped frame's SEQ, or none (0) if it never came. */
+            uint8_t crc = r == FRAME_BAD_CRC;
+
+            frame_tx_begin(1, crc ? rx.seq : 0, LINK_CMD_NAK);
+            frame_tx_byte(crc ? LINK_NAK_CRC : LINK_NAK_LENGTH);
             frame_tx_end();
         }
         /* Requests (or garbage) may keep coming for longer than the
@@ -351,4 +356,5 @@ void link_poll(void)
         if (r != FRAME_NONE)
             port_service();
     }
+    active_save_step();
 }

@@ -53,16 +53,17 @@ static uint8_t check_joints(uint8_t strict)
         uint16_t hold = tbl_u16(o + HBT_JOINT_HOLD_TICK);
         int8_t dir = (int8_t)tbl_u8(o + HBT_JOINT_DIRECTION);
 
-        /* A pulse as long as the frame would keep the pin high for ever
-         * on hardware (and low in simavr): keep one tick of low time. */
-        if (lo > hi || hi >= frame - 1)
+        /* The pin is high OCR1x + 1 ticks, so no pulse is shorter than
+         * one tick; one as long as the frame would keep the pin high for
+         * ever on hardware (and low in simavr): keep low time. */
+        if (lo == 0 || lo > hi || hi >= frame - 1)
             return TABLE_BAD_JOINT;
         if (stand < lo || stand > hi || hold < lo || hold > hi)
             return TABLE_BAD_JOINT;
         if (dir != 1 && dir != -1)
             return TABLE_BAD_JOINT;
         /* Uploaded tables must keep the servos in their hardware range. */
-        if (strict && (lo < HB_PULSE_MIN_TICKS || hi > HB_PULSE_MAX_TICKS))
+        if (strict && (lo < HBT_SERVO_MIN_TICK || hi > HBT_SERVO_MAX_TICK))
             return TABLE_BAD_PULSE;
     }
     return TABLE_OK;
@@ -126,7 +127,7 @@ static uint8_t check_phases(uint16_t len)
 }
 
 uint8_t table_validate(table_reader reader, uint16_t capacity,
-                       uint8_t flags, uint16_t crc_done)
+                       uint8_t flags)
 {
     uint16_t len;
     uint16_t crc = 0;
@@ -141,14 +142,11 @@ uint8_t table_validate(table_reader reader, uint16_t capacity,
         return table_error = TABLE_BAD_VERSION;
     if (len < HBT_HEADER_SIZE + HBT_TRAILER_SIZE || len > capacity)
         return table_error = TABLE_BAD_LENGTH;
-    if (flags & TABLE_CRC_DONE)
-        crc = crc_done;
-    else
-        for (uint16_t i = 0; i < len - HBT_TRAILER_SIZE; i++) {
-            crc = _crc_xmodem_update(crc, tbl_u8(i));
-            if ((i & 63) == 63)
-                port_service();
-        }
+    for (uint16_t i = 0; i < len - HBT_TRAILER_SIZE; i++) {
+        crc = _crc_xmodem_update(crc, tbl_u8(i));
+        if ((i & 63) == 63)
+            port_service();
+    }
     if (crc != tbl_u16(len - HBT_TRAILER_SIZE + HBT_TRAILER_CRC))
         return table_error = TABLE_BAD_CRC;
     st = check_header(len);

@@ -20,13 +20,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import firmware_sim as fs  # noqa: E402
-from hopbot import firmware_model as fm  # noqa: E402
-from hopbot import table_layout as L  # noqa: E402
-from hopbot.pack import PackOptions, pack_plan  # noqa: E402
-from hopbot.planfile import plan_to_dict  # noqa: E402
+
 from hopbot.model import load_robot  # noqa: E402
+from hopbot.planfile import plan_file  # noqa: E402
 from hopbot.planner import PlanOptions, plan_hop  # noqa: E402
-from hopbot.table import decode, encode  # noqa: E402
+from hopbot.table import expect as fm  # noqa: E402
+from hopbot.table import layout as L  # noqa: E402
+from hopbot.table.codec import decode, encode  # noqa: E402
+from hopbot.table.pack import PackOptions, pack_plan  # noqa: E402
 
 
 def main() -> int:
@@ -41,7 +42,7 @@ def main() -> int:
             sections.get("bss", 0) + sections.get("noinit", 0)
         print(f"flash: {text + data} bytes ({text + data - L.CAPACITY} code + "
               f"{L.CAPACITY} table area) of 131072; RAM: {data + bss} bytes static of 4096")
-        plan = plan_to_dict(plan_hop(load_robot(), 0.01, 0.01, PlanOptions()))
+        plan = plan_file(plan_hop(load_robot(), 0.01, 0.01, PlanOptions()))
         text_h = (fs.FIRMWARE / "default_table.h").read_text()
         body = text_h[text_h.index("{"):text_h.rindex("}")]
         builtin = bytes(int(x, 16) for x in re.findall(r"0x[0-9a-f]{2}", body))
@@ -52,7 +53,7 @@ def main() -> int:
             print(f"fixed-point error at {rate:g} Hz: {report.describe().splitlines()[1]}")
         print()
         for name, table, data_bytes in cases:
-            works, maxes, lat_frames, lat_edge, lat_db = [], [], [], [], []
+            works, maxes, lat_frames, lat_edge, lat_db, td = [], [], [], [], [], []
             for n, kind in enumerate(fs.KINDS):
                 tl = fs.make_timeline(table, kind, np.random.default_rng(n))
                 model = fm.simulate(table, tl)
@@ -62,6 +63,7 @@ def main() -> int:
                     return 1
                 moving = sim.phase < L.STATE_IDLE
                 works.append(sim.work[moving])
+                td.append(int(sim.summary["touchdown_work_max"]))
                 maxes.append(int(sim.work.max()))
                 F = table.frame_cycles
                 db = table.debounce_ticks * L.PRESCALER
@@ -79,7 +81,8 @@ def main() -> int:
             w = np.concatenate(works)
             print(f"{name}: frame computation (3 joints + phase logic) mean {w.mean():.0f}, "
                   f"max {max(maxes)} cycles over {w.size} moving frames "
-                  f"({max(maxes) / 16:.1f} us)")
+                  f"({max(maxes) / 16:.1f} us); touchdown applied mid-frame (PC1) max "
+                  f"{max(td)} cycles")
             print(f"  touchdown -> first stance pulse: {min(lat_frames)}..{max(lat_frames)} "
                   f"frame(s) after the debounce; {np.mean(lat_db):.0f} us mean "
                   f"({min(lat_db):.0f}..{max(lat_db):.0f}) after the debounce ends, "

@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 
-from hopbot import optimal
-from hopbot.checks import line_checks, motor_line_use
-from hopbot.planner import PlanOptions, evaluate_checks
+from hopbot.planner import PlanOptions, evaluate_checks, optimal
+from hopbot.planner.checks import line_checks, motor_line_use
 
 
 def test_motoring_samples_use_the_line_braking_ones_the_box(robot):

@@ -1,24 +1,27 @@
 """The AVR firmware in simavr emits, frame by frame, exactly the pulses of the model.
 
-The firmware (C, firmware/) and hopbot.firmware_model (Python) are two
-implementations of shared/trajectory_format/README.md; the harness records
-what the hardware would latch into OCR1A/B/C each frame.
+The firmware (C, firmware/) and hopbot.table.expect (Python) are two
+implementations of shared/trajectory_format/README.md; the harness measures
+how long each servo pin (OC1A/B/C) stays high in every frame, from its edges.
 """
 
 import json
 import re
+from dataclasses import replace
 
+import firmware_sim as fs
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-import firmware_sim as fs
-from hopbot import firmware_model as fm
-from hopbot import table_layout as L
-from hopbot.pack import PackOptions, pack_plan
-from hopbot.table import decode, encode
 from plan_strategies import frame_rates, plans
+
+from hopbot.model.robot import robot_from_dict
+from hopbot.planfile import plan_from_dict
+from hopbot.table import expect as fm
+from hopbot.table import layout as L
+from hopbot.table.codec import decode, encode
+from hopbot.table.pack import PackOptions, pack_plan
 
 HOPS = 6          # five full stance + flight cycles after the launch
 WORK_GOAL = 1000  # cycles per frame for all three joints
@@ -80,8 +83,8 @@ def test_default_table_bit_exact(firmware, kind):
        blank=st.sampled_from([0.3, 0.5, 0.6]))
 def test_random_plans_bit_exact(firmware, plan, rate, debounce, blank):
     """Random valid plans, five contact timelines each, six hops: bit for bit."""
-    table, _ = pack_plan(plan, PackOptions(frame_rate=rate, idle=0.2, hops=HOPS,
-                                           debounce=debounce / 1000, blank=blank))
+    table, _ = pack_plan(plan_from_dict(plan), PackOptions(
+        frame_rate=rate, idle=0.2, hops=HOPS, debounce=debounce / 1000, blank=blank))
     data = encode(table)
     for n, kind in enumerate(fs.KINDS):
         model, _ = check_against_model(firmware, table, data, kind, seed=n)
@@ -89,9 +92,8 @@ def test_random_plans_bit_exact(firmware, plan, rate, debounce, blank):
 
 
 @pytest.fixture(scope="module")
-def paper_table(plan_dicts):
-    plan = json.loads(json.dumps(plan_dicts["paper"], default=float))
-    table, _ = pack_plan(plan, PackOptions(idle=0.2, hops=HOPS))
+def paper_table(plan_files):
+    table, _ = pack_plan(plan_files["paper"], PackOptions(idle=0.2, hops=HOPS))
     return table
 
 
@@ -116,6 +118,173 @@ def test_stance_starts_first_frame_after_debounce(firmware, paper_table):
         assert close + db + guard <= starts[k] < close + db + guard + F
         checked += 1
     assert checked == HOPS
+
+
+def _exact_pulses(plan: dict, table, phase_ids: np.ndarray) -> np.ndarray:
+    """The exact (real-valued) pulse of every frame of a run, clamped to the servo
+    range, from the plan's own polynomials (docs/plan-format.md) and calibration:
+    pulse = 2 * (neutral_us + direction * us_per_rad * (angle - zero_angle)) ticks,
+    the phase's polynomial taken at local time n * frame period."""
+    cals = robot_from_dict(plan["robot"]).calibration
+    groups: list[tuple[str, list[tuple[float, list]]]] = []
+    for ph in plan["phases"]:
+        rows = ph["servo_coeffs"]
+        pieces = list(zip(ph["durations"], rows)) if isinstance(rows[0][0], list) \
+            else [(ph["duration"], rows)]
+        if groups and groups[-1][0] == ph["name"]:
+            groups[-1][1].extend(pieces)
+        else:
+            groups.append((ph["name"], list(pieces)))
+    kinds = {"launch": L.KIND_LAUNCH, "flight": L.KIND_FLIGHT, "stance": L.KIND_STANCE}
+    by_kind = {kinds[name]: pieces for name, pieces in groups}
+    assert len(by_kind) == len(groups) == len(table.phases)
+    period = table.frame_ticks / L.TIMER_HZ
+
+    def angles(pid: int, n: int) -> list[float]:
+        if pid == L.STATE_IDLE:
+            return plan["stand"]["servo"]
+        if pid not in by_kind:                    # hold, done, fault
+            return plan["hold"]["servo"]
+        t, start = n * period, 0.0
+        for dur, rows in by_kind[pid]:
+            if t < start + dur or (dur, rows) == by_kind[pid][-1]:
+                break
+            start += dur
+        return [float(np.polynomial.polynomial.polyval(t - start, r)) for r in rows]
+
+    out = np.zeros((len(phase_ids), 3))
+    n = 0
+    for k, pid in enumerate(phase_ids):
+        n = n + 1 if k and pid == phase_ids[k - 1] else 0
+        if pid == L.STATE_HOLD:                   # an overdue flight keeps its clock
+            n = n if phase_ids[k - 1] == L.STATE_HOLD else 0
+        for j, (cal, a) in enumerate(zip(cals, angles(int(pid), n))):
+            us = cal.neutral_us + cal.direction * cal.us_per_rad * (a - cal.zero_angle)
+            lo, hi = np.ceil(2 * cal.min_us), np.floor(2 * cal.max_us)
+            out[k, j] = min(max(2 * us, lo), hi)
+    return out
+
+
+@pytest.mark.parametrize("kind", fs.KINDS)
+def test_pins_are_the_planned_pulses(firmware, plan_dicts, kind):
+    """The pins in simavr, every frame of every phase, against the exact polynomial
+    of the plan: within half a tick (the packer's rounding), and equal to hopbot
+    expect bit for bit. Edges land on whole ticks (within simavr's 2 cycles)."""
+    plan = json.loads(json.dumps(plan_dicts["optimal"], default=float))
+    table, _ = pack_plan(plan_from_dict(plan), PackOptions(idle=0.2, hops=HOPS))
+    model, sim = check_against_model(firmware, table, encode(table), kind, seed=11)
+    assert np.abs(sim.high_cycles - L.PRESCALER * sim.pulses).max() <= 2
+    exact = _exact_pulses(plan, table, sim.phase)
+    err = np.abs(sim.pulses - exact)
+    assert err.max() <= 0.5 + 2.0 ** -16 + 1e-9, (np.unravel_index(err.argmax(), err.shape),
+                                                  err.max())
+    seen = set(sim.phase.tolist())
+    assert {L.STATE_IDLE, L.KIND_LAUNCH, L.KIND_FLIGHT, L.KIND_STANCE} <= seen
+    if kind == "late":
+        assert L.STATE_HOLD in seen
+    # The pulses are not one-tick or constant artefacts: they follow the plan.
+    assert err.mean() < 0.3 and np.ptp(sim.pulses, axis=0).min() > 100
+
+
+def _stance_frame(firmware, table, data, close: int, frames: int) -> tuple[int, int]:
+    """First stance frame in simavr and in hopbot expect for a landing at `close`."""
+    flight = table.idle_frames + table.phases[table.start_phase].frames
+    tl = fm.Timeline(True, ((flight * table.frame_cycles + 2000, False), (close, True)))
+    sim = fs.run(firmware, frames, data, tl)
+    assert sim.returncode == 0, sim.stderr
+    model = fm.simulate(table, tl, frames=frames)
+    return (int(np.nonzero(sim.phase == L.KIND_STANCE)[0][0]),
+            int(np.nonzero(model.phase == L.KIND_STANCE)[0][0]))
+
+
+def test_touchdown_deadline_is_the_models(firmware, plan_dicts):
+    """The latest landing that still starts stance at the next frame, found to the
+    cycle by bisection in simavr and in hopbot expect, is the same cycle: for
+    tables that boot through different paths (idle frames or none), debounce
+    times and frame rates, at two frames each."""
+    plan = json.loads(json.dumps(plan_dicts["optimal"], default=float))
+    base = decode(default_table_bytes())
+    t330, _ = pack_plan(plan_from_dict(plan), PackOptions(frame_rate=330, idle=0.05,
+                                                          debounce=0.003))
+    cases = [replace(base, idle_frames=0), replace(base, idle_frames=7), t330]
+    for table in cases:
+        data = encode(table)
+        F, db = table.frame_cycles, table.debounce_ticks * L.PRESCALER
+        launch = table.phases[table.start_phase]
+        first = table.idle_frames + launch.frames + table.phases[launch.next].blank_frames
+        for k in (first + 2 + db // F, first + 5 + db // F):
+            bounds = []
+            for side in (0, 1):
+                # close early enough for frame k + 1 and late enough for k + 2
+                a, b = (k + 1) * F - db - 2000, (k + 1) * F - db
+                assert _stance_frame(firmware, table, data, a, k + 4)[side] == k + 1
+                assert _stance_frame(firmware, table, data, b, k + 4)[side] == k + 2
+                while b - a > 1:
+                    m = (a + b) // 2
+                    if _stance_frame(firmware, table, data, m, k + 4)[side] == k + 1:
+                        a = m
+                    else:
+                        b = m
+                bounds.append(a)
+            assert bounds[0] == bounds[1], (table.frame_ticks, table.idle_frames, k, bounds)
+            # The deadline sits about the write guard before the frame end.
+            guard = (k + 1) * F - db - bounds[0]
+            assert L.WRITE_GUARD_TICKS * L.PRESCALER < guard < \
+                L.WRITE_GUARD_TICKS * L.PRESCALER + 200
+
+
+def test_lockstep_library_measures_the_pins(firmware, paper_table, tmp_path):
+    """The lockstep library (hopbot sil) shares the harness's pin model: stepped over
+    a contact timeline, the pins it measures from their edges equal hopbot expect in
+    every frame, and so do the widths it reports at each frame start."""
+    import ctypes
+    import subprocess
+
+    res = subprocess.run(["make", "-s", "-C", str(fs.FIRMWARE), f"BUILD={tmp_path}",
+                          "lockstep"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    lib = ctypes.CDLL(str(tmp_path / "liblockstep.so"))
+    h_t, u16p = ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint16)
+    lib.ls_open.restype = h_t
+    lib.ls_open.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_uint32, ctypes.c_uint32]
+    for name, res_t, args in (("ls_run_to", ctypes.c_int, [h_t, ctypes.c_uint64]),
+                              ("ls_set_switch", None, [h_t, ctypes.c_int]),
+                              ("ls_frame0", ctypes.c_uint64, [h_t]),
+                              ("ls_period", ctypes.c_uint64, [h_t]),
+                              ("ls_cycle", ctypes.c_uint64, [h_t]),
+                              ("ls_latched", None, [h_t, u16p]), ("ls_pins", None, [h_t, u16p]),
+                              ("ls_pins_frame", ctypes.c_int64, [h_t]),
+                              ("ls_pin_mismatches", ctypes.c_uint64, [h_t]),
+                              ("ls_close", None, [h_t])):
+        getattr(lib, name).restype = res_t
+        getattr(lib, name).argtypes = args
+    table = paper_table
+    data = encode(table)
+    tl = fs.make_timeline(table, "bounce", np.random.default_rng(3))
+    model = fm.simulate(table, tl)
+    h = lib.ls_open(str(firmware.elf).encode(), data, len(data), firmware.table_addr)
+    assert h
+    buf = (ctypes.c_uint16 * 3)()
+    try:
+        lib.ls_set_switch(h, int(tl.initial_closed))
+        while lib.ls_frame0(h) == 0:
+            lib.ls_run_to(h, lib.ls_cycle(h) + 16000)
+        f0, period = lib.ls_frame0(h), lib.ls_period(h)
+        events = sorted([(f0 + c, 0, closed) for c, closed in tl.edges] +
+                        [(f0 + k * period + 8, 1, k) for k in range(1, len(model.pulses))])
+        for cycle, kind, value in events:
+            lib.ls_run_to(h, cycle)
+            if kind == 0:
+                lib.ls_set_switch(h, int(value))
+                continue
+            lib.ls_latched(h, buf)
+            assert list(buf) == model.pulses[value].tolist(), value
+            assert lib.ls_pins_frame(h) == value - 1
+            lib.ls_pins(h, buf)
+            assert list(buf) == model.pulses[value - 1].tolist(), value - 1
+        assert lib.ls_pin_mismatches(h) == 0
+    finally:
+        lib.ls_close(h)
 
 
 def test_corrupt_table_halts_with_outputs_off(firmware, paper_table):

@@ -17,14 +17,15 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-import pytest
-
 import firmware_sim as fs
 import link_host as lh
-from hopbot import link
-from hopbot.table import decode, encode
+import numpy as np
+import pytest
 from test_link_host import _mutate, upload_stream
+
+from hopbot import link
+from hopbot.table import layout as L
+from hopbot.table.codec import decode, encode
 
 SIM_CORRUPT = 40
 SIM_POWER_CUTS = 200
@@ -50,10 +51,11 @@ def tables():
 
 
 class PtyBoard:
-    def __init__(self, elf: Path, sim: Path, log: Path):
+    def __init__(self, elf: Path, sim: Path, log: Path, *options: str):
         self.log = log
         self.err = open(log.with_suffix(".err"), "w+")
-        self.proc = subprocess.Popen([str(sim), str(elf), "--pty", "--log", str(log)],
+        self.proc = subprocess.Popen([str(sim), str(elf), "--pty", "--log", str(log),
+                                      *options],
                                      stdout=subprocess.PIPE, stderr=self.err, text=True)
         m = None
         for _ in range(20):          # simavr's own "Loaded ..." lines come first
@@ -184,7 +186,7 @@ def _answers(data: bytes, seq: int, length: int) -> tuple[link.Status | None, by
     table = bytearray()
     for f in frames:
         if f.cmd == link.CMD_STATUS | link.REPLY and f.seq == seq and f.payload[0] == 0:
-            st = link.Status(*struct.unpack_from("<BBBHHHHBBHHHHHHBH", f.payload)[1:])
+            st = link.Status.unpack(f.payload)
         if f.cmd == link.CMD_READ | link.REPLY and seq < f.seq <= seq + 4 and \
                 f.payload[0] == 0:
             table += f.payload[1:]
@@ -237,23 +239,29 @@ def test_sim_damaged_uploads(fw, tables, tmp_path):
 
 
 def test_sim_power_cuts_during_eeprom_saves(fw, tables, tmp_path):
-    """avr_reset() at random cycles while an upload is saved to EEPROM (half
-    uniformly over the save, half right at an EEPROM byte write): every boot
-    plays a complete valid table, the old or the new, never a mix."""
+    """avr_reset() at random cycles while an upload is saved to EEPROM in the
+    background, each byte write taking the ATmega128's 8.5 ms (half uniformly
+    over the save, half right at an EEPROM byte write): every boot plays a
+    complete valid table, the old or the new, never a mix; a cut before the
+    save's last write (the slot header's CRC byte) boots the old one."""
     rng = np.random.default_rng(11)
     img_a = _image(fw, tmp_path, tables[1])
     blank = _image(fw, tmp_path, None)
     (tmp_path / "up.bin").write_bytes(b"".join(upload_stream(tables[2], 0)))
     (tmp_path / "after.bin").write_bytes(_requests(100, 678))
+    ee = ("--ee-write-cycles", str(lh.EE_WRITE_CYCLES))
     # Dry run: the cycles of the EEPROM writes of this upload.
-    _sim(fw, "--eeprom-in", str(img_a), "--script", str(tmp_path / "up.bin"), "--cycles",
-         "3000000", "--log", str(tmp_path / "dry.log"))
+    kv = _sim(fw, "--eeprom-in", str(img_a), "--script", str(tmp_path / "up.bin"), "--cycles",
+              str(3_000_000 + 700 * lh.EE_WRITE_CYCLES), "--log", str(tmp_path / "dry.log"),
+              *ee)
+    assert kv["ee_early"] == "0"       # the writer waits for each write to end
     writes = [int(line.split()[0]) for line in (tmp_path / "dry.log").read_text().splitlines()
               if " ee " in line]
-    assert len(writes) >= 600          # eeprom_update_byte skips equal bytes
+    assert len(writes) >= 600          # bytes the slot already holds are skipped
+    assert min(np.diff(writes)) >= lh.EE_WRITE_CYCLES
     # Uniform over the save and a tenth beyond its last write; or at a byte
-    # write (the 30 cycles simavr gives it), a third of those at one of the
-    # 8 header bytes written last.
+    # write (during the 8.5 ms it takes), a third of those at one of the 8
+    # header bytes written last.
     lo, hi = writes[0], writes[-1] + (writes[-1] - writes[0]) // 10
     plan = []
     for n in range(SIM_POWER_CUTS):
@@ -261,7 +269,7 @@ def test_sim_power_cuts_during_eeprom_saves(fw, tables, tmp_path):
             at = int(rng.integers(lo, hi))
         else:
             pool = writes[-8:] if n % 3 == 0 else writes
-            at = pool[int(rng.integers(len(pool)))] + int(rng.integers(0, 40))
+            at = pool[int(rng.integers(len(pool)))] + int(rng.integers(0, lh.EE_WRITE_CYCLES))
         plan.append((n, at))
 
     def case(item: tuple[int, int]) -> str:
@@ -272,11 +280,13 @@ def test_sim_power_cuts_during_eeprom_saves(fw, tables, tmp_path):
             _sim(fw, "--eeprom-in", str(img_a if old else blank), "--script",
                  str(tmp_path / "up.bin"), "--reset-at", str(at), "--after-reset",
                  str(tmp_path / "after.bin"), "--cycles", str(at + 2_500_000),
-                 "--tx-out", str(out))
+                 "--tx-out", str(out), *ee)
             st, table = _answers(out.read_bytes(), 100, 678)
         assert st is not None, (n, at)
         assert table in (tables[old], tables[2]), (n, at)
         assert st.table_crc == struct.unpack_from("<H", table, 676)[0]
+        if at < writes[-1]:
+            assert table == tables[old], (n, at)
         return "new" if table == tables[2] else "old"
 
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
@@ -284,6 +294,79 @@ def test_sim_power_cuts_during_eeprom_saves(fw, tables, tmp_path):
     assert results.count("old") > 20 and results.count("new") > 5, results.count("new")
     print(f"simavr power cuts {SIM_POWER_CUTS}: old {results.count('old')}, "
           f"new {results.count('new')}")
+
+
+def test_table_plays_while_it_is_saved(fw, tables, tmp_path):
+    """With 8.5 ms EEPROM writes: right after the commit the new table is active and
+    the robot starts on it while the save runs; a second upload's begin is refused
+    (saving) until the save is done, then goes through; a reset then boots it."""
+    up = upload_stream(tables[1], 0)
+    first = b"".join(up) + link.encode_frame(20, link.CMD_STATUS) + \
+        link.encode_frame(21, link.CMD_START, struct.pack("<H", 0)) + \
+        link.encode_frame(22, link.CMD_STATUS) + \
+        link.encode_frame(23, link.CMD_BEGIN, struct.pack("<HH", 678, 0))
+    later = link.encode_frame(30, link.CMD_STATUS) + \
+        b"".join(upload_stream(tables[2], 40)) + link.encode_frame(50, link.CMD_STATUS)
+    (tmp_path / "a.bin").write_bytes(first)
+    (tmp_path / "b.bin").write_bytes(later)
+    save = 700 * lh.EE_WRITE_CYCLES                  # > 678 + 16 writes of 8.5 ms
+    ee = tmp_path / "ee.bin"
+    kv = _sim(fw, "--script", str(tmp_path / "a.bin"), "--later", str(tmp_path / "b.bin"),
+              "--later-at", str(2_000_000 + save), "--cycles", str(4_000_000 + 2 * save),
+              "--ee-write-cycles", str(lh.EE_WRITE_CYCLES), "--tx-out", str(tmp_path / "o"),
+              "--eeprom-out", str(ee))
+    assert kv["ee_early"] == "0"
+    assert 0 < int(kv["work_max"]) <= 1000     # hopping while the EEPROM is written
+    got = {(f.seq, f.cmd): f.payload for f in
+           link.FrameParser().feed((tmp_path / "o").read_bytes()) if f}
+    status = {seq: link.Status.unpack(got[seq, link.CMD_STATUS | link.REPLY])
+              for seq in (20, 22, 30, 50)}
+    commit = got[len(up) - 1, link.CMD_COMMIT | link.REPLY]
+    assert commit == bytes([link.OK])
+    # Active and playing at once, long before it is saved.
+    assert status[20].source == link.SRC_SLOT0 and status[20].table_len == 678
+    assert status[20].save_left > 600 and status[22].save_left > 600
+    assert got[21, link.CMD_START | link.REPLY] == bytes([link.OK])
+    assert status[22].state != link.STATE_STOPPED
+    assert got[23, link.CMD_BEGIN | link.REPLY] == bytes([link.E_SAVING])
+    assert (status[30].save_left, status[30].save_failed) == (0, 0)
+    assert status[50].source == link.SRC_SLOT1 and status[50].table_id == 2
+    # Booted from the image after the second save: its table.
+    (tmp_path / "r.bin").write_bytes(_requests(60, 678))
+    _sim(fw, "--eeprom-in", str(ee), "--script", str(tmp_path / "r.bin"), "--cycles",
+         str(4_000_000 + save), "--tx-out", str(tmp_path / "r"))
+    st, table = _answers((tmp_path / "r").read_bytes(), 60, 678)
+    assert st is not None and (st.source, st.table_id) == (link.SRC_SLOT1, 2)
+    assert table == tables[2]
+
+
+def test_client_waits_for_a_running_save(fw, tables, tmp_path):
+    """Two uploads in a row through the pty, EEPROM writes of 8.5 ms: the second
+    begin finds the first table still being saved (simulated time runs at wall
+    time here); the client waits for the save and then uploads."""
+    import time
+
+    board = PtyBoard(*fw, tmp_path / "uart.log", "--ee-write-cycles", str(lh.EE_WRITE_CYCLES))
+    try:
+        t = link.SerialTransport(board.port)
+        c = link.Client(t)
+        c.handshake()
+        c.upload(tables[1])
+        assert c.status().save_left > 600
+        t0 = time.monotonic()
+        c.upload(tables[2])
+        waited = time.monotonic() - t0
+        st = c.status()
+        t.close()
+    finally:
+        board.close()
+    assert waited > 3.0                 # most of the first save's ~5.8 s
+    assert (st.source, st.table_id, st.table_len) == (link.SRC_SLOT1, 2, 678)
+    sent = bytes(int(line.split()[2], 16) for line in
+                 (tmp_path / "uart.log").read_text().splitlines() if " tx " in line)
+    begins = [f.payload for f in link.FrameParser().feed(sent)
+              if f and f.cmd == link.CMD_BEGIN | link.REPLY]
+    assert begins == [bytes([link.OK]), bytes([link.E_SAVING]), bytes([link.OK])]
 
 
 def test_frame_budget_with_an_eeprom_table(fw, tables, tmp_path):
@@ -313,9 +396,9 @@ def test_ring_overflow_is_counted_and_survived(fw, tables, tmp_path):
     assert 0 < len(reads_ok) < 40
     assert all(f.payload[1:] == tables[0][:240] for f in reads_ok)
     assert len(status) == 1
-    st = link.Status(*struct.unpack_from("<BBBHHHHBBHHHHHHBH", status[0].payload)[1:])
+    st = link.Status.unpack(status[0].payload)
     assert st.rx_errors > 0
-    assert st.fault == 0 and st.state == link.L.STATE_IDLE   # no watchdog reset
+    assert st.fault == 0 and st.state == L.STATE_IDLE        # no watchdog reset
 
 
 def test_baud_rate_is_a_build_option(tmp_path):
@@ -330,7 +413,7 @@ def test_baud_rate_is_a_build_option(tmp_path):
               str(tmp_path / "out.bin"))
     assert kv["state"]
     (reply,) = [f for f in link.FrameParser().feed((tmp_path / "out.bin").read_bytes()) if f]
-    assert reply.seq == 7 and reply.payload[:2] == bytes([0, link.PROTO_VERSION])
+    assert reply.seq == 7 and reply.payload[:2] == bytes([0, link.VERSION])
     res = subprocess.run(["make", "-s", "-C", str(lh.FIRMWARE), f"BUILD={tmp_path / 'c'}",
                           "BAUD=115200", "all"], capture_output=True, text=True)
     assert res.returncode != 0 and "baud_is_exact" in res.stderr

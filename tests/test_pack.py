@@ -5,21 +5,23 @@ import json
 import shutil
 import subprocess
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
-
-from hopbot import firmware_model as fm
-from hopbot import layoutgen
-from hopbot import table_layout as L
-from hopbot.cli import EXIT_INPUT, EXIT_OK, main
-from hopbot.model import JOINTS
-from hopbot.pack import PackError, PackOptions, pack_plan
-from hopbot.table import TableError, crc16, decode, encode
 from plan_strategies import frame_rates, plans
 
-REPO = layoutgen.REPO
+from hopbot.cli import EXIT_INPUT, EXIT_OK, main
+from hopbot.model import JOINTS
+from hopbot.planfile import PlanFileError, plan_from_dict
+from hopbot.table import expect as fm
+from hopbot.table import layout as L
+from hopbot.table import layoutgen
+from hopbot.table.codec import TableError, crc16, decode, encode
+from hopbot.table.pack import PackError, PackOptions, pack_plan
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def test_crc_check_value():
@@ -38,14 +40,19 @@ def test_crc_check_value():
 
 
 def test_generated_layout_files_are_current():
-    """firmware/table_layout.h and host/hopbot/table_layout.py match layout.toml."""
-    assert layoutgen.main(["--check"]) == 0
+    """firmware/table_layout.h and host/hopbot/table/layout.py match layout.toml."""
+    assert layoutgen.main(["--check", "--root", str(REPO)]) == 0
+
+
+def test_layoutgen_outside_a_checkout_says_what_to_pass(tmp_path, capsys):
+    assert layoutgen.main(["--check", "--root", str(tmp_path)]) == 2
+    assert "--root DIR" in capsys.readouterr().err
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="needs a host C compiler")
 def test_c_header_agrees_with_python_layout(tmp_path):
     """Compile the C header and print every offset, size and constant it defines."""
-    names = [f"HBT_{n.upper()}" for n, _ in layoutgen.parse(layoutgen.SOURCE.read_text())
+    names = [f"HBT_{n.upper()}" for n, _ in layoutgen.parse((REPO / layoutgen.SOURCE).read_text())
              .constants]
     expect = {f"HBT_{n.upper()}": v for n, v in vars(L).items()
               if n.isupper() and isinstance(v, int)}
@@ -80,7 +87,7 @@ def paper_plan(plan_dicts):
 
 
 def test_round_trip_and_corruption(paper_plan):
-    table, _ = pack_plan(paper_plan)
+    table, _ = pack_plan(plan_from_dict(paper_plan))
     data = encode(table)
     assert decode(data) == table
     assert int.from_bytes(data[-2:], "little") == crc16(data[:-2])
@@ -92,7 +99,7 @@ def test_round_trip_and_corruption(paper_plan):
 
 
 def test_encode_rejects_broken_rules(paper_plan):
-    table, _ = pack_plan(paper_plan)
+    table, _ = pack_plan(plan_from_dict(paper_plan))
     ph = table.phases[1]
     short = replace(ph, segments=(ph.segments[0][:-1] or ph.segments[0],) + ph.segments[1:],
                     frames=ph.frames + 1)
@@ -102,6 +109,23 @@ def test_encode_rejects_broken_rules(paper_plan):
         j = table.joints[0]
         encode(replace(table, joints=(replace(j, max_tick=table.frame_ticks),)
                        + table.joints[1:]))
+    # A pin is high OCR1x + 1 ticks: no clamp may allow a 0-tick pulse.
+    with pytest.raises(TableError, match="from 1 tick"):
+        j = table.joints[1]
+        encode(replace(table, joints=(table.joints[0], replace(j, min_tick=0, stand_tick=0,
+                                                              hold_tick=0), table.joints[2])))
+
+
+@pytest.mark.parametrize("joint,key,value", [("knee", "min_us", 450.0),
+                                             ("hip", "max_us", 2600.0)])
+def test_pulse_range_checked_at_pack_time(paper_plan, joint, key, value):
+    """A clamp outside the servo range 500..2500 us (docs/hardware.md) is refused when
+    packing, naming the joint, not only by the board at upload."""
+    plan = json.loads(json.dumps(paper_plan))
+    plan["robot"]["calibration"][joint][key] = value
+    with pytest.raises(PackError, match=rf"calibration\.{joint}\.{key} = {value} .*servo "
+                       r"range 500\.\.2500 us"):
+        pack_plan(plan_from_dict(plan))
 
 
 def _exact_ticks(plan, phase, joint, t):
@@ -146,7 +170,7 @@ def test_planner_plans_within_half_tick(paper_plan, default_plan, which):
     """Both planner methods (the default one has a segmented launch and stance)."""
     plan = paper_plan if which == "paper" else default_plan
     for rate in (50.0, 330.0):
-        table, report = pack_plan(plan, PackOptions(frame_rate=rate))
+        table, report = pack_plan(plan_from_dict(plan), PackOptions(frame_rate=rate))
         _check_guarantee(plan, table)
         assert report.worst_pulse_error <= 0.5 + 2 ** -16
         assert report.worst_value_error <= 1 / 64
@@ -157,7 +181,7 @@ def test_planner_plans_within_half_tick(paper_plan, default_plan, which):
 @given(plan=plans(), rate=frame_rates)
 def test_random_plans_within_half_tick(plan, rate):
     """Every frame of every phase: firmware arithmetic within 0.5 tick of the polynomial."""
-    table, _ = pack_plan(plan, PackOptions(frame_rate=rate))
+    table, _ = pack_plan(plan_from_dict(plan), PackOptions(frame_rate=rate))
     _check_guarantee(plan, table)
 
 
@@ -165,16 +189,16 @@ def test_unrepresentable_plan_names_phase_joint_frame(paper_plan):
     plan = json.loads(json.dumps(paper_plan))
     plan["phases"][2]["servo_coeffs"][1] = [0.8, 0, 0, 0, 0, 0, 1e9]
     with pytest.raises(PackError, match=r"phase 2 \(stance\), joint knee, frame \d+"):
-        pack_plan(plan)
+        pack_plan(plan_from_dict(plan))
 
 
 def test_bad_plan_inputs(paper_plan):
     plan = json.loads(json.dumps(paper_plan))
     plan["phases"][0]["ends_on"] = "whenever"
-    with pytest.raises(PackError, match=r"phases\[0\].ends_on"):
-        pack_plan(plan)
+    with pytest.raises(PlanFileError, match=r"phases\[0\].ends_on"):
+        plan_from_dict(plan)
     with pytest.raises(PackError, match="frame-rate"):
-        pack_plan(paper_plan, PackOptions(frame_rate=1000.0))
+        pack_plan(plan_from_dict(paper_plan), PackOptions(frame_rate=1000.0))
 
 
 def test_cli_pack_and_expect(paper_plan, tmp_path, capsys):
@@ -225,7 +249,7 @@ def test_default_table_is_current(default_plan):
     table after a planner change differs by tens of ticks.
     """
     import re
-    fresh, _ = pack_plan(default_plan)
+    fresh, _ = pack_plan(plan_from_dict(default_plan))
     text = (REPO / "firmware" / "default_table.h").read_text()
     body = text[text.index("{"):text.rindex("}")]
     built_in = decode(bytes(int(x, 16) for x in re.findall(r"0x[0-9a-f]{2}", body)))

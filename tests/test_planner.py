@@ -8,11 +8,13 @@ own checks.
 import numpy as np
 import pytest
 
-from hopbot import cli, dynamics as dyn, kinematics as kin
-from hopbot.limits import highest_obstacle
-from hopbot.planner import PlanOptions, plan_hop
+from hopbot import cli
+from hopbot.model import dynamics as dyn
+from hopbot.model import kinematics as kin
+from hopbot.planner import PlanError, PlanOptions, optimal, plan_hop
+from hopbot.planner.limits import highest_obstacle
 from hopbot.poly import evaluate
-from hopbot.simulate import simulate_plan
+from hopbot.sim.simulate import simulate_plan
 
 
 def test_default_plan_passes_every_check(planned):
@@ -76,16 +78,16 @@ def test_phases_join_smoothly(plan_dicts):
             evaluate(np.array(cycle[0]["servo_coeffs"]), np.array(0.0), d), atol=1e-6 * 10 ** d)
 
 
-def test_simulation_clears_the_obstacle(plan_dicts):
-    plan = plan_dicts["optimal"]
+def test_simulation_clears_the_obstacle(plan_files):
+    plan = plan_files["optimal"]
     sim = simulate_plan(plan, hops=3)
     assert sim.ok, sim.failure
-    margin = plan["obstacle"]["margin"]
+    margin = plan.obstacle.margin
     for hop in sim.hops:
         assert min(hop.clearance.values()) >= margin - 1e-4
-        assert hop.liftoff_time - hop.start_time == pytest.approx(plan["stance"]["duration"],
-                                                                 abs=1e-3)
-        assert hop.flight_time == pytest.approx(plan["flight"]["duration"], abs=1e-3)
+        assert hop.liftoff_time - hop.start_time == pytest.approx(
+            plan.phase("stance").duration, abs=1e-3)
+        assert hop.flight_time == pytest.approx(plan.phase("flight").duration, abs=1e-3)
         # The planned stance starts in the simulated post-impact state (eqs 30-34).
         assert np.abs(hop.impact.rate_jump).max() < 1e-5
 
@@ -107,3 +109,11 @@ def test_limit_search_brackets_a_feasible_height(robot):
     assert found.upper is not None and found.upper > found.height
     assert [a.feasible for a in found.attempts if a.height == found.upper] == [False]
     assert "against its limit" in found.binding
+
+
+def test_a_seed_that_builds_no_cycle_is_a_plan_error(robot):
+    """PlanOptions(seed=...) of the right size that builds no motion: PlanError naming it."""
+    size = len(optimal._Cycle(robot, 0.01, 0.01, PlanOptions(), optimal._NODES[0]).seed())
+    with np.errstate(invalid="ignore", divide="ignore"):
+        with pytest.raises(PlanError, match="start builds no hop cycle"):
+            plan_hop(robot, 0.01, 0.01, PlanOptions(seed=(0.0,) * size))

@@ -5,44 +5,45 @@ docs/closed-loop.md describes the loop and what these tests found.
 
 import json
 import math
+from pathlib import Path
 
+import firmware_sim as fs
 import numpy as np
 import pytest
 
-from hopbot import dynamics as dyn
-from hopbot import firmware_model as fm
-from hopbot import mjmodel as mm
-from hopbot import sil
-from hopbot import table_layout as L
 from hopbot.cli import main
+from hopbot.model import dynamics as dyn
 from hopbot.model import load_robot
-from hopbot.pack import PackOptions, pack_plan
-from hopbot.robustness import Spread, monte_carlo
-from hopbot.servo import ServoBank, ServoParams, pulse_to_angle
-from hopbot.servocomp import compensate, tune_first_hop
-from hopbot.table import encode
-
-import firmware_sim as fs
+from hopbot.model.servo import ServoBank, ServoParams, pulse_to_angle
+from hopbot.sim import mjmodel as mm
+from hopbot.sim import sil
+from hopbot.sim.robustness import Spread, monte_carlo
+from hopbot.sim.servocomp import compensate, tune_first_hop
+from hopbot.table import expect as fm
+from hopbot.table import layout as L
+from hopbot.table.codec import encode
+from hopbot.table.pack import PackOptions, pack_plan
 
 HOPS = 3
+REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="session")
 def loop_fw(tmp_path_factory):
     try:
-        return sil.build_firmware(tmp_path_factory.mktemp("lockstep"))
+        return sil.build_firmware(tmp_path_factory.mktemp("lockstep"), REPO / "firmware")
     except sil.SilError as exc:
         pytest.fail(str(exc))
 
 
 @pytest.fixture(scope="session")
-def default_loop(loop_fw, plan_dicts):
-    return sil.run_sil(plan_dicts["optimal"], loop_fw, sil.SilOptions(hops=HOPS))
+def default_loop(loop_fw, plan_files):
+    return sil.run_sil(plan_files["optimal"], loop_fw, sil.SilOptions(hops=HOPS))
 
 
 @pytest.fixture(scope="session")
-def compensated_loop(loop_fw, plan_dicts):
-    return sil.run_sil(compensate(plan_dicts["optimal"]), loop_fw, sil.SilOptions(hops=HOPS))
+def compensated_loop(loop_fw, plan_files):
+    return sil.run_sil(compensate(plan_files["optimal"]), loop_fw, sil.SilOptions(hops=HOPS))
 
 
 # --- the MuJoCo model ------------------------------------------------------------------
@@ -93,28 +94,44 @@ def test_paper_state_roundtrip(robot):
     assert np.allclose(th, theta) and np.allclose(f, foot) and ankle == pytest.approx(0.7)
 
 
-def test_standing_robot_is_static(robot, plan_dicts):
+def test_firmware_sources_are_found_by_option_or_environment(tmp_path):
+    assert sil.firmware_source(REPO / "firmware", environ={}) == (REPO / "firmware").resolve()
+    env = {sil.FIRMWARE_ENV: str(REPO / "firmware")}
+    assert sil.firmware_source(None, environ=env) == (REPO / "firmware").resolve()
+    with pytest.raises(sil.SilError, match="pass --firmware DIR .* or set HOPBOT_FIRMWARE"):
+        sil.firmware_source(tmp_path, environ={})
+
+
+def test_standing_robot_is_static(robot, plan_files):
     """The plan's standing posture on the sole, servos holding it: no fall, no flight."""
     import mujoco
 
-    plan = plan_dicts["optimal"]
+    plan = plan_files["optimal"]
     model, data = mm.build(robot)
-    stand = np.asarray(plan["stand"]["servo"])
-    mm.set_state(model, data, np.asarray(plan["launch"]["stand_theta"]), stand[0], np.zeros(2))
+    stand = np.asarray(plan.stand)
+    mm.set_state(model, data, np.asarray(plan.stand_theta), stand[0], np.zeros(2))
     bank = ServoBank(ServoParams.of(robot), robot.calibration)
     state = bank.start(stand)
-    qi = np.array([5, 3, 4])
+    qi, vi = mm.servo_qpos(model), mm.servo_dofs(model)
     contact = []
     for _ in range(int(0.5 / model.opt.timestep)):
         state = bank.step(state, model.opt.timestep)
-        data.ctrl[:] = bank.torque(state, data.qpos[qi], data.qvel[qi])
+        data.ctrl[:] = bank.torque(state, data.qpos[qi], data.qvel[vi])
         mujoco.mj_step(model, data)
         contact.append(data.ncon > 0)
     theta, foot, _ = mm.paper_state(data)
     settle = int(0.02 / model.opt.timestep)     # the soft contact settles from zero depth
     assert all(contact[settle:])
     assert abs(foot[1]) < 1e-3
-    assert np.abs(theta - plan["launch"]["stand_theta"]).max() < 0.1
+    assert np.abs(theta - plan.stand_theta).max() < 0.1
+
+
+def test_joints_are_found_by_name(robot):
+    """JOINT_NAMES is the model's joint order; the servo hinges are looked up by name."""
+    model, _ = mm.build(robot)
+    assert tuple(model.joint(i).name for i in range(model.njnt)) == mm.JOINT_NAMES
+    np.testing.assert_array_equal(mm.servo_qpos(model), [5, 3, 4])
+    np.testing.assert_array_equal(mm.servo_dofs(model), [5, 3, 4])
 
 
 # --- the servo model ----------------------------------------------------------------
@@ -155,21 +172,21 @@ def test_servo_motor_line_limits_the_torque_with_speed(robot):
     np.testing.assert_allclose(box.torque(held, held.setpoint - 5.0, w), 4.12)
 
 
-def test_pulse_to_angle_inverts_the_packed_calibration(plan_dicts):
-    plan = plan_dicts["optimal"]
+def test_pulse_to_angle_inverts_the_packed_calibration(plan_files):
+    plan = plan_files["optimal"]
     table, _ = pack_plan(plan)
     robot = load_robot()
     for j, cal in enumerate(robot.calibration):
         angle = pulse_to_angle(cal, table.joints[j].stand_tick * 1e6 / L.TIMER_HZ)
         half_tick = 0.5 * 1e6 / L.TIMER_HZ / cal.us_per_rad
-        assert abs(angle - plan["stand"]["servo"][j]) <= half_tick + 1e-12
+        assert abs(angle - plan.stand[j]) <= half_tick + 1e-12
 
 
 # --- the lockstep library -------------------------------------------------------------
 
-def test_lockstep_pulses_bit_exact(loop_fw, plan_dicts):
+def test_lockstep_pulses_bit_exact(loop_fw, plan_files):
     """Driven with a contact timeline, the library latches exactly what hopbot expect says."""
-    table, _ = pack_plan(plan_dicts["optimal"], PackOptions(hops=3))
+    table, _ = pack_plan(plan_files["optimal"], PackOptions(hops=3))
     data = encode(table)
     timeline = fs.make_timeline(table, "on_time", np.random.default_rng(5))
     model = fm.simulate(table, timeline)
@@ -233,15 +250,15 @@ def test_feedforward_brings_the_first_hop_closer_to_the_plan(default_loop, compe
     assert abs(after["apex_rise"]) < 0.005 and abs(after["flight_time"]) < 0.02
 
 
-def test_tuning_in_the_loop_does_not_get_worse(loop_fw, plan_dicts):
-    tuning = tune_first_hop(plan_dicts["optimal"], loop_fw, evaluations=6)
+def test_tuning_in_the_loop_does_not_get_worse(loop_fw, plan_files):
+    tuning = tune_first_hop(plan_files["optimal"], loop_fw, evaluations=6)
     assert tuning.cost <= tuning.start_cost
     assert tuning.evaluations >= 6
     assert {name for name, _ in tuning.compensation.phase_scale} == {"launch", "flight"}
 
 
-def test_robustness_small_run(loop_fw, plan_dicts):
-    res = monte_carlo(plan_dicts["optimal"], loop_fw, trials=4, hops=1, seed=11, workers=4)
+def test_robustness_small_run(loop_fw, plan_files):
+    res = monte_carlo(plan_files["optimal"], loop_fw, trials=4, hops=1, seed=11, workers=4)
     assert len(res.trials) == 4
     s = Spread()
     speeds = [t["servo_speed"] for t in res.trials]

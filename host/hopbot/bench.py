@@ -13,10 +13,10 @@ import statistics
 import time
 from typing import Callable
 
-from . import planfile
-from .model import load_robot
-from .planner import PlanOptions, plan_hop
-from .simulate import simulate_plan
+from hopbot import planfile
+from hopbot.model.robot import load_robot
+from hopbot.planner.planner import PlanOptions, plan_hop
+from hopbot.sim.simulate import simulate_plan
 
 
 def _times(fn: Callable[[], object], repeat: int) -> list[float]:
@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, opts, repeat in cases:
         rows.append(_row(f"{name}, 0.01 x 0.01 m",
                          _times(lambda: plan_hop(robot, 0.01, 0.01, opts), repeat)))
-    plan = planfile.plan_to_dict(plan_hop(robot, 0.01, 0.01, PlanOptions()))
+    plan = planfile.plan_file(plan_hop(robot, 0.01, 0.01, PlanOptions()))
     rows.append(_row("simulate 3 hops (optimal plan)",
                      _times(lambda: simulate_plan(plan, hops=3), args.repeat)))
     print(f"Python {platform.python_version()}, {platform.machine()}, "

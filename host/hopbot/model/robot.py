@@ -1,0 +1,306 @@
+"""The robot description: segments, servos, joint ranges, foot and ground.
+
+The robot is the paper's planar one-legged hopper (Fig. 1, Table 1): a
+massless foot F, lower leg F->K, upper leg K->H and upper body from H.
+Descriptions are TOML files; the embedded default is Table 1 with GWS S777
+servos. Every value is validated on load and a bad one raises
+:class:`RobotConfigError` naming its key.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+SEGMENTS = ("lower_leg", "upper_leg", "body")
+JOINTS = ("ankle", "knee", "hip")
+
+
+class RobotConfigError(ValueError):
+    """A robot description is missing a value or holds a non-physical one."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One rigid link (Table 1 row): l_i, alpha_i, m_i, I_i."""
+
+    length: float
+    com_ratio: float
+    mass: float
+    inertia: float
+
+
+@dataclass(frozen=True)
+class JointRange:
+    """Allowed servo angle of one joint, rad."""
+
+    min: float
+    max: float
+
+
+@dataclass(frozen=True)
+class ServoCalibration:
+    """Servo angle -> pulse width: pulse = neutral + direction*us_per_rad*(angle - zero)."""
+
+    neutral_us: float
+    us_per_rad: float
+    direction: int
+    zero_angle: float
+    min_us: float
+    max_us: float
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A validated robot description. SI units, radians."""
+
+    name: str
+    segments: tuple[Segment, Segment, Segment]
+    stall_torque: float
+    max_speed: float
+    joint_ranges: tuple[JointRange, JointRange, JointRange]
+    toe: float
+    heel: float
+    friction: float
+    gravity: float
+    calibration: tuple[ServoCalibration, ...] = field(default=())
+
+    @cached_property
+    def lengths(self) -> np.ndarray:
+        return np.array([s.length for s in self.segments])
+
+    @cached_property
+    def masses(self) -> np.ndarray:
+        return np.array([s.mass for s in self.segments])
+
+    @cached_property
+    def inertias(self) -> np.ndarray:
+        return np.array([s.inertia for s in self.segments])
+
+    @cached_property
+    def total_mass(self) -> float:
+        return float(self.masses.sum())
+
+    @cached_property
+    def com_arms(self) -> np.ndarray:
+        """A[i, j]: G_i = F + sum_j A[i, j] u(theta_j), u = (cos, sin)."""
+        l1, l2, l3 = self.lengths
+        a1, a2, a3 = (s.com_ratio for s in self.segments)
+        return np.array([[a1 * l1, 0.0, 0.0],
+                         [l1, a2 * l2, 0.0],
+                         [l1, l2, a3 * l3]])
+
+    @cached_property
+    def cog_arms(self) -> np.ndarray:
+        """c_j: R_G = F + sum_j c_j u(theta_j)."""
+        return self.masses @ self.com_arms / self.total_mass
+
+    @cached_property
+    def mass_products(self) -> np.ndarray:
+        """P[j, k] = sum_i m_i A[i, j] A[i, k] (the mass matrix's cos terms)."""
+        a = self.com_arms
+        return a.T @ (self.masses[:, None] * a)
+
+    @cached_property
+    def torque_limits(self) -> np.ndarray:
+        return np.full(3, self.stall_torque)
+
+    @cached_property
+    def range_min(self) -> np.ndarray:
+        return np.array([r.min for r in self.joint_ranges])
+
+    @cached_property
+    def range_max(self) -> np.ndarray:
+        return np.array([r.max for r in self.joint_ranges])
+
+    def scaled(self, mass: float | Sequence[float] = 1.0,
+               inertia: float | Sequence[float] = 1.0) -> "Robot":
+        """The same robot with masses and inertias scaled, all alike or per segment
+        (lower leg, upper leg, body): the perturbed robots of the Monte Carlo."""
+        n = len(self.segments)
+        ms, js = np.broadcast_to(mass, n), np.broadcast_to(inertia, n)
+        segs = tuple(replace(s, mass=s.mass * float(m), inertia=s.inertia * float(j))
+                     for s, m, j in zip(self.segments, ms, js))
+        return replace(self, segments=segs)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "name": self.name,
+            "segments": {n: {"length": s.length, "com_ratio": s.com_ratio,
+                             "mass": s.mass, "inertia": s.inertia}
+                         for n, s in zip(SEGMENTS, self.segments)},
+            "servo": {"stall_torque": self.stall_torque,
+                      "max_speed": self.max_speed},
+            "joints": {n: {"min": r.min, "max": r.max}
+                       for n, r in zip(JOINTS, self.joint_ranges)},
+            "foot": {"toe": self.toe, "heel": self.heel},
+            "ground": {"friction": self.friction, "gravity": self.gravity},
+        }
+        if self.calibration:
+            out["calibration"] = {
+                n: {"neutral_us": c.neutral_us, "us_per_rad": c.us_per_rad,
+                    "direction": c.direction, "zero_angle": c.zero_angle,
+                    "min_us": c.min_us, "max_us": c.max_us}
+                for n, c in zip(JOINTS, self.calibration)}
+        return out
+
+
+def _table(data: dict[str, Any], key: str, path: str) -> dict[str, Any]:
+    if key not in data:
+        raise RobotConfigError(f"missing table [{path}{key}]")
+    value = data[key]
+    if not isinstance(value, dict):
+        raise RobotConfigError(f"[{path}{key}] must be a table")
+    return value
+
+
+def _number(data: dict[str, Any], key: str, path: str, *, lo: float | None = None,
+            hi: float | None = None, lo_open: bool = True,
+            hi_open: bool = True) -> float:
+    name = f"{path}{key}"
+    if key not in data:
+        raise RobotConfigError(f"missing value '{name}'")
+    value = data[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise RobotConfigError(f"'{name}' must be a number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value):
+        raise RobotConfigError(f"'{name}' must be finite, got {value}")
+    if lo is not None and (value <= lo if lo_open else value < lo):
+        bound = ">" if lo_open else ">="
+        raise RobotConfigError(f"'{name}' = {value} is not physical: must be {bound} {lo}")
+    if hi is not None and (value >= hi if hi_open else value > hi):
+        bound = "<" if hi_open else "<="
+        raise RobotConfigError(f"'{name}' = {value} is not physical: must be {bound} {hi}")
+    return value
+
+
+def _reject_unknown(data: dict[str, Any], allowed: set[str], path: str) -> None:
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise RobotConfigError(
+            f"unknown key '{path}{unknown[0]}' (allowed here: {', '.join(sorted(allowed))})")
+
+
+DEFAULT_CALIBRATION = {
+    # GWS S777: 1500 us neutral, about 600 us per 90 deg; neutral placed at
+    # mid-range of each joint so the whole range fits 900..2100 us.
+    "ankle": {"neutral_us": 1500.0, "us_per_rad": 381.97, "direction": 1,
+              "zero_angle": 1.15, "min_us": 900.0, "max_us": 2100.0},
+    "knee": {"neutral_us": 1500.0, "us_per_rad": 381.97, "direction": 1,
+             "zero_angle": 1.00, "min_us": 900.0, "max_us": 2100.0},
+    "hip": {"neutral_us": 1500.0, "us_per_rad": 381.97, "direction": -1,
+            "zero_angle": -0.70, "min_us": 900.0, "max_us": 2100.0},
+}
+
+
+def _calibration(data: dict[str, Any]) -> tuple[ServoCalibration, ...]:
+    table = data.get("calibration")
+    if table is None:
+        table = DEFAULT_CALIBRATION
+    if not isinstance(table, dict):
+        raise RobotConfigError("[calibration] must be a table")
+    _reject_unknown(table, set(JOINTS), "calibration.")
+    out = []
+    for joint in JOINTS:
+        entry = _table(table, joint, "calibration.")
+        path = f"calibration.{joint}."
+        _reject_unknown(entry, set(DEFAULT_CALIBRATION["ankle"]), path)
+        direction = entry.get("direction")
+        if direction not in (1, -1) or isinstance(direction, bool):
+            raise RobotConfigError(f"'{path}direction' must be 1 or -1, got {direction!r}")
+        lo = _number(entry, "min_us", path, lo=0.0)
+        hi = _number(entry, "max_us", path, lo=0.0)
+        if hi <= lo:
+            raise RobotConfigError(f"'{path}max_us' = {hi} must exceed '{path}min_us' = {lo}")
+        neutral = _number(entry, "neutral_us", path, lo=lo, hi=hi,
+                          lo_open=False, hi_open=False)
+        out.append(ServoCalibration(
+            neutral_us=neutral,
+            us_per_rad=_number(entry, "us_per_rad", path, lo=0.0),
+            direction=int(direction),
+            zero_angle=_number(entry, "zero_angle", path),
+            min_us=lo, max_us=hi))
+    return tuple(out)
+
+
+def robot_from_dict(data: dict[str, Any]) -> Robot:
+    """Validate a parsed description and build a :class:`Robot`."""
+    _reject_unknown(data, {"name", "segments", "servo", "joints", "foot",
+                           "ground", "calibration"}, "")
+    name = data.get("name", "robot")
+    if not isinstance(name, str):
+        raise RobotConfigError("'name' must be a string")
+    seg_table = _table(data, "segments", "")
+    _reject_unknown(seg_table, set(SEGMENTS), "segments.")
+    segments = []
+    for seg in SEGMENTS:
+        entry = _table(seg_table, seg, "segments.")
+        path = f"segments.{seg}."
+        _reject_unknown(entry, {"length", "com_ratio", "mass", "inertia"}, path)
+        segments.append(Segment(
+            length=_number(entry, "length", path, lo=0.0),
+            com_ratio=_number(entry, "com_ratio", path, lo=0.0, hi=1.0),
+            mass=_number(entry, "mass", path, lo=0.0),
+            inertia=_number(entry, "inertia", path, lo=0.0)))
+    servo = _table(data, "servo", "")
+    _reject_unknown(servo, {"stall_torque", "max_speed"}, "servo.")
+    joints = _table(data, "joints", "")
+    _reject_unknown(joints, set(JOINTS), "joints.")
+    ranges = []
+    for joint in JOINTS:
+        entry = _table(joints, joint, "joints.")
+        path = f"joints.{joint}."
+        _reject_unknown(entry, {"min", "max"}, path)
+        lo = _number(entry, "min", path, lo=-np.pi, hi=np.pi, lo_open=False, hi_open=False)
+        hi = _number(entry, "max", path, lo=-np.pi, hi=np.pi, lo_open=False, hi_open=False)
+        if hi <= lo:
+            raise RobotConfigError(f"'{path}max' = {hi} must exceed '{path}min' = {lo}")
+        ranges.append(JointRange(lo, hi))
+    foot = _table(data, "foot", "")
+    _reject_unknown(foot, {"toe", "heel"}, "foot.")
+    ground = _table(data, "ground", "")
+    _reject_unknown(ground, {"friction", "gravity"}, "ground.")
+    return Robot(
+        name=name,
+        segments=tuple(segments),  # type: ignore[arg-type]
+        stall_torque=_number(servo, "stall_torque", "servo.", lo=0.0),
+        max_speed=_number(servo, "max_speed", "servo.", lo=0.0),
+        joint_ranges=tuple(ranges),  # type: ignore[arg-type]
+        toe=_number(foot, "toe", "foot.", lo=0.0, lo_open=False),
+        heel=_number(foot, "heel", "foot.", lo=0.0, lo_open=False),
+        friction=_number(ground, "friction", "ground.", lo=0.0),
+        gravity=_number(ground, "gravity", "ground.", lo=0.0),
+        calibration=_calibration(data),
+    )
+
+
+def default_robot_text() -> str:
+    return resources.files("hopbot").joinpath("data/default_robot.toml").read_text()
+
+
+def load_robot(path: str | Path | None = None) -> Robot:
+    """Load a robot TOML (the embedded default when ``path`` is None)."""
+    if path is None:
+        text, where = default_robot_text(), "embedded default robot"
+    else:
+        where = str(path)
+        try:
+            text = Path(path).read_text()
+        except OSError as exc:
+            raise RobotConfigError(f"cannot read robot file {where}: {exc.strerror}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise RobotConfigError(f"{where} is not valid TOML: {exc}") from exc
+    try:
+        return robot_from_dict(data)
+    except RobotConfigError as exc:
+        raise RobotConfigError(f"{where}: {exc}") from exc
