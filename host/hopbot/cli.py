@@ -330,6 +330,66 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return EXIT_OK if result.ok else EXIT_VIOLATIONS
 
 
+def _cmd_hoprest(args: argparse.Namespace) -> int:
+    """The hop-to-rest cycle through the servo model (planner/hoprest.py).
+
+    Exit 0 when a cycle keeps every margin (and, with --replay, MuJoCo makes
+    every hop), 3 when none is found within the margins (the least drive
+    needed and where it peaks are printed), 1 when the replay fails.
+    """
+    import json
+    from pathlib import Path
+
+    from hopbot.planner import hoprest as hr
+
+    robot = load_robot(args.robot)
+    case = hr.Case(label="cli", frame_rate=args.frame_rate, scale=args.servo_scale,
+                   kp=args.gain)
+    base = hr.Servo()
+    if args.rotor_inertia is not None:
+        base = replace(base, rotor_inertia=args.rotor_inertia)
+    servo, layout = hr.case_servo(case, base)
+    margins = replace(hr.Margins(), use=args.drive)
+    obstacle = hr.Obstacle(height=args.obstacle_height, length=args.obstacle_length)
+    stages = hr.solve_staged(robot, obstacle, servo, margins, layout,
+                             saturate=args.saturate)
+    sol = stages[-1]
+    for name, st in zip(("no obstacle", "obstacle", "whole servo"), stages):
+        print(f"stage {name:12s}: {st.status}, peak drive {st.peak_use:.3f} of the line, "
+              f"{st.values.get('iterations')} iterations, {st.solve_time:.1f} s")
+    if args.output:
+        out = Path(args.output)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(hr.solution_to_dict(sol, servo, obstacle), indent=1))
+        print(f"solution written to {out}")
+    if not sol.ok:
+        print(f"no cycle found: IPOPT ended with {sol.status}", file=sys.stderr)
+        return EXIT_INFEASIBLE
+    peak = hr.peak_of(robot, servo, sol)
+    pu = sol.values["phase_use"]
+    print(f"peak drive {sol.peak_use:.3f} of the line at the {peak.joint}, {peak.phase}, "
+          f"t = {peak.time:.3f} s (push-off {pu[0]:.2f}, flight {pu[1]:.2f}, "
+          f"landing {pu[2]:.2f}); hop {sol.values['hop'] * 1e3:.1f} mm")
+    limit = 1.0 if args.saturate else margins.use
+    if sol.peak_use > limit + 1e-6 and not args.saturate:
+        print(f"no cycle within the margins: the servo drive needs {sol.peak_use:.2f} of the "
+              f"line ({peak.joint}, {peak.phase}) against the {margins.use} allowed "
+              f"(docs/hop-to-rest.md)", file=sys.stderr)
+        return EXIT_INFEASIBLE
+    if args.replay:
+        from hopbot.sim.servo_replay import ReplayOptions, replay
+        rep = replay(robot, servo, sol, obstacle, ReplayOptions(hops=args.replay))
+        for i, h in enumerate(rep.hops):
+            print(f"hop {i + 1}: lift-off {h.liftoff * 1e3:.1f} ms, touchdown "
+                  f"{h.touchdown * 1e3:.1f} ms, apex {h.apex * 1e3:.1f} mm, landing "
+                  f"{h.landing_x * 1e3:.1f} mm, clearance {h.clearance * 1e3:.1f} mm, "
+                  f"{'at rest' if h.rest_ok else 'not at rest'}")
+        print(f"{rep.good_hops} of {args.replay} hops cleared and came to rest")
+        if rep.good_hops < args.replay:
+            return EXIT_VIOLATIONS
+    return EXIT_OK
+
+
 def _cmd_robustness(args: argparse.Namespace) -> int:
     """Monte Carlo of the closed loop (robustness.py)."""
     import json
@@ -574,6 +634,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", metavar="DIR", help="JSON, CSV, figures and GIF here")
     p.add_argument("--no-gif", action="store_true", help="skip the stick-figure GIF")
     p.set_defaults(func=_cmd_replay)
+    p = sub.add_parser("hoprest", help="plan the hop-to-rest cycle through the servo model "
+                       "(CasADi + IPOPT): the least servo drive, or why there is none")
+    p.add_argument("--robot", help="robot TOML (default: the paper's robot)")
+    p.add_argument("--obstacle-height", type=_positive, default=0.01, metavar="M",
+                   help="obstacle height (default 0.01 m)")
+    p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M",
+                   help="obstacle length along the hop (default 0.01 m)")
+    p.add_argument("--frame-rate", type=_positive, default=50.0, metavar="HZ",
+                   help="servo pulse rate (default 50 Hz, an analog servo)")
+    p.add_argument("--servo-scale", type=_positive, default=1.0, metavar="X",
+                   help="stall torque, speed and gain times X (default 1: the S777)")
+    p.add_argument("--gain", type=_positive, default=None, metavar="NM_PER_RAD",
+                   help="servo position gain before saturation (default: the servo's, "
+                        "60 N m/rad)")
+    p.add_argument("--rotor-inertia", type=_positive, default=None, metavar="KG_M2",
+                   help="reflected rotor inertia per servo (default: the servo's, 1e-2)")
+    p.add_argument("--drive", type=_positive, default=0.85, metavar="FRACTION",
+                   help="largest servo drive allowed, a fraction of the DC line (default 0.85)")
+    p.add_argument("--saturate", action="store_true",
+                   help="let the drive saturate on the line (no margin): the least a "
+                        "servo that clips can do")
+    p.add_argument("--replay", type=int, default=0, metavar="N",
+                   help="play N hops of the solution in MuJoCo through the servo model")
+    p.add_argument("-o", "--output", help="write the solution JSON here")
+    p.set_defaults(func=_cmd_hoprest)
     p = sub.add_parser("robustness", help="Monte Carlo of the closed loop")
     _add_sil_args(p)
     p.add_argument("--trials", type=int, default=20, metavar="N")

@@ -1,0 +1,716 @@
+"""Servo-true trajectory optimization of the hop-to-rest cycle (CasADi + IPOPT).
+
+The decision variables are what the firmware sends: one target per servo per
+50 Hz frame, held for the frame. The robot's motion follows from those
+targets through the servo model (position gain with deadband, back-EMF
+damping, reflected rotor inertia on the joint diagonal, gear friction) and
+the multibody dynamics of the paper (eq 3 in stance, the flight equations
+with the massless foot, the impact map of eqs 30-32 extended by the sole's
+moment impulse for a flat-foot landing). Direct multiple shooting, one
+shooting interval per frame, RK4 substeps inside; IPOPT with exact
+derivatives (CasADi's automatic differentiation).
+
+The cycle, in servo time (the grid on which the servo sees new targets):
+
+    rest (u_rest, theta_rest, at rest)
+    -> push-off: frames 0 .. n_push-1, foot flat and pinned; lift-off inside
+       the last push-off frame, where the normal force reaches zero
+    -> flight: the rest of that frame, then n_flight frames of flight
+       targets; touchdown (foot flat, Y_F = 0) inside the last of them
+    -> impact (flat foot: foot point and foot rotation stop)
+    -> landing: the rest of the touchdown frame, then n_land frames that
+       absorb and settle to the same rest state shifted by the hop length.
+
+The firmware plays it as launch (push-off) -> flight (ends on touchdown)
+-> stance (landing, rest, push-off) -> flight ...
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import casadi as ca
+import numpy as np
+
+from ..model import Robot
+
+
+@dataclass(frozen=True)
+class Servo:
+    """The servo as the optimizer models it (SI units, per joint the same)."""
+
+    stall_torque: float = 4.12
+    no_load_speed: float = 8.72
+    damping: float = 4.12 / 8.72        # back-EMF, N m s/rad
+    rotor_inertia: float = 1e-2         # reflected, kg m^2
+    friction: float = 0.2               # gear Coulomb friction, N m
+    kp: float = 60.0                    # N m/rad below saturation
+    deadband: float = 4.0 / 381.97      # rad
+    frame: float = 0.02                 # s
+    sole_inertia: float = 2e-4          # kg m^2 of the sole about the ankle
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Limits the plan keeps, with the margin a real robot needs."""
+
+    use: float = 0.85                  # servo voltage fraction (the DC line)
+    cop: float = 0.008                 # m inside each end of the sole
+    friction: float = 0.8              # fraction of mu
+    normal: float = 0.10               # min normal force / weight in stance
+    clearance: float = 0.005           # m, whole robot to the obstacle
+    stand_cog: float = 0.010           # m, COG inside the sole at rest
+    range: float = 0.02                # rad inside the joint ranges
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Frame counts of the phases."""
+
+    n_push: int = 16
+    n_flight: int = 8
+    n_land: int = 50
+    sub_stance: int = 2
+    sub_flight: int = 4
+
+
+# Without a band on the body angle the optimizer folds the body flat (notes).
+BODY_BAND = (0.9, 2.2)
+FRICTION_SPEED = 0.1
+# Smoothing of the drive's clip at the line (fraction of stall): the clip is
+# exact to 0.2 % below 0.85 of the line.
+SATURATION_SMOOTHING = 0.05      # rad/s over which the smoothed gear friction builds up
+S_MAP = np.array([[1.0, 0.0, 0.0], [-1.0, 1.0, 0.0], [0.0, -1.0, 1.0]])
+
+
+def _u(th):
+    return ca.vertcat(ca.cos(th), ca.sin(th))
+
+
+class Model:
+    """Symbolic dynamics of the robot with its servos."""
+
+    def __init__(self, robot: Robot, servo: Servo, saturate: bool = False):
+        self.robot, self.servo = robot, servo
+        self.P = robot.mass_products
+        self.c = robot.cog_arms
+        self.I = robot.inertias
+        self.M = robot.total_mass
+        self.g = robot.gravity
+        self.L = robot.lengths
+        th = ca.SX.sym("th", 3)
+        thd = ca.SX.sym("thd", 3)
+        D = ca.SX(3, 3)
+        H = ca.SX(3, 3)
+        for j in range(3):
+            for k in range(3):
+                D[j, k] = self.P[j, k] * ca.cos(th[j] - th[k]) + (self.I[j] if j == k else 0)
+                H[j, k] = self.P[j, k] * ca.sin(th[j] - th[k]) * thd[k]
+        G = ca.vertcat(*[self.g * self.M * self.c[j] * ca.cos(th[j]) for j in range(3)])
+        Jg = ca.horzcat(*[self.c[j] * ca.vertcat(-ca.sin(th[j]), ca.cos(th[j])) for j in range(3)])
+        Jgd = ca.horzcat(*[-self.c[j] * _u(th[j]) * thd[j] for j in range(3)])
+        self.f_DHG = ca.Function("DHG", [th, thd], [D, H @ thd, G, Jg, Jgd @ thd])
+        # servo torque
+        e = ca.SX.sym("e")
+        w = ca.SX.sym("w")
+        db = servo.deadband
+        if db > 0:
+            # smooth clip(e, -db, db); its curvature scale is eps
+            eps = 0.5 * db
+            clip = 0.5 * (ca.sqrt((e + db) ** 2 + eps ** 2) - ca.sqrt((e - db) ** 2 + eps ** 2))
+        else:
+            clip = 0
+        drive = servo.kp * (e - clip)                    # voltage command, N m
+        if saturate:
+            # the amplifier clips the drive at the stall torque (the DC line)
+            v = drive / servo.stall_torque
+            eps = SATURATION_SMOOTHING
+            v = 0.5 * (ca.sqrt((v + 1) ** 2 + eps ** 2) - ca.sqrt((v - 1) ** 2 + eps ** 2))
+            delivered = servo.stall_torque * v
+        else:
+            delivered = drive
+        motor = delivered - servo.damping * w
+        out = motor - servo.friction * ca.tanh(w / FRICTION_SPEED)
+        self.f_servo = ca.Function("servo", [e, w], [out, drive / servo.stall_torque,
+                                                      motor / servo.stall_torque])
+        self._build()
+
+    def servo_torque(self, u, s, sd):
+        outs = [self.f_servo(u[i] - s[i], sd[i]) for i in range(3)]
+        return (ca.vertcat(*[o[0] for o in outs]), ca.vertcat(*[o[1] for o in outs]),
+                ca.vertcat(*[o[2] for o in outs]))
+
+    def _build(self):
+        Jr = self.servo.rotor_inertia
+        S = ca.DM(S_MAP)
+        # stance: x = (th, thd), foot flat: servo s = S th
+        x = ca.SX.sym("x", 6)
+        u = ca.SX.sym("u", 3)
+        th, thd = x[:3], x[3:]
+        D, Hq, G, Jg, Jgdq = self.f_DHG(th, thd)
+        s, sd = S @ th, S @ thd
+        tau, volt, mot = self.servo_torque(u, s, sd)
+        Dt = D + Jr * (S.T @ S)
+        thdd = ca.solve(Dt, S.T @ tau - Hq - G)
+        acc = Jg @ thdd + Jgdq
+        grf = self.M * (acc + ca.vertcat(0, self.g))
+        cop = tau[0] / grf[1]
+        self.f_stance = ca.Function("stance", [x, u], [ca.vertcat(thd, thdd)])
+        self.f_stance_out = ca.Function("stance_out", [x, u],
+                                        [grf, tau, volt, mot, cop, thdd])
+        # flight: x = (th, XF, YF, a, thd, XFd, YFd, ad): 12
+        xf = ca.SX.sym("xf", 12)
+        thf, af = xf[:3], xf[5]
+        thdf, pdf, adf = xf[6:9], xf[9:11], xf[11]
+        D, Hq, G, Jg, Jgdq = self.f_DHG(thf, thdf)
+        sf = ca.vertcat(af, thf[1] - thf[0], thf[2] - thf[1])
+        sdf = ca.vertcat(adf, thdf[1] - thdf[0], thdf[2] - thdf[1])
+        tauf, voltf, motf = self.servo_torque(u, sf, sdf)
+        Sk = S[1:, :]
+        Df = ca.SX(5, 5)
+        Df[:3, :3] = D + Jr * (Sk.T @ Sk)
+        Df[3:, :3] = self.M * Jg
+        Df[:3, 3:] = self.M * Jg.T
+        Df[3, 3] = Df[4, 4] = self.M
+        rhs = ca.vertcat(Sk.T @ tauf[1:] - Hq - G, -self.M * Jgdq - ca.vertcat(0, self.M * self.g))
+        qdd = ca.solve(Df, rhs)
+        add = tauf[0] / (Jr + self.servo.sole_inertia)
+        self.f_flight = ca.Function("flight", [xf, u],
+                                    [ca.vertcat(thdf, pdf, adf, qdd, add)])
+        self.f_flight_out = ca.Function("flight_out", [xf, u], [tauf, voltf, motf])
+        # impact: augmented q = (th, XF, YF, a); constraints XF' = YF' = 0, th1' - a' = 0
+        Ma = ca.SX(6, 6)
+        Ma[:5, :5] = Df
+        Ma[5, 5] = Jr + self.servo.sole_inertia
+        Jc = ca.DM([[0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 1, 0], [1, 0, 0, 0, 0, -1]])
+        qd = ca.vertcat(thdf, pdf, adf)
+        Minv_JcT = ca.solve(Ma, Jc.T)
+        lam = -ca.solve(Jc @ Minv_JcT, Jc @ qd)
+        qd_plus = qd + Minv_JcT @ lam
+        self.f_impact = ca.Function("impact", [xf], [qd_plus[:3], lam])
+        # kinematics: points of the robot relative to F
+        self.f_points = ca.Function("points", [th], [ca.horzcat(
+            ca.DM.zeros(2, 1), self.L[0] * _u(th[0]),
+            self.L[0] * _u(th[0]) + self.L[1] * _u(th[1]),
+            self.L[0] * _u(th[0]) + self.L[1] * _u(th[1]) + self.L[2] * _u(th[2]))])
+        self.f_cog = ca.Function("cog", [th], [sum((self.c[j] * _u(th[j]) for j in range(3)),
+                                                  ca.DM.zeros(2, 1))])
+
+    def rk4(self, f, x, u, h):
+        k1 = f(x, u)
+        k2 = f(x + h / 2 * k1, u)
+        k3 = f(x + h / 2 * k2, u)
+        k4 = f(x + h * k3, u)
+        return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def smax(vals, k):
+    """A smooth max that never exceeds the true max (log-sum-exp minus log n / k)."""
+    v = ca.vertcat(*vals)
+    m = ca.mmax(v)
+    return m + ca.log(ca.sum1(ca.exp(k * (v - m)))) / k - math.log(len(vals)) / k
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    height: float = 0.01
+    length: float = 0.01
+
+
+@dataclass
+class Solution:
+    """Everything the optimizer found (numpy arrays, servo time from the push-off)."""
+
+    ok: bool
+    status: str
+    targets: np.ndarray            # (frames, 3) servo targets, rad
+    u_rest: np.ndarray
+    theta_rest: np.ndarray
+    h_lo: float
+    h_td: float
+    layout: Layout
+    peak_use: float
+    x_push: np.ndarray
+    x_flight: np.ndarray
+    x_land: np.ndarray
+    solve_time: float
+    values: dict = field(default_factory=dict)
+
+
+class HopToRest:
+    """The NLP of one hop-to-rest cycle."""
+
+    def __init__(self, robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo = Servo(),
+                 margins: Margins = Margins(), layout: Layout = Layout(),
+                 use_cap: float | None = None, with_obstacle: bool = True,
+                 saturate: bool = False):
+        self.robot, self.ob, self.sv, self.mg, self.lay = robot, obstacle, servo, margins, layout
+        self.saturate = saturate
+        self.m = Model(robot, servo, saturate)
+        self.use_cap = margins.use if use_cap is None else use_cap
+        self.with_obstacle = with_obstacle
+        self.guess_shape = dict(rest_height=0.42, rest_body=1.3, push_dx=0.03, push_dy=0.08,
+                                takeoff_body=1.3, land_dx=0.03, land_body=1.0)
+        self._build()
+
+    # ----------------------------------------------------------------- build
+    def _build(self):
+        r, m, lay, T = self.robot, self.m, self.lay, self.sv.frame
+        mg = self.mg
+        opti = ca.Opti()
+        self.opti = opti
+        W = r.total_mass * r.gravity
+        mu = r.friction * mg.friction
+        toe_in, heel_in = r.toe - mg.cop, r.heel - mg.cop
+        smin = r.range_min + mg.range
+        smax_ = r.range_max - mg.range
+        S = ca.DM(S_MAP)
+        nP, nF, nL = lay.n_push, lay.n_flight, lay.n_land
+        nU = nP + nF + nL
+        U = opti.variable(3, nU)
+        u_rest = opti.variable(3)
+        th_rest = opti.variable(3)
+        h_lo = opti.variable()
+        h_td = opti.variable()
+        use = opti.variable()
+        uses = opti.variable(3)          # peak use in push-off, flight, landing
+        self.phase_use = [uses[0]]
+        XP = opti.variable(6, nP + 1)
+        XF = opti.variable(12, nF + 2)
+        XL = opti.variable(6, nL + 2)
+        self.v = dict(U=U, u_rest=u_rest, th_rest=th_rest, h_lo=h_lo, h_td=h_td, use=use,
+                      XP=XP, XF=XF, XL=XL)
+        x_rest = ca.vertcat(th_rest, ca.DM.zeros(3))
+        # rest: equilibrium with u_rest, COG over the sole
+        opti.subject_to(m.f_stance(x_rest, u_rest)[3:] == 0)
+        cog_rest = m.f_cog(th_rest)
+        opti.subject_to(opti.bounded(-r.heel + mg.stand_cog, cog_rest[0], r.toe - mg.stand_cog))
+        opti.subject_to(XP[:, 0] == x_rest)
+        opti.subject_to(opti.bounded(smin, S @ th_rest, smax_))
+        opti.subject_to(U[:, nU - 1] == u_rest)
+        # The motor current stays below stall (braking included); when the
+        # drive may saturate, the drive fraction is no longer the use.
+        mot_cap = 1.0 if self.saturate else use
+
+        def stance_path(x, u, n_min):
+            grf, tau, volt, mot, cop, _ = m.f_stance_out(x, u)
+            opti.subject_to(opti.bounded(-self.phase_use[0], volt, self.phase_use[0]))
+            opti.subject_to(grf[1] >= n_min)
+            opti.subject_to(opti.bounded(-mu * grf[1], grf[0], mu * grf[1]))
+            opti.subject_to(tau[0] <= toe_in * grf[1])
+            opti.subject_to(tau[0] >= -heel_in * grf[1])
+            opti.subject_to(opti.bounded(-use, volt, use))
+            opti.subject_to(opti.bounded(-mot_cap, mot, mot_cap))
+            opti.subject_to(opti.bounded(smin, S @ x[:3], smax_))
+            opti.subject_to(opti.bounded(BODY_BAND[0], x[2], BODY_BAND[1]))
+            opti.subject_to(x[1] <= math.pi - 0.05)
+
+        def shoot(f, x, u, h, n, path):
+            dt = h / n
+            for _ in range(n):
+                path(x, u)
+                x = m.rk4(f, x, u, dt)
+            return x
+
+        # push-off
+        for k in range(nP):
+            h = T if k < nP - 1 else h_lo
+            nmin = mg.normal * W if k < nP - 1 else 0.0
+            xe = shoot(m.f_stance, XP[:, k], U[:, k], h, lay.sub_stance,
+                       lambda x, u, nmin=nmin: stance_path(x, u, nmin))
+            opti.subject_to(XP[:, k + 1] == xe)
+        grf_lo = m.f_stance_out(XP[:, nP], U[:, nP - 1])[0]
+        opti.subject_to(grf_lo[1] == 0)
+        opti.subject_to(opti.bounded(min(0.002, 0.1 * T), h_lo, T))
+        # flight
+        xlo = XP[:, nP]
+        x0f = ca.vertcat(xlo[:3], 0, 0, xlo[0], xlo[3:], 0, 0, xlo[3])
+        opti.subject_to(XF[:, 0] == x0f)
+        ob, cl = self.ob, mg.clearance
+        self.x_td = XF[:, nF + 1]
+        hop = self.x_td[3]
+        gap = (hop - r.heel - r.toe - ob.length) / 2
+        x0 = r.toe + gap
+        self.obstacle_x = x0
+
+        def flight_path(x, u):
+            tau, volt, mot = m.f_flight_out(x, u)
+            opti.subject_to(opti.bounded(-uses[1], volt, uses[1]))
+            opti.subject_to(opti.bounded(-use, volt, use))
+            opti.subject_to(opti.bounded(-mot_cap, mot, mot_cap))
+            s = ca.vertcat(x[5], x[1] - x[0], x[2] - x[1])
+            opti.subject_to(opti.bounded(smin, s, smax_))
+            opti.subject_to(opti.bounded(BODY_BAND[0], x[2], BODY_BAND[1]))
+            opti.subject_to(x[1] <= math.pi - 0.05)
+            phi = x[0] - x[5]
+            xf, yf = x[3], x[4]
+            c, sn = ca.cos(phi), ca.sin(phi)
+            toe = ca.vertcat(xf + r.toe * c, yf + r.toe * sn)
+            heel = ca.vertcat(xf - r.heel * c, yf - r.heel * sn)
+            opti.subject_to(toe[1] >= 0)
+            opti.subject_to(heel[1] >= 0)
+            if self.with_obstacle:
+                k = 2000.0
+                top = ob.height + cl
+                for p in (toe, heel):
+                    opti.subject_to(smax([x0 - cl - p[0], p[0] - (x0 + ob.length + cl),
+                                          p[1] - top], k) >= 0)
+                for cx in (x0, x0 + ob.length):
+                    ys = yf + (cx - xf) * sn / c
+                    opti.subject_to(smax([heel[0] - cx - cl, cx - toe[0] - cl, ys - top], k) >= 0)
+
+        hs = [T - h_lo] + [T] * (nF - 1) + [h_td]
+        for i, h in enumerate(hs):
+            k = nP - 1 + i
+            n = max(1, lay.sub_flight // 2) if i == 0 else lay.sub_flight
+            xe = shoot(m.f_flight, XF[:, i], U[:, k], h, n, flight_path)
+            opti.subject_to(XF[:, i + 1] == xe)
+        opti.subject_to(opti.bounded(min(0.003, 0.15 * T), h_td, min(0.014, 0.7 * T)))
+        xtd = self.x_td
+        opti.subject_to(xtd[4] == 0)
+        opti.subject_to(xtd[0] - xtd[5] == 0)
+        opti.subject_to(xtd[10] <= -0.05)         # descending
+        thd_plus, lam = m.f_impact(xtd)
+        opti.subject_to(lam[1] >= 0)
+        opti.subject_to(opti.bounded(-mu * lam[1], lam[0], mu * lam[1]))
+        opti.subject_to(lam[2] <= toe_in * lam[1])
+        opti.subject_to(lam[2] >= -heel_in * lam[1])
+        opti.subject_to(hop - r.heel >= x0 + ob.length + cl)
+        opti.subject_to(gap >= cl)
+        opti.subject_to(XL[:, 0] == ca.vertcat(xtd[:3], thd_plus))
+        # landing
+        self.phase_use[0] = uses[2]
+        j = nP + nF - 1
+        for i in range(nL + 1):
+            h = T - h_td if i == 0 else T
+            n = max(1, lay.sub_stance // 2) if i == 0 else lay.sub_stance
+            xe = shoot(m.f_stance, XL[:, i], U[:, j + i], h, n,
+                       lambda x, u: stance_path(x, u, mg.normal * W))
+            opti.subject_to(XL[:, i + 1] == xe)
+        opti.subject_to(XL[:, nL + 1] == x_rest)
+        opti.subject_to(use <= self.use_cap)
+        dU = U[:, 1:] - U[:, :-1]
+        ddU = U[:, 2:] - 2 * U[:, 1:-1] + U[:, :-2]
+        self.reg = ca.sumsqr(dU) * 1e-2 + ca.sumsqr(ddU) * 1e-2
+        self.uses = uses
+        opti.minimize(use + self.reg + 0.1 * ca.sum1(uses))
+        self.nU = nU
+
+    # ----------------------------------------------------------------- guess
+    def guess(self, init: "Solution | None" = None):
+        opti, v = self.opti, self.v
+        if init is not None:
+            for name in ("XP", "XF", "XL"):
+                opti.set_initial(v[name], getattr(init, {"XP": "x_push", "XF": "x_flight",
+                                                         "XL": "x_land"}[name]).T)
+            opti.set_initial(v["U"], init.targets.T)
+            opti.set_initial(v["u_rest"], init.u_rest)
+            opti.set_initial(v["th_rest"], init.theta_rest)
+            opti.set_initial(v["h_lo"], init.h_lo)
+            opti.set_initial(v["h_td"], init.h_td)
+            opti.set_initial(v["use"], init.peak_use)
+            opti.set_initial(self.uses, init.peak_use)
+            return
+        self._set(self.initial_guess())
+
+    def _set(self, g: dict) -> None:
+        opti, v = self.opti, self.v
+        for name in ("XP", "XF", "XL", "U"):
+            opti.set_initial(v[name], g[name].T)
+        for name in ("u_rest", "th_rest", "h_lo", "h_td", "use"):
+            opti.set_initial(v[name], g[name])
+        opti.set_initial(self.uses, g["use"])
+
+    def _posture(self, cog: np.ndarray, body: float, near: np.ndarray) -> np.ndarray:
+        """A posture with its COG at ``cog`` (foot at the origin), body angle ``body``."""
+        from scipy.optimize import least_squares
+        def residual(th: np.ndarray) -> np.ndarray:
+            return np.concatenate([(np.array(self.m.f_cog(th)).ravel() - cog) * 10,
+                                   [th[2] - body], 0.05 * (th - near)])
+        return least_squares(residual, near).x
+
+    def initial_guess(self) -> dict:
+        """A dynamically consistent start: paths through inverse dynamics, then simulated.
+
+        Stance paths (constant acceleration from rest, a smooth blend to rest)
+        give the servo targets by inverting the servo model at each frame's
+        middle; the states are those targets simulated, so every shooting
+        defect starts at zero.
+        """
+        lay, T, m, sv = self.lay, self.sv.frame, self.m, self.sv
+        nP, nF, nL = lay.n_push, lay.n_flight, lay.n_land
+        gs = self.guess_shape
+        th_rest = self._posture(np.array([0.01, gs["rest_height"]]), gs["rest_body"],
+                                np.array([1.0, 2.4, 1.2]))
+        cog_r = np.array(m.f_cog(th_rest)).ravel()
+        th_to = self._posture(cog_r + np.array([gs["push_dx"], gs["push_dy"]]), gs["takeoff_body"],
+                              np.array([1.2, 2.2, 1.2]))
+        Tp = nP * T
+
+        def servo_inverse(th, thd, thdd):
+            D, Hq, G, _, _ = (np.array(a) for a in m.f_DHG(th, thd))
+            Dt = D + sv.rotor_inertia * S_MAP.T @ S_MAP
+            tau = np.linalg.solve(S_MAP.T, Dt @ thdd + Hq.ravel() + G.ravel())
+            sd = S_MAP @ thd
+            y = tau + sv.damping * sd + sv.friction * np.tanh(sd / FRICTION_SPEED)
+            lead = (sv.deadband * np.tanh(y / (0.2 * sv.kp * sv.deadband))
+                    if sv.deadband > 0 else 0.0)
+            return S_MAP @ th + y / sv.kp + lead
+
+        def sim(f, x, u, h, n):
+            for _ in range(n):
+                x = np.array(m.rk4(f, ca.DM(x), ca.DM(u), h / n)).ravel()
+            return x
+
+        def path_push(t):
+            a = 2 * (th_to - th_rest) / Tp ** 2
+            return th_rest + 0.5 * a * t * t, a * t, a
+        # rest targets: the static servo inverse
+        u_rest = servo_inverse(th_rest, np.zeros(3), np.zeros(3))
+        U = np.zeros((self.nU, 3))
+        XP = np.zeros((nP + 1, 6))
+        XP[0] = np.r_[th_rest, 0, 0, 0]
+        for k in range(nP):
+            U[k] = servo_inverse(*path_push((k + 0.5) * T))
+            XP[k + 1] = sim(m.f_stance, XP[k], U[k], T, lay.sub_stance)
+        # flight: targets move the shape from take-off to a landing posture
+        xlo = XP[nP]
+        cog_to = np.array(m.f_cog(xlo[:3])).ravel()
+        th_td = self._posture(np.array([-gs["land_dx"], cog_to[1] - 0.01]), gs["land_body"],
+                              xlo[:3])
+        s_to, s_td = S_MAP @ xlo[:3], S_MAP @ th_td
+        tuck = np.array([0.0, 0.5, -0.4])
+        XF = np.zeros((nF + 2, 12))
+        XF[0] = np.r_[xlo[:3], 0, 0, xlo[0], xlo[3:], 0, 0, xlo[3]]
+        XF[1] = XF[0]
+        for i in range(nF):
+            w = (i + 1) / nF
+            U[nP + i] = s_to + w * (s_td - s_to) + np.sin(np.pi * w) * tuck
+            h = T if i < nF - 1 else min(0.008, 0.5 * T)
+            XF[i + 2] = sim(m.f_flight, XF[i + 1], U[nP + i], h, lay.sub_flight)
+        xtd = XF[nF + 1]
+        thd_plus = np.array(m.f_impact(ca.DM(xtd))[0]).ravel()
+        XL = np.zeros((nL + 2, 6))
+        XL[0] = np.r_[xtd[:3], thd_plus]
+        XL[1] = sim(m.f_stance, XL[0], U[nP + nF - 1], T - min(0.008, 0.5 * T), 2)
+        Tl = nL * T
+        th0, thd0 = XL[1, :3], XL[1, 3:]
+
+        def path_land(t):
+            # cubic Hermite from (th0, thd0) to (th_rest, 0) over Tl
+            s = t / Tl
+            d = th_rest - th0
+            h10 = s ** 3 - 2 * s ** 2 + s
+            p = th0 + (3 * s ** 2 - 2 * s ** 3) * d + h10 * Tl * thd0
+            pd = (6 * s - 6 * s ** 2) * d / Tl + (3 * s ** 2 - 4 * s + 1) * thd0
+            pdd = (6 - 12 * s) * d / Tl ** 2 + (6 * s - 4) * thd0 / Tl
+            return p, pd, pdd
+        for i in range(nL):
+            k = nP + nF + i
+            U[k] = servo_inverse(*path_land((i + 0.5) * T)) if i < nL - 1 else u_rest
+            XL[i + 2] = sim(m.f_stance, XL[i + 1], U[k], T, lay.sub_stance)
+        return dict(XP=XP, XF=XF, XL=XL, U=U, u_rest=u_rest, th_rest=th_rest, h_lo=T,
+                    h_td=min(0.008, 0.5 * T), use=1.0)
+
+    # ----------------------------------------------------------------- solve
+    def solve(self, init: "Solution | None" = None, max_iter: int = 3000,
+              verbose: bool = False) -> Solution:
+        self.guess(init)
+        opts = {"expand": True, "print_time": False,
+                "ipopt": {"max_iter": max_iter, "print_level": 5 if verbose else 0,
+                          "tol": 1e-6, "acceptable_tol": 1e-4, "mu_strategy": "adaptive",
+                          "linear_solver": "mumps", "mumps_mem_percent": 4000}}
+        self.opti.solver("ipopt", opts)
+        t0 = time.perf_counter()
+        try:
+            sol = self.opti.solve()
+            ok, stats = True, self.opti.stats()
+            val = sol.value
+        except RuntimeError:
+            ok, stats = False, self.opti.stats()
+            val = self.opti.debug.value
+        dt = time.perf_counter() - t0
+        v = self.v
+        return Solution(ok=ok, status=stats.get("return_status", "?"),
+                        targets=np.array(val(v["U"])).T, u_rest=np.array(val(v["u_rest"])).ravel(),
+                        theta_rest=np.array(val(v["th_rest"])).ravel(),
+                        h_lo=float(val(v["h_lo"])), h_td=float(val(v["h_td"])), layout=self.lay,
+                        peak_use=float(val(v["use"])), x_push=np.array(val(v["XP"])).T,
+                        x_flight=np.array(val(v["XF"])).T, x_land=np.array(val(v["XL"])).T,
+                        solve_time=dt,
+                        values={"hop": float(val(self.x_td[3])),
+                                "obstacle_x": float(val(self.obstacle_x)),
+                                "iterations": stats.get("iter_count"),
+                                "phase_use": np.array(val(self.uses)).ravel().tolist()})
+
+
+def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo = Servo(),
+                 margins: Margins = Margins(), layout: Layout = Layout(),
+                 use_cap: float = 3.0, verbose: bool = False,
+                 saturate: bool = False) -> list[Solution]:
+    """Least peak servo use, in three warm-started stages (one per returned Solution).
+
+    1. no obstacle, servo without deadband and gear friction (smooth);
+    2. the obstacle added;
+    3. the whole servo model.
+    A cold start of the whole problem stalls (the notes' experience, and ours).
+    """
+    plain = replace(servo, deadband=0.0, friction=0.0)
+    stages = ((plain, False), (plain, True), (servo, True))
+    out: list[Solution] = []
+    for sv, with_ob in stages:
+        nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap,
+                        with_obstacle=with_ob, saturate=saturate)
+        out.append(nlp.solve(out[-1] if out else None, verbose=verbose))
+        if not out[-1].ok:
+            break
+    return out
+
+
+@dataclass(frozen=True)
+class Peak:
+    """Where a solution asks most of its servos (at the shooting nodes)."""
+
+    use: float
+    phase: str
+    joint: str
+    time: float            # s from the start of the push-off (servo time)
+
+
+def peak_of(robot: Robot, servo: Servo, sol: Solution) -> Peak:
+    """The largest servo drive of a solution over its frame starts.
+
+    The drive peaks where a new target arrives (the error, and so the
+    voltage, is largest at a frame start and decays within the frame), so
+    the nodes carry the peak of each frame.
+    """
+    m = Model(robot, servo)
+    lay, T = sol.layout, servo.frame
+    nP, nF = lay.n_push, lay.n_flight
+    rows: list[tuple[float, str, int, float]] = []
+    for k in range(nP):
+        volt = np.array(m.f_stance_out(sol.x_push[k], sol.targets[k])[2]).ravel()
+        rows += [(abs(v), "push-off", j, k * T) for j, v in enumerate(volt)]
+    t_lo = (nP - 1) * T + sol.h_lo
+    for i in range(1, nF + 1):
+        k = nP - 1 + i
+        volt = np.array(m.f_flight_out(sol.x_flight[i], sol.targets[k])[1]).ravel()
+        rows += [(abs(v), "flight", j, t_lo + (T - sol.h_lo) + (i - 1) * T)
+                 for j, v in enumerate(volt)]
+    j0 = nP + nF - 1
+    t_td = (j0 * T) + sol.h_td
+    for i in range(1, lay.n_land + 1):
+        volt = np.array(m.f_stance_out(sol.x_land[i], sol.targets[j0 + i])[2]).ravel()
+        rows += [(abs(v), "landing", j, t_td + (T - sol.h_td) + (i - 1) * T)
+                 for j, v in enumerate(volt)]
+    use, phase, joint, t = max(rows)
+    return Peak(use=float(use), phase=phase, joint=("ankle", "knee", "hip")[joint], time=t)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One servo configuration of the study."""
+
+    label: str
+    frame_rate: float = 50.0          # Hz
+    scale: float = 1.0                # stall torque, no-load speed and gain together
+    kp: float | None = None           # position gain, N m/rad (None: the servo's)
+
+
+STUDY = (Case("S777, 50 Hz (as specified)"),
+         Case("S777 servo gain 20 N m/rad, 50 Hz", kp=20.0),
+         Case("S777, 100 Hz frames", frame_rate=100.0),
+         Case("S777 line, digital 330 Hz", frame_rate=330.0),
+         Case("1.3 x S777, 50 Hz", scale=1.3),
+         Case("2 x S777, 50 Hz", scale=2.0))
+
+
+def case_servo(case: Case, base: Servo = Servo()) -> tuple[Servo, Layout]:
+    """The servo and the frame layout (same phase durations) of a study case."""
+    sv = replace(base, frame=1.0 / case.frame_rate,
+                 stall_torque=base.stall_torque * case.scale,
+                 no_load_speed=base.no_load_speed * case.scale,
+                 damping=base.damping, kp=(base.kp if case.kp is None else case.kp) * case.scale)
+    n = case.frame_rate / 50.0
+    lay = Layout()
+    sub = max(1, round(lay.sub_stance / n))
+    return sv, Layout(n_push=round(lay.n_push * n), n_flight=round(lay.n_flight * n),
+                      n_land=round(lay.n_land * n), sub_stance=sub,
+                      sub_flight=max(1, round(lay.sub_flight / n)))
+
+
+def study_rows(robot: Robot, cases=STUDY, obstacle: Obstacle = Obstacle(),
+               margins: Margins = Margins()) -> list[dict]:
+    """Least peak servo drive of the hop-to-rest cycle for each case."""
+    rows = []
+    for case in cases:
+        sv, lay = case_servo(case)
+        stages = solve_staged(robot, obstacle, sv, margins, lay)
+        sol = stages[-1]
+        peak = peak_of(robot, sv, sol) if sol.ok else None
+        rows.append({"case": case.label, "ok": sol.ok, "stages": len(stages),
+                     "status": sol.status,
+                     "use": sol.peak_use, "phase_use": sol.values.get("phase_use"),
+                     "peak": peak, "hop": sol.values.get("hop"),
+                     "seconds": sum(s.solve_time for s in stages),
+                     "meets_margin": bool(sol.ok and sol.peak_use <= margins.use)})
+    return rows
+
+
+STUDY_BEGIN = "<!-- hop-to-rest study: written by `make docs-hoprest`, do not edit -->"
+STUDY_END = "<!-- end of study -->"
+
+
+def study_markdown(rows: list[dict], margins: Margins = Margins()) -> str:
+    """The study as a markdown table (what `make docs-hoprest` writes)."""
+    lines = [STUDY_BEGIN, "",
+             f"Obstacle 10 x 10 mm, margins: drive <= {margins.use}, CoP {margins.cop * 1e3:g} mm "
+             f"inside the sole, friction <= {margins.friction} mu, N >= "
+             f"{margins.normal:.0%} of the weight, clearance {margins.clearance * 1e3:g} mm.",
+             "",
+             "| servos | least peak drive | push-off / flight / landing | where it peaks | "
+             f"meets {margins.use} | IPOPT |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        if r["ok"]:
+            pu = " / ".join(f"{u:.2f}" for u in r["phase_use"])
+            pk = r["peak"]
+            where = f"{pk.joint}, {pk.phase}, t = {pk.time:.2f} s"
+            lines.append(f"| {r['case']} | {r['use']:.2f} | {pu} | {where} | "
+                         f"{'yes' if r['meets_margin'] else 'no'} | {r['seconds']:.0f} s |")
+        else:
+            lines.append(f"| {r['case']} | no solution (stage {r['stages']}: {r['status']}) "
+                         f"| | | no | {r['seconds']:.0f} s |")
+    lines += ["", STUDY_END]
+    return "\n".join(lines)
+
+
+def write_study(path: str, robot: Robot) -> None:
+    """Replace the study block of ``path`` by a fresh run of the study."""
+    from pathlib import Path
+    text = Path(path).read_text()
+    if STUDY_BEGIN not in text or STUDY_END not in text:
+        raise ValueError(f"{path} has no study block ({STUDY_BEGIN!r} ... {STUDY_END!r})")
+    head, rest = text.split(STUDY_BEGIN, 1)
+    tail = rest.split(STUDY_END, 1)[1]
+    Path(path).write_text(head + study_markdown(study_rows(robot)) + tail)
+
+
+def solution_to_dict(sol: Solution, servo: Servo, obstacle: Obstacle) -> dict:
+    """A solution as JSON: per-frame targets (rad, servo time) and the shooting nodes."""
+    return {"format": "hopbot-hoprest-solution", "version": 1, "ok": sol.ok,
+            "status": sol.status, "frame": servo.frame, "peak_drive": sol.peak_use,
+            "phase_drive": sol.values.get("phase_use"),
+            "obstacle": {"height": obstacle.height, "length": obstacle.length,
+                         "near_edge_x": sol.values.get("obstacle_x")},
+            "layout": {"push": sol.layout.n_push, "flight": sol.layout.n_flight,
+                       "land": sol.layout.n_land},
+            "liftoff_in_frame": sol.h_lo, "touchdown_in_frame": sol.h_td,
+            "hop_length": sol.values.get("hop"),
+            "rest": {"theta": sol.theta_rest.tolist(), "targets": sol.u_rest.tolist()},
+            "targets": sol.targets.tolist(),
+            "nodes": {"push": sol.x_push.tolist(), "flight": sol.x_flight.tolist(),
+                      "land": sol.x_land.tolist()},
+            "solve_seconds": sol.solve_time}

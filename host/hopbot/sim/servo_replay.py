@@ -1,0 +1,217 @@
+"""A hop-to-rest solution played in MuJoCo through the servo model.
+
+MuJoCo shares none of the optimizer's equations: its own multibody
+dynamics, soft contacts at the heel and toe, the reflected rotor inertia as
+armature on the three servo hinges, the back-EMF as joint damping and the
+gear friction as MuJoCo's Coulomb friction loss. Each servo drives
+tau_s * clip(kp (e - clip(e, db)) / tau_s, -1, 1) on its hinge, the target
+changing once per frame, as the firmware's pulses do. Phases switch as the
+firmware switches them: the landing targets start at the first frame after
+the touchdown is seen (foot switch debounced), and after the rest the next
+push-off starts, so every hop begins from the state the last one left.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from hopbot.model import kinematics as kin
+from hopbot.model.robot import Robot
+from hopbot.planner.hoprest import Obstacle, Servo, Solution
+from hopbot.sim import mjmodel
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    hops: int = 5
+    rest: float = 1.0            # s of rest targets after each settle
+    settle_first: float = 0.5    # s standing before the first push-off
+    debounce: float = 0.002      # s the sole must touch before the switch counts
+    timestep: float = 2.5e-4
+    solref: tuple[float, float] = (0.005, 1.0)
+    sole_mass: float = 0.01      # MuJoCo needs a little mass and inertia on the sole
+    sole_inertia: float = 2e-4
+
+
+@dataclass(frozen=True)
+class HopResult:
+    liftoff: float               # s from this hop's push-off start
+    touchdown: float
+    apex: float                  # COG rise over its lift-off height, m
+    landing_x: float             # foot x at touchdown from this hop's take-off foot, m
+    clearance: float             # least distance of the sole to the obstacle box, m
+    rest_ok: bool                # at rest (|v_G| < 1 cm/s, heel and toe down 0.5 s) after it
+
+
+@dataclass(frozen=True)
+class Replay:
+    hops: tuple[HopResult, ...]
+    t: np.ndarray
+    cog: np.ndarray
+    foot: np.ndarray
+
+    @property
+    def good_hops(self) -> int:
+        """Consecutive hops from the first that cleared the box and came to rest."""
+        n = 0
+        for h in self.hops:
+            if h.clearance < 0.002 or not h.rest_ok:
+                break
+            n += 1
+        return n
+
+
+def _sat(v: np.ndarray) -> np.ndarray:
+    return np.clip(v, -1.0, 1.0)
+
+
+def _sole_box_distance(robot: Robot, foot: np.ndarray, phi: float, x0: float,
+                       ob: Obstacle) -> float:
+    """Least distance between the sole segment and the box [x0, x0+L] x [0, H]."""
+    c, s = math.cos(phi), math.sin(phi)
+    pts = np.linspace(-robot.heel, robot.toe, 41)
+    px = foot[0] + pts * c
+    py = foot[1] + pts * s
+    dx = np.maximum.reduce([x0 - px, np.zeros_like(px), px - (x0 + ob.length)])
+    dy = np.maximum(py - ob.height, 0.0)
+    inside = (dx == 0) & (dy == 0)
+    d = np.hypot(dx, dy)
+    return float(-1.0 if inside.any() else d.min())
+
+
+def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
+           options: ReplayOptions = ReplayOptions()) -> Replay:
+    """Play the solution's targets for ``options.hops`` hops (see the module doc)."""
+    import mujoco
+
+    T = servo.frame
+    mo = replace(mjmodel.ModelOptions(), timestep=options.timestep, solref=options.solref,
+                 sole_mass=options.sole_mass, sole_inertia=options.sole_inertia,
+                 ankle_armature=servo.rotor_inertia)
+    model, data = mjmodel.build(robot, mo)
+    dofs = mjmodel.servo_dofs(model)
+    qadr = mjmodel.servo_qpos(model)
+    for d in dofs:
+        model.dof_armature[d] = servo.rotor_inertia
+        model.dof_damping[d] = servo.damping
+        model.dof_frictionloss[d] = servo.friction
+    floor = model.geom("floor").id
+    sole_geoms = {model.geom("heel").id, model.geom("toe").id}
+    lay = sol.layout
+    nP, nF = lay.n_push, lay.n_flight
+    push = sol.targets[:nP]
+    flight = sol.targets[nP:nP + nF]
+    land = sol.targets[nP + nF:]
+    n_rest = round(options.rest / T)
+    # the stand, foot flat at x = 0
+    th = sol.theta_rest
+    mjmodel.set_state(model, data, th, th[0], np.array([0.0, 0.0]))
+    mujoco.mj_forward(model, data)
+
+    def contacts() -> tuple[bool, bool]:
+        heel = toe = False
+        for i in range(data.ncon):
+            c = data.contact[i]
+            g = {c.geom1, c.geom2}
+            if floor in g and g & sole_geoms:
+                if model.geom("heel").id in g:
+                    heel = True
+                if model.geom("toe").id in g:
+                    toe = True
+        return heel, toe
+
+    def state():
+        theta, foot, ankle = mjmodel.paper_state(data)
+        return theta, foot, ankle
+
+    def cog_now():
+        theta, foot, _ = state()
+        return foot + kin.cog(robot, theta)
+
+    ts, cogs, feet = [], [], []
+    steps = round(T / options.timestep)
+    kp, ts_ = servo.kp, servo.stall_torque
+    db = servo.deadband
+
+    def run_frame(u: np.ndarray) -> tuple[bool, bool]:
+        """One frame with targets u; returns whether heel/toe touched at its end."""
+        for _ in range(steps):
+            e = u - data.qpos[qadr]
+            e = e - np.clip(e, -db, db)
+            data.ctrl[:] = 0.0
+            data.qfrc_applied[:] = 0.0
+            data.qfrc_applied[dofs] = ts_ * _sat(kp * e / ts_)
+            mujoco.mj_step(model, data)
+            ts.append(data.time)
+            cogs.append(cog_now())
+            feet.append(state()[1].copy())
+        return contacts()
+
+    for _ in range(round(options.settle_first / T)):
+        run_frame(sol.u_rest)
+    results = []
+    x_start = state()[1][0]
+    for _ in range(options.hops):
+        t0 = data.time
+        lift = None
+        for u in push:
+            run_frame(u)
+        # flight: until the debounced touchdown, then the landing from the next frame
+        touch_t = None
+        down_since = None
+        i = 0
+        clearance = math.inf
+        apex = -math.inf
+        x0 = x_start + sol.values["obstacle_x"]
+        while touch_t is None and data.time - t0 < nP * T + 3 * nF * T:
+            u = flight[min(i, nF - 1)]
+            for _ in range(steps):
+                e = u - data.qpos[qadr]
+                e = e - np.clip(e, -db, db)
+                data.qfrc_applied[:] = 0.0
+                data.qfrc_applied[dofs] = ts_ * _sat(kp * e / ts_)
+                mujoco.mj_step(model, data)
+                ts.append(data.time)
+                cogs.append(cog_now())
+                theta, foot, ankle = state()
+                feet.append(foot.copy())
+                heel, toe = contacts()
+                down = heel or toe
+                if lift is None and not down:
+                    lift = data.time - t0
+                    cog_lo = cogs[-1][1]
+                if lift is not None:
+                    apex = max(apex, cogs[-1][1] - cog_lo)
+                    phi = theta[0] - ankle
+                    clearance = min(clearance, _sole_box_distance(robot, foot, phi, x0, obstacle))
+                if lift is not None and down:
+                    down_since = data.time if down_since is None else down_since
+                    if touch_t is None and data.time - down_since >= options.debounce:
+                        touch_t = down_since
+                        td_x = foot[0] - x_start
+                elif not down:
+                    down_since = None
+            i += 1
+        if touch_t is None:
+            results.append(HopResult(lift or math.nan, math.nan, apex, math.nan, clearance,
+                                     False))
+            break
+        for u in land:
+            run_frame(u)
+        # rest: at rest and both ends down for the last 0.5 s of it
+        ok_frames = 0
+        need = round(0.5 / T)
+        for _ in range(n_rest):
+            heel, toe = contacts()
+            v = (cogs[-1] - cogs[-steps]) / T
+            ok_frames = ok_frames + 1 if heel and toe and np.hypot(*v) < 0.01 else 0
+            run_frame(sol.u_rest)
+        results.append(HopResult(liftoff=lift if lift is not None else math.nan,
+                                 touchdown=touch_t - t0, apex=apex, landing_x=td_x,
+                                 clearance=clearance, rest_ok=ok_frames >= need))
+        x_start = state()[1][0]
+    return Replay(hops=tuple(results), t=np.array(ts), cog=np.array(cogs),
+                  foot=np.array(feet))
