@@ -4,7 +4,7 @@ PY      := .venv/bin/python
 HOPBOT  := .venv/bin/hopbot
 STAMP   := .venv/.installed
 
-.PHONY: demo test test-all lock venv clean firmware-deps firmware default-table bench bench-link fuzz
+.PHONY: demo test test-all docs-hoprest lock venv clean firmware-deps firmware default-table bench bench-link fuzz
 
 LOCK    := host/requirements.lock
 
@@ -77,6 +77,12 @@ bench-link: $(STAMP) firmware-deps
 # `make test` runs it for 60 s (tests/test_fuzz.py).
 fuzz: firmware-deps
 	$(MAKE) -C firmware fuzz FUZZ_SECONDS=$(or $(FUZZ_SECONDS),600)
+
+# The hop-to-rest study table of docs/hop-to-rest.md (IPOPT, several minutes).
+docs-hoprest: $(STAMP)
+	$(PY) -c "from hopbot.model import load_robot; \
+	from hopbot.planner.hoprest import write_study; \
+	write_study('docs/hop-to-rest.md', load_robot())"
 
 # After a green `make test` on newer versions: write them into the lock.
 lock: $(STAMP)

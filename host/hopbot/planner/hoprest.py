@@ -624,7 +624,8 @@ STUDY = (Case("S777, 50 Hz (as specified)"),
          Case("S777, 100 Hz frames", frame_rate=100.0),
          Case("S777 line, digital 330 Hz", frame_rate=330.0),
          Case("1.3 x S777, 50 Hz", scale=1.3),
-         Case("2 x S777, 50 Hz", scale=2.0))
+         Case("2 x S777, 50 Hz", scale=2.0),
+         Case("2 x S777, digital 330 Hz", frame_rate=330.0, scale=2.0))
 
 
 def case_servo(case: Case, base: Servo = Servo()) -> tuple[Servo, Layout]:
