@@ -142,3 +142,71 @@ def test_smooth_max_never_exceeds_the_max():
         got = float(hr.smax([ca.DM(x) for x in v], 2000.0))
         assert got <= v.max() + 1e-15
         assert got >= v.max() - np.log(3) / 2000.0 - 1e-15
+
+
+@pytest.fixture(scope="module")
+def shuffle(robot):
+    """The first stage of the staged solve: no obstacle, no deadband or friction."""
+    sv = dataclasses.replace(hr.Servo(), deadband=0.0, friction=0.0)
+    nlp = hr.HopToRest(robot, hr.Obstacle(), sv, hr.Margins(), hr.Layout(), use_cap=3.0,
+                       with_obstacle=False)
+    return nlp.solve(), sv
+
+
+def _stance_rhs(robot, sv, u):
+    s_map = hr.S_MAP
+    arm = sv.rotor_inertia * s_map.T @ s_map
+
+    def rhs(_t, x):
+        th, thd = x[:3], x[3:]
+        tau = sv.kp * (u - s_map @ th) - sv.damping * (s_map @ thd)
+        d = dyn.stance_mass(robot, th) + arm
+        f = (s_map.T @ tau - dyn.stance_coriolis(robot, th, thd) @ thd
+             - dyn.stance_gravity(robot, th))
+        return np.r_[thd, np.linalg.solve(d, f)]
+    return rhs
+
+
+def test_the_push_off_is_the_physics_of_its_targets(robot, shuffle):
+    """The optimizer's push-off states are what its targets do to the robot.
+
+    Integrated independently (scipy's adaptive RK45 at 1e-10 on the numpy
+    dynamics of eq 3 with the armature and the servo law) from the rest
+    state, frame by frame with the solution's held targets. RK4 with two
+    10 ms substeps on a servo mode of ~45 rad/s has a local error of about
+    (45 x 0.01)^5 / 120 = 1.5e-4 of the state per substep; over 16 frames
+    the states agree to 3e-3 rad and 3e-2 rad/s.
+    """
+    from scipy.integrate import solve_ivp
+    sol, sv = shuffle
+    assert sol.ok, sol.status
+    x = sol.x_push[0].copy()
+    np.testing.assert_allclose(x, np.r_[sol.theta_rest, 0, 0, 0], atol=1e-9)
+    lay, T = sol.layout, sv.frame
+    for k in range(lay.n_push):
+        h = T if k < lay.n_push - 1 else sol.h_lo
+        x = solve_ivp(_stance_rhs(robot, sv, sol.targets[k]), (0, h), x, rtol=1e-10,
+                      atol=1e-12).y[:, -1]
+        np.testing.assert_allclose(x[:3], sol.x_push[k + 1, :3], atol=3e-3)
+        np.testing.assert_allclose(x[3:], sol.x_push[k + 1, 3:], atol=3e-2)
+
+
+def test_the_solution_keeps_its_limits_at_the_nodes(robot, shuffle):
+    """Lift-off at N = 0, flat touchdown at the ground, rest at rest, hop >= the box.
+
+    To IPOPT's constraint tolerance (tol 1e-6 on the unscaled rows)."""
+    sol, sv = shuffle
+    m = hr.Model(robot, sv)
+    lay = sol.layout
+    grf = np.array(m.f_stance_out(sol.x_push[-1], sol.targets[lay.n_push - 1])[0]).ravel()
+    assert abs(grf[1]) < 1e-6
+    td = sol.x_flight[-1]
+    assert abs(td[4]) < 1e-6 and abs(td[0] - td[5]) < 1e-6
+    np.testing.assert_allclose(sol.x_land[-1], np.r_[sol.theta_rest, 0, 0, 0], atol=1e-6)
+    assert sol.values["hop"] >= robot.toe + robot.heel + 0.01 + 2 * 0.005 - 1e-6
+    w = robot.total_mass * robot.gravity
+    for k in range(lay.n_push - 1):
+        g, tau = (np.array(a).ravel() for a in m.f_stance_out(sol.x_push[k],
+                                                               sol.targets[k])[:2])
+        assert g[1] >= 0.1 * w - 1e-6
+        assert -(robot.heel - 0.008) - 1e-6 <= tau[0] / g[1] <= robot.toe - 0.008 + 1e-6

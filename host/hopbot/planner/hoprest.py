@@ -92,7 +92,7 @@ def _u(th):
 class Model:
     """Symbolic dynamics of the robot with its servos."""
 
-    def __init__(self, robot: Robot, servo: Servo, saturate: bool = False):
+    def __init__(self, robot: Robot, servo: Servo, saturate: float = 0.0):
         self.robot, self.servo = robot, servo
         self.P = robot.mass_products
         self.c = robot.cog_arms
@@ -124,11 +124,13 @@ class Model:
             clip = 0
         drive = servo.kp * (e - clip)                    # voltage command, N m
         if saturate:
-            # the amplifier clips the drive at the stall torque (the DC line)
-            v = drive / servo.stall_torque
+            # the amplifier clips the drive at `saturate` x the stall torque
+            # (1: the DC line; larger levels are the homotopy towards it)
+            lev = float(saturate)
+            v = drive / servo.stall_torque / lev
             eps = SATURATION_SMOOTHING
             v = 0.5 * (ca.sqrt((v + 1) ** 2 + eps ** 2) - ca.sqrt((v - 1) ** 2 + eps ** 2))
-            delivered = servo.stall_torque * v
+            delivered = servo.stall_torque * lev * v
         else:
             delivered = drive
         motor = delivered - servo.damping * w
@@ -245,7 +247,7 @@ class HopToRest:
     def __init__(self, robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo = Servo(),
                  margins: Margins = Margins(), layout: Layout = Layout(),
                  use_cap: float | None = None, with_obstacle: bool = True,
-                 saturate: bool = False):
+                 saturate: float = 0.0):
         self.robot, self.ob, self.sv, self.mg, self.lay = robot, obstacle, servo, margins, layout
         self.saturate = saturate
         self.m = Model(robot, servo, saturate)
@@ -292,7 +294,7 @@ class HopToRest:
         opti.subject_to(U[:, nU - 1] == u_rest)
         # The motor current stays below stall (braking included); when the
         # drive may saturate, the drive fraction is no longer the use.
-        mot_cap = 1.0 if self.saturate else use
+        mot_cap = float(self.saturate) if self.saturate else use
 
         def stance_path(x, u, n_min):
             grf, tau, volt, mot, cop, _ = m.f_stance_out(x, u)
