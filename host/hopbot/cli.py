@@ -354,8 +354,8 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
     stages = hr.solve_staged(robot, obstacle, servo, margins, layout,
                              saturate=args.saturate)
     sol = stages[-1]
-    for name, st in zip(("no obstacle", "obstacle", "whole servo"), stages):
-        print(f"stage {name:12s}: {st.status}, peak drive {st.peak_use:.3f} of the line, "
+    for st in stages:
+        print(f"{st.values['stage']}: {st.status}, peak drive {st.peak_use:.3f} of the line, "
               f"{st.values.get('iterations')} iterations, {st.solve_time:.1f} s")
     if args.output:
         out = Path(args.output)

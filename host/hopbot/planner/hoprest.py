@@ -221,7 +221,7 @@ class Obstacle:
     length: float = 0.01
 
 
-@dataclass
+@dataclass(frozen=True)
 class Solution:
     """Everything the optimizer found (numpy arrays, servo time from the push-off)."""
 
@@ -548,27 +548,45 @@ class HopToRest:
                                 "phase_use": np.array(val(self.uses)).ravel().tolist()})
 
 
+SATURATION_PATH = (3.0, 2.0, 1.6, 1.4, 1.25, 1.1, 1.0)
+
+
 def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo = Servo(),
                  margins: Margins = Margins(), layout: Layout = Layout(),
                  use_cap: float = 3.0, verbose: bool = False,
                  saturate: bool = False) -> list[Solution]:
-    """Least peak servo use, in three warm-started stages (one per returned Solution).
+    """Least peak servo drive, in warm-started stages (one Solution each).
 
     1. no obstacle, servo without deadband and gear friction (smooth);
     2. the obstacle added;
+    with ``saturate``: the drive's clip brought down from 3x the line to
+    the line itself (SATURATION_PATH), each level from the last;
     3. the whole servo model.
-    A cold start of the whole problem stalls (the notes' experience, and ours).
+    A cold start of the whole problem stalls (the notes' experience, and
+    ours), and so does a cold start with the clip at the line.
     """
     plain = replace(servo, deadband=0.0, friction=0.0)
-    stages = ((plain, False), (plain, True), (servo, True))
+    stages: list[tuple[Servo, bool, float]] = [(plain, False, 0.0), (plain, True, 0.0)]
+    if saturate:
+        stages += [(plain, True, lev) for lev in SATURATION_PATH]
+    stages.append((servo, True, 1.0 if saturate else 0.0))
     out: list[Solution] = []
-    for sv, with_ob in stages:
+    for sv, with_ob, lev in stages:
         nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap,
-                        with_obstacle=with_ob, saturate=saturate)
-        out.append(nlp.solve(out[-1] if out else None, verbose=verbose))
-        if not out[-1].ok:
+                        with_obstacle=with_ob, saturate=lev)
+        sol = nlp.solve(out[-1] if out else None, verbose=verbose)
+        out.append(replace(sol, values={**sol.values, "stage": _stage_name(with_ob, lev, sv)}))
+        if not sol.ok:
             break
     return out
+
+
+def _stage_name(with_obstacle: bool, level: float, servo: Servo) -> str:
+    parts = ["obstacle" if with_obstacle else "no obstacle"]
+    if level:
+        parts.append(f"clip at {level:g}x the line")
+    parts.append("whole servo" if servo.friction or servo.deadband else "smooth servo")
+    return ", ".join(parts)
 
 
 @dataclass(frozen=True)

@@ -32,8 +32,8 @@ class ReplayOptions:
     debounce: float = 0.002      # s the sole must touch before the switch counts
     timestep: float = 2.5e-4
     solref: tuple[float, float] = (0.005, 1.0)
-    sole_mass: float = 0.01      # MuJoCo needs a little mass and inertia on the sole
-    sole_inertia: float = 2e-4
+    sole_mass: float = 1e-3      # MuJoCo needs a little mass and inertia on the sole
+    sole_inertia: float = 1e-5
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,7 @@ class HopResult:
     apex: float                  # COG rise over its lift-off height, m
     landing_x: float             # foot x at touchdown from this hop's take-off foot, m
     clearance: float             # least distance of the sole to the obstacle box, m
+    clearance_time: float        # when it was least, s from this hop's push-off start
     rest_ok: bool                # at rest (|v_G| < 1 cm/s, heel and toe down 0.5 s) after it
 
 
@@ -163,7 +164,7 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
         touch_t = None
         down_since = None
         i = 0
-        clearance = math.inf
+        clearance, clear_t = math.inf, math.nan
         apex = -math.inf
         x0 = x_start + sol.values["obstacle_x"]
         while touch_t is None and data.time - t0 < nP * T + 3 * nF * T:
@@ -186,7 +187,9 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
                 if lift is not None:
                     apex = max(apex, cogs[-1][1] - cog_lo)
                     phi = theta[0] - ankle
-                    clearance = min(clearance, _sole_box_distance(robot, foot, phi, x0, obstacle))
+                    d = _sole_box_distance(robot, foot, phi, x0, obstacle)
+                    if d < clearance:
+                        clearance, clear_t = d, data.time - t0
                 if lift is not None and down:
                     down_since = data.time if down_since is None else down_since
                     if touch_t is None and data.time - down_since >= options.debounce:
@@ -197,7 +200,7 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
             i += 1
         if touch_t is None:
             results.append(HopResult(lift or math.nan, math.nan, apex, math.nan, clearance,
-                                     False))
+                                     clear_t, False))
             break
         for u in land:
             run_frame(u)
@@ -211,7 +214,8 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
             run_frame(sol.u_rest)
         results.append(HopResult(liftoff=lift if lift is not None else math.nan,
                                  touchdown=touch_t - t0, apex=apex, landing_x=td_x,
-                                 clearance=clearance, rest_ok=ok_frames >= need))
+                                 clearance=clearance, clearance_time=clear_t,
+                                 rest_ok=ok_frames >= need))
         x_start = state()[1][0]
     return Replay(hops=tuple(results), t=np.array(ts), cog=np.array(cogs),
                   foot=np.array(feet))
