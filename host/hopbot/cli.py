@@ -377,12 +377,17 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
               f"(docs/hop-to-rest.md)", file=sys.stderr)
         return EXIT_INFEASIBLE
     if args.replay:
-        from hopbot.sim.servo_replay import ReplayOptions, replay
+        from hopbot.sim.servo_replay import ReplayOptions, planned_figures, replay
         rep = replay(robot, servo, sol, obstacle, ReplayOptions(hops=args.replay))
+        f = planned_figures(robot, servo, sol)
+        print(f"plan : lift-off {f['liftoff'] * 1e3:.1f} ms, touchdown {f['touchdown'] * 1e3:.1f} "
+              f"ms, apex {f['apex'] * 1e3:.1f} mm, landing {f['landing_x'] * 1e3:.1f} mm")
         for i, h in enumerate(rep.hops):
+            clear = (f"clearance {h.clearance * 1e3:.1f} mm" if h.clearance >= 0 else
+                     f"hits the obstacle at {h.clearance_time * 1e3:.1f} ms")
             print(f"hop {i + 1}: lift-off {h.liftoff * 1e3:.1f} ms, touchdown "
                   f"{h.touchdown * 1e3:.1f} ms, apex {h.apex * 1e3:.1f} mm, landing "
-                  f"{h.landing_x * 1e3:.1f} mm, clearance {h.clearance * 1e3:.1f} mm, "
+                  f"{h.landing_x * 1e3:.1f} mm, {clear}, "
                   f"{'at rest' if h.rest_ok else 'not at rest'}")
         print(f"{rep.good_hops} of {args.replay} hops cleared and came to rest")
         if rep.good_hops < args.replay:

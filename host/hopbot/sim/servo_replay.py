@@ -40,7 +40,7 @@ class ReplayOptions:
 class HopResult:
     liftoff: float               # s from this hop's push-off start
     touchdown: float
-    apex: float                  # COG rise over its lift-off height, m
+    apex: float                  # highest COG in flight over the COG at rest before it, m
     landing_x: float             # foot x at touchdown from this hop's take-off foot, m
     clearance: float             # least distance of the sole to the obstacle box, m
     clearance_time: float        # when it was least, s from this hop's push-off start
@@ -157,6 +157,7 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
     x_start = state()[1][0]
     for _ in range(options.hops):
         t0 = data.time
+        cog_rest = cog_now()[1]
         lift = None
         for u in push:
             run_frame(u)
@@ -183,9 +184,8 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
                 down = heel or toe
                 if lift is None and not down:
                     lift = data.time - t0
-                    cog_lo = cogs[-1][1]
                 if lift is not None:
-                    apex = max(apex, cogs[-1][1] - cog_lo)
+                    apex = max(apex, cogs[-1][1] - cog_rest)
                     phi = theta[0] - ankle
                     d = _sole_box_distance(robot, foot, phi, x0, obstacle)
                     if d < clearance:
@@ -219,3 +219,15 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
         x_start = state()[1][0]
     return Replay(hops=tuple(results), t=np.array(ts), cog=np.array(cogs),
                   foot=np.array(feet))
+
+
+def planned_figures(robot: Robot, servo: Servo, sol: Solution) -> dict[str, float]:
+    """The solution's own lift-off, touchdown (s from the push-off start), apex
+    (highest COG at the flight's shooting nodes over the rest COG, m) and
+    landing x (m), to hold the replay against."""
+    lay, T = sol.layout, servo.frame
+    rest = kin.cog(robot, sol.theta_rest)[1]
+    cog_y = [kin.cog(robot, x[:3])[1] + x[4] for x in sol.x_flight]
+    return {"liftoff": (lay.n_push - 1) * T + sol.h_lo,
+            "touchdown": (lay.n_push + lay.n_flight - 1) * T + sol.h_td,
+            "apex": max(cog_y) - rest, "landing_x": sol.values["hop"]}
