@@ -521,7 +521,7 @@ class HopToRest:
               verbose: bool = False) -> Solution:
         self.guess(init)
         opts = {"expand": True, "print_time": False,
-                "ipopt": {"max_iter": max_iter, "print_level": 5 if verbose else 0,
+                "ipopt": {"max_iter": max_iter, "print_level": 5 if verbose else 0, "sb": "yes",
                           "tol": 1e-6, "acceptable_tol": 1e-4, "mu_strategy": "adaptive",
                           "linear_solver": "mumps", "mumps_mem_percent": 4000}}
         self.opti.solver("ipopt", opts)
