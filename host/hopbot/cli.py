@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 from dataclasses import replace
+from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -27,6 +29,13 @@ EXIT_REFUSED = 7         # the board refused the table (reason printed)
 EXIT_DEVICE = 8          # any other error the board reports (e.g. busy)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line: the problem and where to read more."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def _triple(text: str) -> tuple[float, float, float]:
     try:
         values = tuple(float(v) for v in text.split(","))
@@ -47,6 +56,57 @@ def _positive(text: str) -> float:
     return value
 
 
+def _nonnegative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}")
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def _fraction(text: str) -> float:
+    value = _nonnegative(text)
+    if value > 1:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 1, got {text}")
+    return value
+
+
+def _whole(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
+
+
+def _nonnegative_int(text: str) -> int:
+    value = _whole(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    value = _whole(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def _output_file(path: str) -> Path:
+    """An output file's path with its folder created (as `report` creates its own)."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _output_dir(path: str) -> Path:
+    out = Path(path)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
 def _add_plan_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", help="robot TOML (default: the paper's robot)")
     p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M")
@@ -56,7 +116,7 @@ def _add_plan_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--touchdown", type=_triple, default=PAPER_TOUCHDOWN, metavar="T1,T2,T3",
                    help="touchdown posture, absolute angles in rad (default 1.35,2.15,1.40)")
     p.add_argument("--method", choices=("optimal", "paper"), default="optimal")
-    p.add_argument("--margin", type=float, default=0.005, metavar="M",
+    p.add_argument("--margin", type=_nonnegative, default=0.005, metavar="M",
                    help="clearance margin over the obstacle (default 0.005 m)")
     p.add_argument("--end-effector", choices=("cog", "hip"), default="cog",
                    help="inertia matching end effector (eq 5)")
@@ -131,17 +191,19 @@ def summary(plan: Plan) -> str:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
+    output = _output_file(args.output) if args.output else None
     try:
         plan = plan_hop(robot, args.obstacle_height, args.obstacle_length, _options(args))
     except PlanError as exc:
-        if exc.plan is not None and args.output:
+        if exc.plan is not None and output:
             # Keep the best attempt for inspection; the exit code still says "no plan".
-            write_plan(exc.plan, args.output)
+            write_plan(exc.plan, output)
             print(f"best infeasible attempt written to {args.output}", file=sys.stderr)
-        raise
+        print(f"hopbot: infeasible: {exc}", file=sys.stderr)
+        return EXIT_INFEASIBLE
     print(summary(plan))
-    if args.output:
-        write_plan(plan, args.output)
+    if output:
+        write_plan(plan, output)
         print(f"plan written to {args.output}")
     return EXIT_VIOLATIONS if plan.failed else EXIT_OK
 
@@ -162,10 +224,12 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     """Forward-simulate a plan JSON; exit 0 only if every hop clears and lands."""
-    result = simulate.simulate_plan(read_plan(args.plan), hops=args.hops, start=args.start)
+    data = read_plan(args.plan)
+    output = _output_file(args.output) if args.output else None
+    result = simulate.simulate_plan(data, hops=args.hops, start=args.start)
     print(simulate.summary(result))
-    if args.output:
-        simulate.write_result(result, args.output)
+    if output:
+        simulate.write_result(result, output)
         print(f"simulation written to {args.output}")
     return EXIT_OK if result.ok else EXIT_VIOLATIONS
 
@@ -179,14 +243,10 @@ def _cmd_pack(args: argparse.Namespace) -> int:
                           debounce=args.debounce_ms / 1000.0, blank=args.blank)
     table, report = pack_plan(read_plan(args.plan), options)
     data = encode(table)
-    try:
-        with open(args.output, "wb") as f:
-            f.write(data)
-        if args.c_header:
-            with open(args.c_header, "w") as f:
-                f.write(c_header(data, f"hopbot pack {args.plan}", report))
-    except OSError as exc:
-        raise PlanFileError(f"cannot write {exc.filename}: {exc.strerror}") from exc
+    _output_file(args.output).write_bytes(data)
+    if args.c_header:
+        _output_file(args.c_header).write_text(
+            c_header(data, f"hopbot pack {args.plan}", report))
     print(report.describe())
     from hopbot.link.client import UPLOAD_CAPACITY
     if len(data) > UPLOAD_CAPACITY:
@@ -201,37 +261,18 @@ def _cmd_pack(args: argparse.Namespace) -> int:
 def _cmd_expect(args: argparse.Namespace) -> int:
     """Pulses the firmware emits for a table and a contact timeline (table/expect.py)."""
     from hopbot.table import expect as fm
-    from hopbot.table.codec import decode
 
-    try:
-        with open(args.table, "rb") as f:
-            table = decode(f.read())
-    except OSError as exc:
-        raise PlanFileError(f"cannot read table {args.table}: {exc.strerror}") from exc
+    table = _decode_file(args.table)
     timeline = fm.read_timeline(args.contacts)
     for hazard in fm.hazards(table, timeline):
         print(f"hopbot: warning: {hazard}: the firmware may differ by a frame there",
               file=sys.stderr)
     run = fm.simulate(table, timeline, frames=args.frames, fault=args.fault)
-    try:
-        with open(args.output, "w") as f:
-            f.write(fm.to_csv(table, run))
-    except OSError as exc:
-        raise PlanFileError(f"cannot write {args.output}: {exc.strerror}") from exc
+    _output_file(args.output).write_text(fm.to_csv(table, run))
     print(f"{len(run.pulses)} frames, {len(run.touchdowns)} touchdowns"
           + (f", done at frame {run.done_frame}" if run.done_frame is not None else "")
           + f"; written to {args.output}")
     return EXIT_OK
-
-
-def _nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
-    return value
 
 
 def _cmd_limits(args: argparse.Namespace) -> int:
@@ -255,14 +296,13 @@ def _cmd_limits(args: argparse.Namespace) -> int:
           f"{(found.upper or 0) * 1000:.1f} mm)")
     print(f"binding limit above it: {found.binding}")
     if args.output and found.plan is not None:
-        write_plan(found.plan, args.output)
+        write_plan(found.plan, _output_file(args.output))
         print(f"plan at the limit written to {args.output}")
     return EXIT_OK
 
 
-def _sil_plan(args: argparse.Namespace, fw=None) -> PlanFile:
-    """The plan JSON, servo-compensated with --compensate or --tune (servocomp.py)."""
-    data = read_plan(args.plan)
+def _sil_plan(args: argparse.Namespace, data: PlanFile, fw=None) -> PlanFile:
+    """The plan, servo-compensated with --compensate or --tune (servocomp.py)."""
     if args.tune:
         from hopbot.sim.servocomp import compensate, tune_first_hop
         tuning = tune_first_hop(data, fw, evaluations=args.tune,
@@ -290,15 +330,17 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     """Firmware in simavr in lockstep with MuJoCo (sil.py); exit 0 if N hops clear and land."""
     from hopbot.sim import sil
 
+    plan = read_plan(args.plan)
+    output = _output_dir(args.output) if args.output else None
     fw = sil.build_firmware(args.build_dir, args.firmware)
-    data = _sil_plan(args, fw)
+    data = _sil_plan(args, plan, fw)
     result = sil.run_sil(data, fw, _sil_options(args, data))
     print(sil.summary(result))
-    if args.output:
+    if output:
         from hopbot.sim.figures import write_outputs
         # The reference: the plan as planned (not its compensated commands), ideal servos.
-        ideal = simulate.simulate_plan(read_plan(args.plan), hops=args.hops, start="launch")
-        files = write_outputs(result, ideal, args.output, gif=not args.no_gif)
+        ideal = simulate.simulate_plan(plan, hops=args.hops, start="launch")
+        files = write_outputs(result, ideal, output, gif=not args.no_gif)
         print(f"{len(files)} files written to {args.output}")
     return EXIT_OK if result.ok else EXIT_VIOLATIONS
 
@@ -306,18 +348,16 @@ def _cmd_sil(args: argparse.Namespace) -> int:
 def _cmd_replay(args: argparse.Namespace) -> int:
     """The plan in MuJoCo under ideal servos (replay.py); exit 0 if N hops clear and land."""
     import json
-    from pathlib import Path
 
     from hopbot.sim import sil
     from hopbot.sim.replay import ReplayOptions, replay
 
     data = read_plan(args.plan)
+    out = _output_dir(args.output) if args.output else None
     result = replay(data, ReplayOptions(hops=args.hops, ankle=args.ankle))
     print(sil.summary(result))
-    if args.output:
+    if out:
         from hopbot.sim.figures import plot_joints, plot_paths, write_gif, write_series_csv
-        out = Path(args.output)
-        out.mkdir(parents=True, exist_ok=True)
         (out / "replay.json").write_text(json.dumps(sil.result_to_dict(result), indent=1))
         write_series_csv(result, out / "series.csv")
         ideal = simulate.simulate_plan(data, hops=args.hops, start="launch")
@@ -393,13 +433,14 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
 def _cmd_robustness(args: argparse.Namespace) -> int:
     """Monte Carlo of the closed loop (robustness.py)."""
     import json
-    from pathlib import Path
 
     from hopbot.sim import sil
     from hopbot.sim.robustness import monte_carlo
 
+    plan = read_plan(args.plan)
+    out = _output_dir(args.output) if args.output else None
     fw = sil.build_firmware(args.build_dir, args.firmware)
-    data = _sil_plan(args, fw)
+    data = _sil_plan(args, plan, fw)
     res = monte_carlo(data, fw, args.trials, hops=args.hops, seed=args.seed,
                       workers=args.workers, base=_sil_options(args, data))
     for t in res.trials:
@@ -408,10 +449,8 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
               f"and land{' (fell)' if t['fell'] else ''}")
     print(f"{res.share * 100:.1f} % of {args.trials * args.hops} hops clear the obstacle and "
           f"land; {res.all_ok_share * 100:.1f} % of trials do all {args.hops}")
-    if args.output:
+    if out:
         from hopbot.sim.figures import plot_robustness
-        out = Path(args.output)
-        out.mkdir(parents=True, exist_ok=True)
         (out / "robustness.json").write_text(json.dumps(
             {"share": res.share, "all_ok_share": res.all_ok_share, "hops": res.hops,
              "trials": list(res.trials)}, indent=1))
@@ -422,13 +461,13 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
 
 def _add_sil_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
-    p.add_argument("--hops", type=int, default=3, metavar="N",
+    p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
                    help="hops after the launch (the table's hop count; default 3)")
     p.add_argument("--compensate", action="store_true",
                    help="add the servo lead and torque feedforward (servocomp.py)")
-    p.add_argument("--lead-ms", type=float, default=0.0, metavar="MS",
+    p.add_argument("--lead-ms", type=_nonnegative, default=0.0, metavar="MS",
                    help="with --compensate: command lead in ms (default 0)")
-    p.add_argument("--tune", type=int, default=0, metavar="EVALS",
+    p.add_argument("--tune", type=_nonnegative_int, default=0, metavar="EVALS",
                    help="tune the launch/flight compensation in the loop first "
                         "(Nelder-Mead, EVALS loop runs; ~0.4 s each)")
     p.add_argument("--motor-line", action="store_true",
@@ -472,16 +511,12 @@ def _connect(args: argparse.Namespace):
 def _table_bytes(path: str) -> bytes:
     """A .hbt file as is, or a plan JSON packed with the default options."""
     from hopbot.table import layout as L
-    from hopbot.table.codec import decode, encode
+    from hopbot.table.codec import encode
     from hopbot.table.pack import pack_plan
 
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError as exc:
-        raise PlanFileError(f"cannot read {path}: {exc.strerror}") from exc
+    data = _read_bytes(path, "table or plan")
     if data[:4] == L.MAGIC.to_bytes(4, "little"):
-        decode(data)             # refuse a broken file before the board does
+        _decode_file(path, data)   # refuse a broken file before the board does
         return data
     table, report = pack_plan(read_plan(path))
     print(f"packed {path}: {report.table_bytes} bytes, {report.segments} segments",
@@ -489,7 +524,25 @@ def _table_bytes(path: str) -> bytes:
     return encode(table)
 
 
-def _progress(done: int, total: int) -> None:
+def _read_bytes(path: str, what: str) -> bytes:
+    try:
+        return Path(path).read_bytes()
+    except OSError as exc:
+        raise PlanFileError(f"cannot read {what} {path}: {exc.strerror}") from exc
+
+
+def _decode_file(path: str, data: bytes | None = None):
+    """The table in the file ``path`` (or its bytes ``data``), decoded; a TableError
+    names the file."""
+    from hopbot.table.codec import TableError, decode
+
+    try:
+        return decode(_read_bytes(path, "table") if data is None else data)
+    except TableError as exc:
+        raise TableError(f"{path}: {exc}") from exc
+
+
+def _upload_progress(done: int, total: int) -> None:
     width = 30
     fill = width * done // total
     print(f"\rupload [{'#' * fill}{'.' * (width - fill)}] {done}/{total} bytes",
@@ -508,7 +561,7 @@ def _cmd_upload(args: argparse.Namespace) -> int:
                             f"takes {ident.capacity} over the link: pack it with a lower "
                             "--frame-rate, or build it in (hopbot pack --c-header)")
     t0 = time.perf_counter()
-    client.upload(data, ident.capacity, progress=_progress)
+    client.upload(data, ident.capacity, progress=_upload_progress)
     took = time.perf_counter() - t0
     if client.read_table(len(data)) != data:
         from hopbot.link.client import LinkError
@@ -552,14 +605,14 @@ def _cmd_stop(args: argparse.Namespace) -> int:
 
 def _add_link_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--port", required=True, help="serial port, e.g. /dev/ttyUSB0")
-    p.add_argument("--baud", type=int, default=250_000,
+    p.add_argument("--baud", type=_positive_int, default=250_000,
                    help="line rate the firmware was built for (default 250000)")
     p.add_argument("--timeout", type=_positive, default=0.25, metavar="S",
                    help="seconds before a request is sent again (default 0.25)")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hopbot", description=__doc__)
+    parser = _Parser(prog="hopbot", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("plan", help="plan a hop over an obstacle")
     _add_plan_args(p)
@@ -570,7 +623,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", help="robot TOML (default: the paper's robot)")
     p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M")
     p.add_argument("--touchdown", type=_triple, default=PAPER_TOUCHDOWN, metavar="T1,T2,T3")
-    p.add_argument("--margin", type=float, default=0.005, metavar="M")
+    p.add_argument("--margin", type=_nonnegative, default=0.005, metavar="M",
+                   help="clearance margin over the obstacle (default 0.005 m)")
     _add_servo_limit(p)
     p.add_argument("--start", type=_positive, default=0.01, metavar="M",
                    help="first height tried (default 0.01 m); it doubles, then bisects")
@@ -585,7 +639,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_report)
     p = sub.add_parser("simulate", help="forward-simulate a plan under ideal servos")
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
-    p.add_argument("--hops", type=int, default=3, metavar="N",
+    p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
                    help="consecutive hops to simulate (default 3)")
     p.add_argument("--start", choices=("cycle", "launch"), default="cycle",
                    help="start at the plan's stance after impact (cycle) or from "
@@ -602,11 +656,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hops", type=_nonnegative_int, default=5, metavar="N",
                    help="touchdowns before holding the landing posture, 0 = never "
                         "stop (default 5)")
-    p.add_argument("--idle", type=float, default=1.0, metavar="S",
+    p.add_argument("--idle", type=_nonnegative, default=1.0, metavar="S",
                    help="seconds of standing posture before the launch (default 1)")
     p.add_argument("--debounce-ms", type=_positive, default=2.0, metavar="MS",
                    help="foot switch must stay closed this long (default 2)")
-    p.add_argument("--blank", type=float, default=0.5, metavar="FRACTION",
+    p.add_argument("--blank", type=_fraction, default=0.5, metavar="FRACTION",
                    help="part of the planned flight that ignores the switch (default 0.5)")
     p.set_defaults(func=_cmd_pack)
     p = sub.add_parser("expect", help="per-frame pulses the firmware emits for a table")
@@ -627,7 +681,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_sil)
     p = sub.add_parser("replay", help="the plan in MuJoCo under ideal servos, no firmware")
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
-    p.add_argument("--hops", type=int, default=3, metavar="N", help="hops after the launch")
+    p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
+                   help="hops after the launch (default 3)")
     p.add_argument("--ankle", choices=("position", "torque"), default="position",
                    help="torque: in contact the ankle applies the plan's ankle torque "
                         "(an experiment: no servo does this open loop)")
@@ -655,15 +710,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--saturate", action="store_true",
                    help="let the drive saturate on the line (no margin): the least a "
                         "servo that clips can do")
-    p.add_argument("--replay", type=int, default=0, metavar="N",
+    p.add_argument("--replay", type=_nonnegative_int, default=0, metavar="N",
                    help="play N hops of the solution in MuJoCo through the servo model")
     p.add_argument("-o", "--output", help="write the solution JSON here")
     p.set_defaults(func=_cmd_hoprest)
     p = sub.add_parser("robustness", help="Monte Carlo of the closed loop")
     _add_sil_args(p)
-    p.add_argument("--trials", type=int, default=20, metavar="N")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=None, metavar="N",
+    p.add_argument("--trials", type=_positive_int, default=20, metavar="N",
+                   help="perturbed closed-loop runs (default 20)")
+    p.add_argument("--seed", type=_nonnegative_int, default=0,
+                   help="random seed of the perturbations (default 0)")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
                    help="processes (default: one per CPU)")
     p.add_argument("-o", "--output", metavar="DIR", help="robustness.json and .png here")
     p.set_defaults(func=_cmd_robustness)
@@ -692,10 +749,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except (RobotConfigError, PlanFileError, ValueError) as exc:
-        if isinstance(exc, PlanError):
-            print(f"hopbot: infeasible: {exc}", file=sys.stderr)
-            return EXIT_INFEASIBLE
+        # PlanFileError, PackError, TableError, SilError and the validators' errors are
+        # ValueErrors: all of them name the bad input.
         print(f"hopbot: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except OSError as exc:
+        # An output that cannot be written (its folder is a file, no permission, disk full).
+        print(f"hopbot: error: cannot write {exc.filename}: {exc.strerror}: choose another "
+              "output path", file=sys.stderr)
         return EXIT_INPUT
 
 
