@@ -1,6 +1,7 @@
 """The hopbot CLI: plan JSON contents, exit codes and error messages."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -69,3 +70,65 @@ def test_bad_argument_exits_2(capsys):
         main(["plan", "--obstacle-height", "-0.01"])
     assert exc.value.code == 2
     assert "must be positive" in capsys.readouterr().err
+
+
+def _subcommands():
+    from hopbot.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    return sub.choices
+
+
+def test_every_subcommand_has_a_description_and_every_option_help():
+    for name, parser in _subcommands().items():
+        assert parser.description and "\n" not in parser.description, name
+        for action in parser._actions:
+            assert action.help and action.help != "==SUPPRESS==", (name, action.dest)
+
+
+def test_exit_codes_in_help_and_readme():
+    """Each --help ends with its codes; the README's table lists the same, for every command."""
+    from hopbot.cli import EXIT_CODES, exit_code_table
+
+    commands = _subcommands()
+    assert set(EXIT_CODES) == set(commands)
+    for name, parser in commands.items():
+        text = parser.format_help()
+        assert "exit codes:" in text
+        for code, _ in EXIT_CODES[name]:
+            assert f"  {code:3d}  " in text, (name, code)
+        assert 2 in dict(EXIT_CODES[name]), name
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme[readme.index("## Exit codes"):]
+    assert exit_code_table() in section
+
+
+class _FakeResult:
+    def __init__(self, ok_trials, trials, hops):
+        self.hops = hops
+        self.trials = tuple(
+            {"index": i, "servo_speed": 1.0, "switch_delay": 0.0, "requested": hops,
+             "ok_hops": hops if i < ok_trials else 0, "fell": i >= ok_trials}
+            for i in range(trials))
+        self.share = ok_trials / trials
+        self.all_ok_share = ok_trials / trials
+
+
+@pytest.mark.parametrize("ok, trials, require, code", [
+    (3, 3, None, 0), (2, 3, None, 1), (0, 3, None, 1), (9, 10, "0.9", 0), (8, 10, "0.9", 1),
+    (0, 2, "0", 0),
+])
+def test_robustness_exits_1_below_the_required_share(ok, trials, require, code, tmp_path,
+                                                     monkeypatch, capsys, paper_plan):
+    """The loop is replaced by a fixed outcome: only the CLI's verdict is under test."""
+    from hopbot.sim import robustness, sil
+
+    monkeypatch.setattr(sil, "build_firmware", lambda *a, **k: None)
+    monkeypatch.setattr(robustness, "monte_carlo",
+                        lambda *a, **k: _FakeResult(ok, trials, 3))
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(paper_plan[1]))
+    argv = ["robustness", str(path), "--trials", str(trials)]
+    assert main(argv + (["--require", require] if require else [])) == code
+    out = capsys.readouterr().out
+    assert f"{100 * ok / trials:.1f} % of trials do all 3" in out

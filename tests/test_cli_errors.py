@@ -258,7 +258,7 @@ BAD_ARGUMENTS = [
     (["stop", "--port", "P", "--baud", "fast"], "--baud"),
     (["stop"], "--port"),
     (["fly"], "fly"),
-    ([], "command"),
+    ([], "COMMAND"),
 ]
 
 

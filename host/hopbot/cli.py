@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 from dataclasses import replace
 from pathlib import Path
 from typing import NoReturn
@@ -27,6 +28,7 @@ EXIT_NO_ANSWER = 5       # the board does not answer
 EXIT_VERSION = 6         # firmware protocol / table format differs: reflash
 EXIT_REFUSED = 7         # the board refused the table (reason printed)
 EXIT_DEVICE = 8          # any other error the board reports (e.g. busy)
+EXIT_INTERRUPTED = 130   # Ctrl-C (128 + SIGINT, as a shell reports it)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -108,14 +110,17 @@ def _output_dir(path: str) -> Path:
 
 
 def _add_plan_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--robot", help="robot TOML (default: the paper's robot)")
-    p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M")
+    p.add_argument("--robot", metavar="FILE", help="robot TOML (default: the paper's robot)")
+    p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M",
+                   help="obstacle length along the hop (default 0.01 m)")
     p.add_argument("--obstacle-distance", type=_positive, default=None, metavar="M",
                    help="near edge of the obstacle from the take-off foot (default: "
                         "centred between take-off toe and landing heel)")
-    p.add_argument("--touchdown", type=_triple, default=PAPER_TOUCHDOWN, metavar="T1,T2,T3",
+    p.add_argument("--touchdown", type=_triple, default=None, metavar="T1,T2,T3",
                    help="touchdown posture, absolute angles in rad (default 1.35,2.15,1.40)")
-    p.add_argument("--method", choices=("optimal", "paper"), default="optimal")
+    p.add_argument("--method", choices=("optimal", "paper"), default="optimal",
+                   help="optimal: the SLSQP hop cycle within every limit (default); paper: "
+                        "the paper's method as published")
     p.add_argument("--margin", type=_nonnegative, default=0.005, metavar="M",
                    help="clearance margin over the obstacle (default 0.005 m)")
     p.add_argument("--end-effector", choices=("cog", "hip"), default="cog",
@@ -132,7 +137,8 @@ def _add_servo_limit(p: argparse.ArgumentParser) -> None:
 
 
 def _options(args: argparse.Namespace) -> PlanOptions:
-    return PlanOptions(method=args.method, touchdown=args.touchdown, margin=args.margin,
+    return PlanOptions(method=args.method, touchdown=args.touchdown or PAPER_TOUCHDOWN,
+                       margin=args.margin,
                        obstacle_distance=args.obstacle_distance,
                        interpretation=Interpretation(args.end_effector, args.weight),
                        servo_limit=args.servo_limit)
@@ -280,7 +286,8 @@ def _cmd_limits(args: argparse.Namespace) -> int:
     from hopbot.planner.limits import highest_obstacle
 
     robot = load_robot(args.robot)
-    opts = PlanOptions(method="optimal", touchdown=args.touchdown, margin=args.margin,
+    opts = PlanOptions(method="optimal", touchdown=args.touchdown or PAPER_TOUCHDOWN,
+                       margin=args.margin,
                        servo_limit=args.servo_limit)
     found = highest_obstacle(robot, args.obstacle_length, opts, start=args.start,
                              tolerance=args.tolerance)
@@ -448,7 +455,8 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
               f"{t['switch_delay'] * 1000:.2f} ms: {t['ok_hops']}/{t['requested']} hops clear "
               f"and land{' (fell)' if t['fell'] else ''}")
     print(f"{res.share * 100:.1f} % of {args.trials * args.hops} hops clear the obstacle and "
-          f"land; {res.all_ok_share * 100:.1f} % of trials do all {args.hops}")
+          f"land; {res.all_ok_share * 100:.1f} % of trials do all {args.hops} "
+          f"(required: {args.require * 100:.1f} %)")
     if out:
         from hopbot.sim.figures import plot_robustness
         (out / "robustness.json").write_text(json.dumps(
@@ -456,6 +464,11 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
              "trials": list(res.trials)}, indent=1))
         plot_robustness(res.trials, out / "robustness.png")
         print(f"robustness.json and robustness.png written to {args.output}")
+    # k / n against a decimal SHARE: 1e-12 absorbs the float rounding of either side.
+    if res.all_ok_share < args.require - 1e-12:
+        print(f"hopbot: {res.all_ok_share * 100:.1f} % of trials make every hop, below the "
+              f"{args.require * 100:.1f} % of --require", file=sys.stderr)
+        return EXIT_VIOLATIONS
     return EXIT_OK
 
 
@@ -495,7 +508,7 @@ def _link_errors(fn):
         except KeyboardInterrupt:
             print("hopbot: interrupted; an unfinished upload is never activated, the "
                   "board keeps its table", file=sys.stderr)
-            return 130
+            return EXIT_INTERRUPTED
     run.__doc__ = fn.__doc__
     return run
 
@@ -611,18 +624,98 @@ def _add_link_args(p: argparse.ArgumentParser) -> None:
                    help="seconds before a request is sent again (default 0.25)")
 
 
+# The exit codes of each subcommand: the README's "Exit codes" table and each --help
+# epilog are written from this one table (tests/test_cli.py compares the README).
+_BAD_INPUT = (EXIT_INPUT, "bad input: an argument, robot file, plan, table or output path "
+                          "(the message names it)")
+_INTERRUPTED = (EXIT_INTERRUPTED, "interrupted (Ctrl-C): what was found so far is printed")
+_LINK = ((EXIT_PORT, "no such serial port, or it cannot be opened"),
+         (EXIT_NO_ANSWER, "no answer from the board (power, cable, port, baud rate)"),
+         (EXIT_VERSION, "the firmware speaks another protocol or table format: reflash it "
+                        "(`make -C firmware flash PROGRAMMER=avrisp2 PORT=usb`)"))
+_DEVICE = (EXIT_DEVICE, "another error reported by the board (e.g. `start` while it moves)")
+_LINK_INTERRUPTED = (EXIT_INTERRUPTED, "interrupted (Ctrl-C): the board keeps its table")
+EXIT_CODES: dict[str, tuple[tuple[int, str], ...]] = {
+    "plan": ((EXIT_OK, "a plan that passes every check"),
+             (EXIT_VIOLATIONS, "plan written but some limit is broken (listed)"),
+             _BAD_INPUT,
+             (EXIT_INFEASIBLE, "no plan exists within the limits (the worst broken limit is "
+                               "named; -o still writes the best attempt)")),
+    "limits": ((EXIT_OK, "a highest obstacle found"), _BAD_INPUT,
+               (EXIT_INFEASIBLE, "no obstacle of that length has a plan from --start down"),
+               _INTERRUPTED),
+    "report": ((EXIT_OK, "figures written"), _BAD_INPUT),
+    "simulate": ((EXIT_OK, "every hop clears the obstacle and lands"),
+                 (EXIT_VIOLATIONS, "a hop hits the obstacle or does not land"), _BAD_INPUT),
+    "pack": ((EXIT_OK, "table written"), _BAD_INPUT),
+    "expect": ((EXIT_OK, "pulses written"), _BAD_INPUT),
+    "sil": ((EXIT_OK, "the requested hops clear and land in the loop"),
+            (EXIT_VIOLATIONS, "they do not"),
+            (EXIT_INPUT, _BAD_INPUT[1] + ", or the firmware cannot be built"),
+            (EXIT_INTERRUPTED, "interrupted (Ctrl-C) during --tune: the best compensation "
+                               "so far is printed")),
+    "replay": ((EXIT_OK, "the requested hops clear and land"),
+               (EXIT_VIOLATIONS, "they do not"), _BAD_INPUT),
+    "hoprest": ((EXIT_OK, "a cycle within --drive (and, with --replay, every hop made)"),
+                (EXIT_VIOLATIONS, "--replay N hops fail in MuJoCo"), _BAD_INPUT,
+                (EXIT_INFEASIBLE, "no cycle within --drive (joint, phase and drive needed "
+                                  "are named)")),
+    "robustness": ((EXIT_OK, "the share of trials that make every hop is at least --require"),
+                   (EXIT_VIOLATIONS, "it is below --require (the share is printed)"),
+                   (EXIT_INPUT, _BAD_INPUT[1] + ", or the firmware cannot be built"),
+                   _INTERRUPTED),
+    "upload": ((EXIT_OK, "table uploaded, verified and active"), _BAD_INPUT, *_LINK,
+               (EXIT_REFUSED, "the board refused the table (the reason is printed)"),
+               _DEVICE,
+               (EXIT_INTERRUPTED, "interrupted (Ctrl-C): an unfinished upload is never "
+                                  "activated, the board keeps its table")),
+    "status": ((EXIT_OK, "done"), _BAD_INPUT, *_LINK, _DEVICE, _LINK_INTERRUPTED),
+    "start": ((EXIT_OK, "started"), _BAD_INPUT, *_LINK, _DEVICE, _LINK_INTERRUPTED),
+    "stop": ((EXIT_OK, "holding the landing posture"), _BAD_INPUT, *_LINK, _DEVICE,
+             _LINK_INTERRUPTED),
+}
+
+
+def _epilog(command: str) -> str:
+    return "exit codes:\n" + "\n".join(
+        textwrap.fill(meaning, 79, initial_indent=f"  {code:3d}  ", subsequent_indent=" " * 7)
+        for code, meaning in EXIT_CODES[command])
+
+
+def exit_code_table() -> str:
+    """The README's "Exit codes" table (markdown), one row per subcommand."""
+    rows = ["| command | exit codes |", "| --- | --- |"]
+    rows += [f"| `{command}` | " + "; ".join(f"{code} {meaning}" for code, meaning in codes)
+             + " |" for command, codes in EXIT_CODES.items()]
+    return "\n".join(rows)
+
+
+def _command(sub: argparse._SubParsersAction, name: str,
+             line: str) -> argparse.ArgumentParser:
+    """A subcommand with its one-line description and its exit codes as the epilog."""
+    return sub.add_parser(name, help=line, description=line, epilog=_epilog(name),
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="hopbot", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("plan", help="plan a hop over an obstacle")
+    parser = _Parser(prog="hopbot", description=__doc__,
+                     epilog="exit codes of each command: `hopbot COMMAND --help`, or the "
+                            "README's \"Exit codes\"")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p = _command(sub, "plan", "plan a hop over an obstacle and check it against every limit")
     _add_plan_args(p)
-    p.add_argument("--obstacle-height", type=_positive, default=0.01, metavar="M")
-    p.add_argument("-o", "--output", help="write the plan JSON here")
+    p.add_argument("--obstacle-height", type=_positive, default=0.01, metavar="M",
+                   help="obstacle height (default 0.01 m)")
+    p.add_argument("-o", "--output", metavar="FILE",
+                   help="write the plan JSON here (its folder is created)")
     p.set_defaults(func=cmd_plan)
-    p = sub.add_parser("limits", help="the highest obstacle the robot can clear")
-    p.add_argument("--robot", help="robot TOML (default: the paper's robot)")
-    p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M")
-    p.add_argument("--touchdown", type=_triple, default=PAPER_TOUCHDOWN, metavar="T1,T2,T3")
+    p = _command(sub, "limits", "search the highest obstacle the robot clears within every "
+                 "limit, and the limit that binds above it (minutes)")
+    p.add_argument("--robot", metavar="FILE", help="robot TOML (default: the paper's robot)")
+    p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M",
+                   help="obstacle length along the hop (default 0.01 m)")
+    p.add_argument("--touchdown", type=_triple, default=None, metavar="T1,T2,T3",
+                   help="touchdown posture, absolute angles in rad (default 1.35,2.15,1.40)")
     p.add_argument("--margin", type=_nonnegative, default=0.005, metavar="M",
                    help="clearance margin over the obstacle (default 0.005 m)")
     _add_servo_limit(p)
@@ -630,23 +723,25 @@ def build_parser() -> argparse.ArgumentParser:
                    help="first height tried (default 0.01 m); it doubles, then bisects")
     p.add_argument("--tolerance", type=_positive, default=0.002, metavar="M",
                    help="stop when the bracket is this narrow (default 0.002 m)")
-    p.add_argument("-o", "--output", help="write the plan at the limit here")
+    p.add_argument("-o", "--output", metavar="FILE", help="write the plan at the limit here")
     p.set_defaults(func=_cmd_limits)
-    p = sub.add_parser("report", help="PNG figures of a plan (the paper's Figs 3-13)")
+    p = _command(sub, "report", "write a plan's figures as PNGs (the paper's Figs 3-13) with "
+                 "index.md and report.json")
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
     p.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="directory for the figures, index.md and report.json")
     p.set_defaults(func=_cmd_report)
-    p = sub.add_parser("simulate", help="forward-simulate a plan under ideal servos")
+    p = _command(sub, "simulate", "forward-simulate a plan under ideal servos (multibody "
+                 "dynamics) and compare each hop with the plan")
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
     p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
                    help="consecutive hops to simulate (default 3)")
     p.add_argument("--start", choices=("cycle", "launch"), default="cycle",
                    help="start at the plan's stance after impact (cycle) or from "
                         "standing with the launch phase")
-    p.add_argument("-o", "--output", help="write the simulation JSON here")
+    p.add_argument("-o", "--output", metavar="FILE", help="write the simulation JSON here")
     p.set_defaults(func=_cmd_simulate)
-    p = sub.add_parser("pack", help="pack a plan into a firmware trajectory table (.hbt)")
+    p = _command(sub, "pack", "pack a plan into a firmware trajectory table (.hbt)")
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="table file")
     p.add_argument("--c-header", metavar="FILE",
@@ -663,7 +758,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--blank", type=_fraction, default=0.5, metavar="FRACTION",
                    help="part of the planned flight that ignores the switch (default 0.5)")
     p.set_defaults(func=_cmd_pack)
-    p = sub.add_parser("expect", help="per-frame pulses the firmware emits for a table")
+    p = _command(sub, "expect", "the per-frame pulses the firmware emits for a table and a "
+                 "foot-switch timeline (bit-exact)")
     p.add_argument("table", help="table written by `hopbot pack`")
     p.add_argument("--contacts", required=True, metavar="TIMELINE",
                    help="foot switch timeline (docs: shared/trajectory_format/README.md)")
@@ -674,12 +770,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fault", action="store_true",
                    help="model a boot after a watchdog reset (hold posture)")
     p.set_defaults(func=_cmd_expect)
-    p = sub.add_parser("sil", help="firmware (simavr) in the loop with a MuJoCo robot")
+    p = _command(sub, "sil", "run the firmware (simavr) in the loop with a MuJoCo robot and "
+                 "servo model")
     _add_sil_args(p)
     p.add_argument("-o", "--output", metavar="DIR", help="figures, GIF, JSON and CSV here")
     p.add_argument("--no-gif", action="store_true", help="skip the stick-figure GIF")
     p.set_defaults(func=_cmd_sil)
-    p = sub.add_parser("replay", help="the plan in MuJoCo under ideal servos, no firmware")
+    p = _command(sub, "replay", "play a plan in MuJoCo under ideal servos, no firmware")
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
     p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
                    help="hops after the launch (default 3)")
@@ -689,9 +786,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", metavar="DIR", help="JSON, CSV, figures and GIF here")
     p.add_argument("--no-gif", action="store_true", help="skip the stick-figure GIF")
     p.set_defaults(func=_cmd_replay)
-    p = sub.add_parser("hoprest", help="plan the hop-to-rest cycle through the servo model "
-                       "(CasADi + IPOPT): the least servo drive, or why there is none")
-    p.add_argument("--robot", help="robot TOML (default: the paper's robot)")
+    p = _command(sub, "hoprest", "plan the hop-to-rest cycle through the servo model "
+                 "(CasADi + IPOPT): the least servo drive, or why there is none")
+    p.add_argument("--robot", metavar="FILE", help="robot TOML (default: the paper's robot)")
     p.add_argument("--obstacle-height", type=_positive, default=0.01, metavar="M",
                    help="obstacle height (default 0.01 m)")
     p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M",
@@ -711,34 +808,40 @@ def build_parser() -> argparse.ArgumentParser:
                    help="let the drive saturate on the line (no margin): the least a "
                         "servo that clips can do")
     p.add_argument("--replay", type=_nonnegative_int, default=0, metavar="N",
-                   help="play N hops of the solution in MuJoCo through the servo model")
-    p.add_argument("-o", "--output", help="write the solution JSON here")
+                   help="play N hops of the solution in MuJoCo through the servo model "
+                        "(default 0: none)")
+    p.add_argument("-o", "--output", metavar="FILE", help="write the solution JSON here")
     p.set_defaults(func=_cmd_hoprest)
-    p = sub.add_parser("robustness", help="Monte Carlo of the closed loop")
+    p = _command(sub, "robustness", "Monte Carlo of the closed loop: masses, inertias, servo "
+                 "speed and switch delay perturbed")
     _add_sil_args(p)
     p.add_argument("--trials", type=_positive_int, default=20, metavar="N",
                    help="perturbed closed-loop runs (default 20)")
     p.add_argument("--seed", type=_nonnegative_int, default=0,
                    help="random seed of the perturbations (default 0)")
+    p.add_argument("--require", type=_fraction, default=1.0, metavar="SHARE",
+                   help="exit 1 when the share of trials that make every hop is below "
+                        "SHARE (default 1.0: any failed trial)")
     p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
                    help="processes (default: one per CPU)")
     p.add_argument("-o", "--output", metavar="DIR", help="robustness.json and .png here")
     p.set_defaults(func=_cmd_robustness)
-    p = sub.add_parser("upload", help="send a table to the board over the serial link")
+    p = _command(sub, "upload", "send a table (or a plan JSON, packed) to the board, verify "
+                 "it and make it active")
     p.add_argument("table", help="table from `hopbot pack` (.hbt), or a plan JSON")
     _add_link_args(p)
     p.add_argument("--start", type=_nonnegative_int, default=None, metavar="N",
                    help="then start N hops (0 = continuous)")
     p.set_defaults(func=_cmd_upload)
-    p = sub.add_parser("status", help="state, active table and link statistics")
+    p = _command(sub, "status", "print the board's state, active table and link statistics")
     _add_link_args(p)
     p.set_defaults(func=_cmd_status)
-    p = sub.add_parser("start", help="start hopping (from stop, done or fault)")
+    p = _command(sub, "start", "start hopping (from stop, done or fault)")
     _add_link_args(p)
     p.add_argument("--hops", type=_nonnegative_int, default=None, metavar="N",
                    help="hops, 0 = continuous (default: the table's)")
     p.set_defaults(func=_cmd_start)
-    p = sub.add_parser("stop", help="hold the landing posture now")
+    p = _command(sub, "stop", "hold the landing posture now, whatever the robot is doing")
     _add_link_args(p)
     p.set_defaults(func=_cmd_stop)
     return parser
