@@ -284,16 +284,31 @@ def _cmd_expect(args: argparse.Namespace) -> int:
 def _cmd_limits(args: argparse.Namespace) -> int:
     """Search the highest obstacle the robot clears within its limits (limits.py)."""
     from hopbot.planner.limits import highest_obstacle
+    from hopbot.progress import Progress
 
     robot = load_robot(args.robot)
     opts = PlanOptions(method="optimal", touchdown=args.touchdown or PAPER_TOUCHDOWN,
                        margin=args.margin,
                        servo_limit=args.servo_limit)
-    found = highest_obstacle(robot, args.obstacle_length, opts, start=args.start,
-                             tolerance=args.tolerance)
+    # The number of plans is not known in advance (doubling, then bisection).
+    with Progress("limits", unit="plan") as bar:
+        found = highest_obstacle(
+            robot, args.obstacle_length, opts, start=args.start, tolerance=args.tolerance,
+            on_attempt=lambda a: bar.step(
+                f"{a.height * 1000:.1f} mm: {'plan' if a.feasible else 'no plan'}"))
     for a in found.attempts:
         print(f"  {a.height * 1000:6.1f} mm: {'plan' if a.feasible else 'no plan'}"
               f"{'' if not a.feasible else ' (' + a.detail + ')'}")
+    if found.interrupted:
+        best = ("no plan found yet" if found.height is None else
+                f"highest obstacle so far {found.height * 1000:.1f} mm")
+        upper = ("" if found.upper is None else
+                 f", none at {found.upper * 1000:.1f} mm ({found.binding})")
+        print(f"interrupted after {len(found.attempts)} plan(s): {best}{upper}")
+        if args.output and found.plan is not None:
+            write_plan(found.plan, _output_file(args.output))
+            print(f"plan at {found.height * 1000:.1f} mm written to {args.output}")
+        return EXIT_INTERRUPTED
     if found.height is None:
         print(f"no obstacle of length {args.obstacle_length * 1000:.1f} mm is feasible "
               f"from {args.start * 1000:.1f} mm down: {found.binding}")
@@ -308,15 +323,23 @@ def _cmd_limits(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _sil_plan(args: argparse.Namespace, data: PlanFile, fw=None) -> PlanFile:
-    """The plan, servo-compensated with --compensate or --tune (servocomp.py)."""
+def _sil_plan(args: argparse.Namespace, data: PlanFile, fw=None) -> PlanFile | None:
+    """The plan, servo-compensated with --compensate or --tune (servocomp.py); None when
+    Ctrl-C stopped the tuning (its best compensation so far is printed)."""
     if args.tune:
+        from hopbot.progress import Progress
         from hopbot.sim.servocomp import compensate, tune_first_hop
-        tuning = tune_first_hop(data, fw, evaluations=args.tune,
-                                params=_sil_options(args, data).servo)
-        print(f"tuned the launch and flight compensation in the loop: cost "
-              f"{tuning.start_cost:.2f} -> {tuning.cost:.2f} in {tuning.evaluations} runs; "
-              f"{tuning.compensation}")
+
+        # Nelder-Mead stops at --tune loop runs, or earlier when it converges.
+        with Progress("sil --tune", total=args.tune + 1, unit="run") as bar:
+            tuning = tune_first_hop(
+                data, fw, evaluations=args.tune, params=_sil_options(args, data).servo,
+                on_evaluation=lambda c, best: bar.step(f"cost {c:.2f}, best {best:.2f}"))
+        print(f"{'interrupted: best so far' if tuning.interrupted else 'tuned'}: the launch "
+              f"and flight compensation in the loop: cost {tuning.start_cost:.2f} -> "
+              f"{tuning.cost:.2f} in {tuning.evaluations} runs; {tuning.compensation}")
+        if tuning.interrupted:
+            return None
         return compensate(data, comp=tuning.compensation)
     if args.compensate:
         from hopbot.sim.servocomp import Compensation, compensate
@@ -341,6 +364,8 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     output = _output_dir(args.output) if args.output else None
     fw = sil.build_firmware(args.build_dir, args.firmware)
     data = _sil_plan(args, plan, fw)
+    if data is None:
+        return EXIT_INTERRUPTED
     result = sil.run_sil(data, fw, _sil_options(args, data))
     print(sil.summary(result))
     if output:
@@ -441,6 +466,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     """Monte Carlo of the closed loop (robustness.py)."""
     import json
 
+    from hopbot.progress import Progress
     from hopbot.sim import sil
     from hopbot.sim.robustness import monte_carlo
 
@@ -448,12 +474,24 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     out = _output_dir(args.output) if args.output else None
     fw = sil.build_firmware(args.build_dir, args.firmware)
     data = _sil_plan(args, plan, fw)
-    res = monte_carlo(data, fw, args.trials, hops=args.hops, seed=args.seed,
-                      workers=args.workers, base=_sil_options(args, data))
+    if data is None:
+        return EXIT_INTERRUPTED
+
+    def done(t: dict) -> None:
+        bar.step(f"trial {t['index']}: {t['ok_hops']}/{t['requested']} hops")
+
+    with Progress("robustness", total=args.trials, unit="trial") as bar:
+        res = monte_carlo(data, fw, args.trials, hops=args.hops, seed=args.seed,
+                          workers=args.workers, base=_sil_options(args, data), on_trial=done)
     for t in res.trials:
         print(f"  trial {t['index']}: speed x{t['servo_speed']:.3f}, delay "
               f"{t['switch_delay'] * 1000:.2f} ms: {t['ok_hops']}/{t['requested']} hops clear "
               f"and land{' (fell)' if t['fell'] else ''}")
+    if res.interrupted:
+        print(f"interrupted after {len(res.trials)} of {args.trials} trials: "
+              f"{res.share * 100:.1f} % of their hops clear the obstacle and land; "
+              f"{res.all_ok_share * 100:.1f} % of them do all {args.hops} (nothing written)")
+        return EXIT_INTERRUPTED
     print(f"{res.share * 100:.1f} % of {args.trials * args.hops} hops clear the obstacle and "
           f"land; {res.all_ok_share * 100:.1f} % of trials do all {args.hops} "
           f"(required: {args.require * 100:.1f} %)")

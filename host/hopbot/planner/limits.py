@@ -7,6 +7,9 @@ optimizer from the previous feasible solution (continuation in height),
 which is both faster and more reliable than a cold start. The limit that
 binds is the worst failed check of the lowest infeasible height.
 
+Ctrl-C (KeyboardInterrupt) ends the search early: the result then holds
+what was found so far (``Limit.interrupted``).
+
 The search takes feasibility as monotone in height and trusts a local
 optimizer: the height it finds is a proven lower bound (a checked plan
 exists there), not a proof that nothing higher is possible.
@@ -14,6 +17,7 @@ exists there), not a proof that nothing higher is possible.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from hopbot.model.robot import Robot
@@ -36,12 +40,17 @@ class Limit:
     binding: str                # the limit broken at ``upper``
     plan: Plan | None
     attempts: tuple[Attempt, ...]
+    interrupted: bool = False   # Ctrl-C ended the search: the figures are those so far
 
 
 def highest_obstacle(robot: Robot, length: float = 0.01,
                      options: PlanOptions = PlanOptions(), start: float = 0.01,
-                     tolerance: float = 0.002) -> Limit:
-    """Search the highest feasible obstacle of ``length`` (m) to ``tolerance`` (m)."""
+                     tolerance: float = 0.002,
+                     on_attempt: Callable[[Attempt], None] | None = None) -> Limit:
+    """Search the highest feasible obstacle of ``length`` (m) to ``tolerance`` (m).
+
+    ``on_attempt`` is called after each plan (progress display).
+    """
     if options.method != "optimal":
         raise ValueError("the limit search needs the optimal planner (--method optimal)")
     if not 0 < start <= MAX_HEIGHT or not tolerance > 0:
@@ -60,28 +69,34 @@ def highest_obstacle(robot: Robot, length: float = 0.01,
             attempts.append(Attempt(height, False, str(exc)))
             if fail is None or height < fail[0]:
                 fail = (height, str(exc))
-            return False
-        attempts.append(Attempt(height, True,
-                                f"peak servo use {plan.choices['peak_servo_use']:.3f}"))
-        best = plan
-        return True
+        else:
+            attempts.append(Attempt(height, True,
+                                    f"peak servo use {plan.choices['peak_servo_use']:.3f}"))
+            best = plan
+        if on_attempt is not None:
+            on_attempt(attempts[-1])
+        return attempts[-1].feasible
 
     low, high = 0.0, None
     height = start
-    while height <= MAX_HEIGHT:
-        if not attempt(height):
-            high = height
-            break
-        low, height = height, 2 * height
-    if high is None:
-        high = MAX_HEIGHT
-    while high - low > tolerance:
-        mid = 0.5 * (low + high)
-        if attempt(mid):
-            low = mid
-        else:
-            high = mid
+    interrupted = False
+    try:
+        while height <= MAX_HEIGHT:
+            if not attempt(height):
+                high = height
+                break
+            low, height = height, 2 * height
+        if high is None:
+            high = MAX_HEIGHT
+        while high - low > tolerance:
+            mid = 0.5 * (low + high)
+            if attempt(mid):
+                low = mid
+            else:
+                high = mid
+    except KeyboardInterrupt:
+        interrupted = True
     binding = fail[1] if fail else f"none found up to {MAX_HEIGHT} m"
     return Limit(height=low if best is not None else None,
                  upper=fail[0] if fail else None, binding=binding, plan=best,
-                 attempts=tuple(attempts))
+                 attempts=tuple(attempts), interrupted=interrupted)

@@ -4,12 +4,16 @@ Each trial draws, independently and uniformly: every segment mass and
 inertia within +-``mass_spread`` (the plan keeps the nominal values), the
 servo speed within +-``speed_spread`` and a foot-switch delay in
 [0, ``max_delay``]. Trials run in separate processes (each has its own
-simavr and MuJoCo instance).
+simavr and MuJoCo instance). Ctrl-C (KeyboardInterrupt) in the parent
+stops the run: the trials already finished are kept
+(``Robustness.interrupted``), the ones not started are cancelled.
 """
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
+import signal
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
@@ -69,8 +73,9 @@ def run_trial(plan: PlanFile, fw: FirmwareFiles, trial: Trial, hops: int,
 
 @dataclass(frozen=True)
 class Robustness:
-    trials: tuple[dict[str, Any], ...]
+    trials: tuple[dict[str, Any], ...]      # the finished trials, in index order
     hops: int
+    interrupted: bool = False               # Ctrl-C stopped the run before every trial
 
     @property
     def share(self) -> float:
@@ -86,9 +91,33 @@ class Robustness:
 
 def monte_carlo(plan: PlanFile, fw: FirmwareFiles, trials: int, hops: int = 3,
                 seed: int = 0, workers: int | None = None, spread: Spread = Spread(),
-                base: SilOptions = SilOptions()) -> Robustness:
+                base: SilOptions = SilOptions(),
+                on_trial: Callable[[dict[str, Any]], None] | None = None) -> Robustness:
+    """``trials`` perturbed runs; ``on_trial`` is called as each one finishes (progress)."""
     drawn = draw_trials(trials, seed, spread)
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    results: list[dict[str, Any]] = []
+    interrupted = False
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+    try:
         futures = [pool.submit(run_trial, plan, fw, t, hops, base) for t in drawn]
-        results = tuple(f.result() for f in futures)
-    return Robustness(results, hops)
+        for f in as_completed(futures):
+            results.append(f.result())
+            if on_trial is not None:
+                on_trial(results[-1])
+    except KeyboardInterrupt:
+        interrupted = True
+        # The running trials end (each takes seconds) and count; the rest never start.
+        pool.shutdown(wait=True, cancel_futures=True)
+        seen = {r["index"] for r in results}
+        results += [r for f in futures if f.done() and not f.cancelled()
+                    and f.exception() is None and (r := f.result())["index"] not in seen]
+    finally:
+        pool.shutdown(wait=True)
+    return Robustness(tuple(sorted(results, key=lambda r: r["index"])), hops,
+                      interrupted=interrupted)
+
+
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the parent, which stops the run; a worker killed by it
+    would break the pool instead."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -23,6 +23,7 @@ as a sextic by least squares, so the packer and the firmware are unchanged.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from types import MappingProxyType
 from typing import Any
@@ -154,6 +155,7 @@ class Tuning:
     cost: float
     start_cost: float
     evaluations: int
+    interrupted: bool = False    # Ctrl-C ended the search: the best compensation so far
 
 
 def _first_hop_cost(plan: PlanFile, result: Any) -> float:
@@ -198,11 +200,14 @@ def _tuned(x: np.ndarray) -> Compensation:
 
 
 def tune_first_hop(plan: PlanFile, fw: Any, evaluations: int = 150,
-                   params: ServoParams | None = None) -> Tuning:
+                   params: ServoParams | None = None,
+                   on_evaluation: Callable[[float, float], None] | None = None) -> Tuning:
     """Per-joint feedforward scales and leads of launch and flight, by Nelder-Mead on the loop.
 
     Each evaluation runs the firmware in the loop for the launch and the
-    first flight (sil.run_sil) and scores it with :func:`_first_hop_cost`.
+    first flight (sil.run_sil) and scores it with :func:`_first_hop_cost`;
+    ``on_evaluation(cost, best cost so far)`` follows each (progress). Ctrl-C
+    (KeyboardInterrupt) ends the search with the best compensation so far.
     """
     from scipy.optimize import minimize
 
@@ -210,13 +215,25 @@ def tune_first_hop(plan: PlanFile, fw: Any, evaluations: int = 150,
 
     opts = SilOptions(hops=1, after=0.25, servo=params)
 
-    def cost(x: np.ndarray) -> float:
-        return _first_hop_cost(plan, run_sil(compensate(plan, params, _tuned(x)), fw, opts))
-
     x0 = np.array([1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0])
-    c0 = cost(x0)
-    simplex = np.vstack([x0, x0 + 0.25 * np.eye(len(x0))])
-    res = minimize(cost, x0, method="Nelder-Mead",
-                   options={"maxfev": evaluations, "initial_simplex": simplex})
+    seen: list[tuple[float, np.ndarray]] = []    # (cost, x) of every evaluation
+
+    def cost(x: np.ndarray) -> float:
+        c = _first_hop_cost(plan, run_sil(compensate(plan, params, _tuned(x)), fw, opts))
+        seen.append((c, np.array(x, float)))
+        if on_evaluation is not None:
+            on_evaluation(c, min(s[0] for s in seen))
+        return c
+
+    try:
+        c0 = cost(x0)
+        simplex = np.vstack([x0, x0 + 0.25 * np.eye(len(x0))])
+        res = minimize(cost, x0, method="Nelder-Mead",
+                       options={"maxfev": evaluations, "initial_simplex": simplex})
+    except KeyboardInterrupt:
+        if not seen:
+            raise
+        c_best, x_best = min(seen, key=lambda s: s[0])
+        return Tuning(_tuned(x_best), c_best, seen[0][0], len(seen), interrupted=True)
     best = res.x if res.fun <= c0 else x0
     return Tuning(_tuned(best), float(min(res.fun, c0)), c0, int(res.nfev) + 1)
