@@ -104,6 +104,8 @@ def test_exit_codes_in_help_and_readme():
 
 
 class _FakeResult:
+    interrupted = False
+
     def __init__(self, ok_trials, trials, hops):
         self.hops = hops
         self.trials = tuple(
@@ -132,3 +134,31 @@ def test_robustness_exits_1_below_the_required_share(ok, trials, require, code, 
     assert main(argv + (["--require", require] if require else [])) == code
     out = capsys.readouterr().out
     assert f"{100 * ok / trials:.1f} % of trials do all 3" in out
+
+
+HEAVY = ("scipy", "matplotlib", "mujoco", "casadi")
+
+
+def test_link_commands_start_without_the_heavy_libraries(tmp_path, paper_plan):
+    """Importing the CLI, building its parser and running the link commands (here to a port
+    that does not exist, and upload of a plan JSON, which packs it) loads none of HEAVY."""
+    import subprocess
+    import sys
+
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps(paper_plan[1]))
+    port = str(tmp_path / "ttyNONE")
+    script = f"""
+import sys
+import hopbot.cli as cli
+cli.build_parser()
+for argv in (["status", "--port", {port!r}], ["start", "--port", {port!r}],
+             ["stop", "--port", {port!r}], ["upload", {str(plan)!r}, "--port", {port!r}]):
+    assert cli.main(argv) == cli.EXIT_PORT, argv
+print(" ".join(sorted({{m.split(".")[0] for m in sys.modules}})))
+"""
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0, res.stderr
+    loaded = set(res.stdout.split())
+    assert "hopbot" in loaded and not loaded & set(HEAVY), loaded & set(HEAVY)

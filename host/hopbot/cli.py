@@ -1,5 +1,8 @@
 """The hopbot command line: plan a hop over an obstacle."""
 
+# Every hopbot module is imported inside the command that needs it: the link
+# commands (status, start, stop, upload) then start without numpy, scipy,
+# MuJoCo or matplotlib (docs/benchmarks.md; tests/test_cli.py checks it).
 from __future__ import annotations
 
 import argparse
@@ -7,16 +10,11 @@ import sys
 import textwrap
 from dataclasses import replace
 from pathlib import Path
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
-import numpy as np
-
-from hopbot.model.robot import JOINTS, RobotConfigError, load_robot
-from hopbot.planfile import PlanFile, PlanFileError, read_plan, write_plan
-from hopbot.planner.checks import motor_line_use
-from hopbot.planner.planner import PAPER_TOUCHDOWN, Plan, PlanError, PlanOptions, plan_hop
-from hopbot.planner.posture import Interpretation
-from hopbot.sim import simulate
+if TYPE_CHECKING:
+    from hopbot.planfile import PlanFile
+    from hopbot.planner.planner import Plan, PlanOptions
 
 EXIT_OK = 0
 EXIT_VIOLATIONS = 1      # a plan was written but some limit is broken
@@ -137,6 +135,9 @@ def _add_servo_limit(p: argparse.ArgumentParser) -> None:
 
 
 def _options(args: argparse.Namespace) -> PlanOptions:
+    from hopbot.planner.planner import PAPER_TOUCHDOWN, PlanOptions
+    from hopbot.planner.posture import Interpretation
+
     return PlanOptions(method=args.method, touchdown=args.touchdown or PAPER_TOUCHDOWN,
                        margin=args.margin,
                        obstacle_distance=args.obstacle_distance,
@@ -146,6 +147,11 @@ def _options(args: argparse.Namespace) -> PlanOptions:
 
 def summary(plan: Plan) -> str:
     """A short human summary of a plan."""
+    import numpy as np
+
+    from hopbot.model.robot import JOINTS
+    from hopbot.planner.checks import motor_line_use
+
     r, fl, st = plan.robot, plan.flight, plan.stance
     lines = [
         f"method {plan.options.method}; obstacle {plan.obstacle.height * 1000:.1f} x "
@@ -196,6 +202,10 @@ def summary(plan: Plan) -> str:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
+    from hopbot.model.robot import load_robot
+    from hopbot.planfile import write_plan
+    from hopbot.planner.planner import PlanError, plan_hop
+
     robot = load_robot(args.robot)
     output = _output_file(args.output) if args.output else None
     try:
@@ -217,6 +227,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     """Write the paper's figures of a plan JSON into a directory (report.py)."""
     # Imported here so that `hopbot plan` does not pay for loading matplotlib.
+    from hopbot.planfile import PlanFileError, read_plan
     from hopbot.report import write_report
 
     data = read_plan(args.plan)
@@ -230,6 +241,9 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     """Forward-simulate a plan JSON; exit 0 only if every hop clears and lands."""
+    from hopbot.planfile import read_plan
+    from hopbot.sim import simulate
+
     data = read_plan(args.plan)
     output = _output_file(args.output) if args.output else None
     result = simulate.simulate_plan(data, hops=args.hops, start=args.start)
@@ -242,6 +256,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 def _cmd_pack(args: argparse.Namespace) -> int:
     """Pack a plan JSON into a firmware trajectory table (pack.py)."""
+    from hopbot.planfile import read_plan
     from hopbot.table.codec import encode
     from hopbot.table.pack import PackOptions, c_header, pack_plan
 
@@ -283,7 +298,10 @@ def _cmd_expect(args: argparse.Namespace) -> int:
 
 def _cmd_limits(args: argparse.Namespace) -> int:
     """Search the highest obstacle the robot clears within its limits (limits.py)."""
+    from hopbot.model.robot import load_robot
+    from hopbot.planfile import write_plan
     from hopbot.planner.limits import highest_obstacle
+    from hopbot.planner.planner import PAPER_TOUCHDOWN, PlanOptions
     from hopbot.progress import Progress
 
     robot = load_robot(args.robot)
@@ -358,7 +376,8 @@ def _sil_options(args: argparse.Namespace, data: PlanFile):
 
 def _cmd_sil(args: argparse.Namespace) -> int:
     """Firmware in simavr in lockstep with MuJoCo (sil.py); exit 0 if N hops clear and land."""
-    from hopbot.sim import sil
+    from hopbot.planfile import read_plan
+    from hopbot.sim import sil, simulate
 
     plan = read_plan(args.plan)
     output = _output_dir(args.output) if args.output else None
@@ -381,7 +400,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     """The plan in MuJoCo under ideal servos (replay.py); exit 0 if N hops clear and land."""
     import json
 
-    from hopbot.sim import sil
+    from hopbot.planfile import read_plan
+    from hopbot.sim import sil, simulate
     from hopbot.sim.replay import ReplayOptions, replay
 
     data = read_plan(args.plan)
@@ -412,6 +432,7 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
+    from hopbot.model.robot import load_robot
     from hopbot.planner import hoprest as hr
 
     robot = load_robot(args.robot)
@@ -466,6 +487,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     """Monte Carlo of the closed loop (robustness.py)."""
     import json
 
+    from hopbot.planfile import read_plan
     from hopbot.progress import Progress
     from hopbot.sim import sil
     from hopbot.sim.robustness import monte_carlo
@@ -561,6 +583,7 @@ def _connect(args: argparse.Namespace):
 
 def _table_bytes(path: str) -> bytes:
     """A .hbt file as is, or a plan JSON packed with the default options."""
+    from hopbot.planfile import read_plan
     from hopbot.table import layout as L
     from hopbot.table.codec import encode
     from hopbot.table.pack import pack_plan
@@ -576,6 +599,8 @@ def _table_bytes(path: str) -> bytes:
 
 
 def _read_bytes(path: str, what: str) -> bytes:
+    from hopbot.planfile import PlanFileError
+
     try:
         return Path(path).read_bytes()
     except OSError as exc:
@@ -604,6 +629,8 @@ def _upload_progress(done: int, total: int) -> None:
 def _cmd_upload(args: argparse.Namespace) -> int:
     """Upload a table (or plan JSON), verify it by read-back, optionally start."""
     import time
+
+    from hopbot.planfile import PlanFileError
 
     data = _table_bytes(args.table)
     client, ident = _connect(args)
@@ -889,9 +916,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (RobotConfigError, PlanFileError, ValueError) as exc:
-        # PlanFileError, PackError, TableError, SilError and the validators' errors are
-        # ValueErrors: all of them name the bad input.
+    except ValueError as exc:
+        # The errors of bad input are all ValueErrors that name it: RobotConfigError,
+        # PlanFileError, PackError, TableError, TimelineError, SilError and the
+        # validators'. Caught by their base so that the link commands need not import
+        # the modules (numpy) that define them.
         print(f"hopbot: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     except OSError as exc:
