@@ -63,3 +63,39 @@ def test_line_checks_of_the_default_plan(robot, planned):
     assert 0.0 <= knee.at_time <= plan.launch.duration
     assert not any(n.startswith(("flight_line", "stance_line"))
                    for n in {c.name for c in plan.checks})
+
+
+def test_footing_exactly_on_the_margin_passes(robot):
+    """The paper-mode case: the obstacle's near edge exactly 5 mm beyond the toe, as float
+    sums give it (off by ~1e-10 m either way), passes; 1e-8 m short fails."""
+    from hopbot.planner.checks import Obstacle, footing_checks
+
+    margin = 0.005
+    for near in (robot.toe + margin - 1e-10, robot.toe + margin, robot.toe + margin + 1e-10):
+        far = near + 0.01
+        checks = {c.name: c.ok for c in footing_checks(
+            robot, Obstacle(0.01, 0.01, near), far + margin + robot.heel - 1e-10, margin)}
+        assert checks == {"takeoff_before_obstacle": True, "landing_beyond_obstacle": True}
+    near = robot.toe + margin - 1e-8
+    checks = {c.name: c.ok for c in footing_checks(
+        robot, Obstacle(0.01, 0.01, near), near + 0.01 + margin + robot.heel - 1e-8, margin)}
+    assert checks == {"takeoff_before_obstacle": False, "landing_beyond_obstacle": False}
+
+
+def test_clearance_exactly_on_the_margin_passes(robot):
+    """A sole sliding level 5 mm (+- 1e-10 m) over a 10 mm box passes; 1e-8 m lower fails."""
+    from hopbot.planner.checks import Obstacle, clearance_checks
+
+    obstacle = Obstacle(0.01, 0.01, 0.1)
+    theta = np.tile([np.pi / 2, np.pi / 2, np.pi / 2], (3, 1))   # leg upright, body up
+    foot_angle = np.zeros(3)
+
+    def sole_ok(gap):
+        # The sole (foot flat) is the lowest segment: at height 0.01 + gap over the box.
+        foot = np.array([[0.1 - 0.2, 0.01 + gap], [0.105, 0.01 + gap], [0.3, 0.01 + gap]])
+        checks = clearance_checks(robot, np.arange(3.0), theta, foot, foot_angle, obstacle,
+                                  0.005)
+        return next(c.ok for c in checks if c.name == "clearance_sole")
+
+    assert sole_ok(0.005 - 1e-10) and sole_ok(0.005) and sole_ok(0.005 + 1e-10)
+    assert not sole_ok(0.005 - 1e-8)

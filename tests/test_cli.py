@@ -26,6 +26,16 @@ def test_paper_plan_reports_servo_violations(paper_plan):
     assert "flight_speed_hip" in failed
 
 
+def test_paper_plan_fails_no_check_on_a_rounding_tie(paper_plan):
+    """Paper mode puts the obstacle exactly on its 5 mm margins: those checks pass
+    (checks.MARGIN_TOL), so no failed check has its value within 1e-9 of its limit."""
+    _, data = paper_plan
+    ties = [c["name"] for c in data["checks"] if not c["ok"] and c["limit"] is not None
+            and abs(c["value"] - c["limit"]) < 1e-9]
+    assert ties == []
+    assert {c["name"]: c["ok"] for c in data["checks"]}["takeoff_before_obstacle"]
+
+
 def test_plan_json_has_documented_fields(paper_plan):
     """docs/plan-format.md fields exist with the documented shapes."""
     _, data = paper_plan

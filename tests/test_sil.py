@@ -286,3 +286,35 @@ def test_cli_sil_writes_figures_and_gif(tmp_path, plan_dicts, loop_fw, capsys):
     summary = json.loads((out / "sil.json").read_text())
     assert summary["requested"] == 1 and len(summary["hops"]) >= 1
     assert math.isfinite(summary["realtime_factor"])
+
+
+def test_simavr_loader_prints_nothing(loop_fw, plan_files, capfd):
+    """simavr's "Loaded ... .text" lines (C stdout) do not reach the user's output."""
+    table = sil.table_for(plan_files["optimal"], sil.SilOptions(hops=1))
+    for _ in range(2):
+        with sil.Avr(loop_fw, table) as avr:
+            avr.run_to(1000)
+    out = capfd.readouterr().out
+    assert "Loaded" not in out and ".text" not in out
+
+
+def _hop(planned, phase_start):
+    return sil.HopResult(index=0, liftoff_time=1.0, touchdown_time=1.25,
+                         phase_start_time=phase_start, takeoff_x=0.0, landing_x=0.12,
+                         apex_rise=0.08, foot_apex=0.03, clearance={"sole": 0.006},
+                         landed=True, cleared=True, planned=planned)
+
+
+def test_summary_without_a_push_off_says_so(plan_files, robot):
+    """replay times no push-off (no firmware phases): no "push -, error +nan ms"."""
+    ref = plan_files["optimal"].reference
+    result = sil.SilResult(robot=robot, obstacle=plan_files["optimal"].obstacle.box,
+                           requested=1, hops=(_hop(ref, None),), series=None, fell=False,
+                           sim_time=2.0, wall_time=1.0)
+    text = sil.summary(result)
+    assert "no push-off measured" in text and "nan" not in text
+    timed = sil.SilResult(robot=robot, obstacle=plan_files["optimal"].obstacle.box,
+                          requested=1, hops=(_hop(ref, 0.7),), series=None, fell=False,
+                          sim_time=2.0, wall_time=1.0)
+    want = f"push 300.0 ms, error {(0.3 - ref.launch_time) * 1000:+.1f} ms"
+    assert want in sil.summary(timed)

@@ -15,6 +15,11 @@ from hopbot.model import kinematics as kin
 from hopbot.model.robot import JOINTS, Robot
 
 GRF_TOL = 1e-6
+# m: a clearance or footing margin met to within this counts as met. The planner
+# places the paper-mode obstacle exactly on its 5 mm margins, and the sums that
+# compare with them round by ~1e-10 m; 1e-9 m (a nanometre) is far below anything
+# the robot or the sampling can resolve.
+MARGIN_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -166,14 +171,18 @@ def contact_checks(robot: Robot, t: np.ndarray, grf: np.ndarray, ankle: np.ndarr
 
 def clearance_checks(robot: Robot, t: np.ndarray, theta: np.ndarray, foot: np.ndarray,
                      foot_angle: np.ndarray, obstacle: Obstacle, margin: float) -> list[Check]:
-    """Every segment clears the obstacle by ``margin`` and stays above the ground."""
+    """Every segment clears the obstacle by ``margin`` and stays above the ground.
+
+    Compared with a tolerance of :data:`MARGIN_TOL` (1e-9 m): a segment exactly
+    ``margin`` away passes, though its float sum rounds either way.
+    """
     out = []
     segs = body_segments(robot, theta, foot, foot_angle)
     for name, (a, b) in segs.items():
         c = segment_clearance(a, b, obstacle)
         i = int(np.argmin(c))
-        out.append(Check(f"clearance_{name}", bool(c[i] >= margin), float(c[i]), margin,
-                         float(t[i])))
+        out.append(Check(f"clearance_{name}", bool(c[i] >= margin - MARGIN_TOL), float(c[i]),
+                         margin, float(t[i])))
     inner = slice(1, -1)
     low = np.minimum.reduce([segs["sole"][0][inner, 1], segs["sole"][1][inner, 1],
                              segs["upper_leg"][0][inner, 1]])
@@ -185,13 +194,19 @@ def clearance_checks(robot: Robot, t: np.ndarray, theta: np.ndarray, foot: np.nd
 
 def footing_checks(robot: Robot, obstacle: Obstacle, landing_x: float,
                    margin: float) -> list[Check]:
-    """Take-off toe before the obstacle and landing heel beyond it."""
+    """Take-off toe before the obstacle and landing heel beyond it, each by ``margin``.
+
+    Compared with a tolerance of :data:`MARGIN_TOL` (1e-9 m): paper mode puts
+    the obstacle exactly ``margin`` from the toe, which must pass
+    (``takeoff_before_obstacle: 0.05 against limit 0.05``).
+    """
     toe = robot.toe
     heel_land = landing_x - robot.heel
     return [
-        Check("takeoff_before_obstacle", bool(toe + margin <= obstacle.near_edge_x + 1e-12),
+        Check("takeoff_before_obstacle",
+              bool(toe + margin <= obstacle.near_edge_x + MARGIN_TOL),
               toe, obstacle.near_edge_x - margin, 0.0),
         Check("landing_beyond_obstacle",
-              bool(heel_land >= obstacle.far_edge_x + margin - 1e-12),
+              bool(heel_land >= obstacle.far_edge_x + margin - MARGIN_TOL),
               heel_land, obstacle.far_edge_x + margin, None),
     ]

@@ -25,8 +25,10 @@ import ctypes
 import os
 import shutil
 import subprocess
+import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -96,6 +98,30 @@ def build_firmware(build_dir: Path | None = None,
                          phase_addr=symbol_address(elf, "ctl_phase_id") - 0x800000)
 
 
+@contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """The C stdout (file descriptor 1) sent to /dev/null for the block.
+
+    simavr's ELF loader prints "Loaded 16306 .text at address 0x0" and
+    "Loaded 6 .data" to stdout on every load (each closed-loop run, every
+    robustness trial). Its errors go to stderr, which stays. C stdio
+    buffers the lines, so both sides of the swap flush it.
+    """
+    libc = ctypes.CDLL(None)
+    sys.stdout.flush()
+    libc.fflush(None)
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        libc.fflush(None)
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
 class Avr:
     """One simavr instance of the firmware (a ctypes handle; close() it)."""
 
@@ -120,7 +146,8 @@ class Avr:
         lib.ls_latched.restype = None
         lib.ls_set_switch.restype = None
         self._lib = lib
-        self._h = lib.ls_open(str(fw.elf).encode(), table, len(table), fw.table_addr)
+        with _quiet_stdout():
+            self._h = lib.ls_open(str(fw.elf).encode(), table, len(table), fw.table_addr)
         if not self._h:
             raise SilError(f"simavr cannot load {fw.elf} with the table")
         lib.ls_set_watch(self._h, fw.phase_addr)
@@ -456,10 +483,11 @@ def summary(result: SilResult) -> str:
              + ("; the robot FELL" if result.fell else "")]
     for h in result.hops:
         e = h.errors()
-        push = "-" if h.push_time is None else f"{h.push_time * 1000:.1f} ms"
+        # Without the firmware (replay) or a phase start before it, no push-off is timed.
+        push = ("no push-off measured" if h.push_time is None else
+                f"push {h.push_time * 1000:.1f} ms, error {e['liftoff_time'] * 1000:+.1f} ms")
         lines.append(
-            f"hop {h.index}: lift-off {h.liftoff_time:.4f} s (push {push}, error "
-            f"{e.get('liftoff_time', float('nan')) * 1000:+.1f} ms), touchdown "
+            f"hop {h.index}: lift-off {h.liftoff_time:.4f} s ({push}), touchdown "
             f"{h.touchdown_time:.4f} s, flight {h.flight_time * 1000:.1f} ms "
             f"({e['flight_time'] * 1000:+.1f}), apex rise {h.apex_rise * 1000:.1f} mm "
             f"({e['apex_rise'] * 1000:+.1f}), clearance {h.min_clearance * 1000:.1f} mm "
