@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, NoReturn
 if TYPE_CHECKING:
     from hopbot.planfile import PlanFile
     from hopbot.planner.planner import Plan, PlanOptions
+    from hopbot.table.codec import Table
 
 EXIT_OK = 0
 EXIT_VIOLATIONS = 1      # a plan was written but some limit is broken
@@ -498,13 +499,12 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     data = _sil_plan(args, plan, fw)
     if data is None:
         return EXIT_INTERRUPTED
-
-    def done(t: dict) -> None:
-        bar.step(f"trial {t['index']}: {t['ok_hops']}/{t['requested']} hops")
-
     with Progress("robustness", total=args.trials, unit="trial") as bar:
-        res = monte_carlo(data, fw, args.trials, hops=args.hops, seed=args.seed,
-                          workers=args.workers, base=_sil_options(args, data), on_trial=done)
+        res = monte_carlo(
+            data, fw, args.trials, hops=args.hops, seed=args.seed, workers=args.workers,
+            base=_sil_options(args, data),
+            on_trial=lambda t: bar.step(
+                f"trial {t['index']}: {t['ok_hops']}/{t['requested']} hops"))
     for t in res.trials:
         print(f"  trial {t['index']}: speed x{t['servo_speed']:.3f}, delay "
               f"{t['switch_delay'] * 1000:.2f} ms: {t['ok_hops']}/{t['requested']} hops clear "
@@ -607,7 +607,7 @@ def _read_bytes(path: str, what: str) -> bytes:
         raise PlanFileError(f"cannot read {what} {path}: {exc.strerror}") from exc
 
 
-def _decode_file(path: str, data: bytes | None = None):
+def _decode_file(path: str, data: bytes | None = None) -> Table:
     """The table in the file ``path`` (or its bytes ``data``), decoded; a TableError
     names the file."""
     from hopbot.table.codec import TableError, decode
@@ -925,8 +925,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INPUT
     except OSError as exc:
         # An output that cannot be written (its folder is a file, no permission, disk full).
-        print(f"hopbot: error: cannot write {exc.filename}: {exc.strerror}: choose another "
-              "output path", file=sys.stderr)
+        print(f"hopbot: error: cannot write {exc.filename or 'the output'}: "
+              f"{exc.strerror or exc}: choose another output path", file=sys.stderr)
         return EXIT_INPUT
 
 
