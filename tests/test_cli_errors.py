@@ -283,3 +283,36 @@ def test_subprocess_smoke(tmp_path):
         assert res.returncode == EXIT_INPUT
         assert "Traceback" not in res.stderr
         assert len(res.stderr.strip().splitlines()) == 1, res.stderr
+
+
+@pytest.mark.parametrize("path, named", [
+    (("obstacle", "height"), "obstacle.height"),
+    (("obstacle", "near_edge_x"), "obstacle.near_edge_x"),
+    (("samples", "t"), "samples.t"),
+    (("samples", "grf"), "samples.grf"),
+    (("stand", "servo"), "stand.servo"),
+    (("hold", "servo"), "hold.servo"),
+    (("phases", 0, "servo_coeffs"), "phases[0].servo_coeffs"),
+    (("phases", 0, "duration"), "phases[0].duration"),
+])
+@pytest.mark.parametrize("command", ["simulate", "replay", "pack"])
+def test_plan_without_a_nested_key(command, path, named, plan_dict, tmp_path, capsys):
+    data = json.loads(json.dumps(plan_dict))
+    parent = data
+    for key in path[:-1]:
+        parent = parent[key]
+    del parent[path[-1]]
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps(data))
+    code, err = _run(_subst(PLAN_COMMANDS[command], plan, tmp_path / "out"), capsys)
+    _assert_one_line_error(code, err, named)
+
+
+def test_a_plan_of_only_the_core_keys_runs(plan_dict, tmp_path, capsys):
+    """The method sections are optional (docs/plan-format.md): without them simulate and
+    replay run (no KeyError 'stance'); each exits 0 or 1 on its own verdict."""
+    plan = tmp_path / "core.json"
+    plan.write_text(json.dumps({k: plan_dict[k] for k in planfile.CORE_KEYS}))
+    for argv in (["simulate", str(plan), "--hops", "1"], ["replay", str(plan), "--hops", "1"]):
+        code, err = _run(argv, capsys)
+        assert code in (0, 1) and err == "", (argv, err)
