@@ -1,8 +1,9 @@
 """The hopbot command line: plan a hop over an obstacle."""
 
 # Every hopbot module is imported inside the command that needs it: the link
-# commands (status, start, stop, upload) then start without numpy, scipy,
-# MuJoCo or matplotlib (docs/benchmarks.md; tests/test_cli.py checks it).
+# commands (status, start, stop, upload) then run without scipy, matplotlib,
+# MuJoCo or CasADi, and status, start and stop without numpy too
+# (docs/benchmarks.md; tests/test_cli.py checks it).
 from __future__ import annotations
 
 import argparse
@@ -103,6 +104,7 @@ def _output_file(path: str) -> Path:
 
 
 def _output_dir(path: str) -> Path:
+    """An output folder, created with its parents."""
     out = Path(path)
     out.mkdir(parents=True, exist_ok=True)
     return out
