@@ -1,19 +1,22 @@
 """The hopbot command line: plan a hop over an obstacle."""
 
+# Every hopbot module is imported inside the command that needs it: the link
+# commands (status, start, stop, upload) then run without scipy, matplotlib,
+# MuJoCo or CasADi, and status, start and stop without numpy too
+# (docs/benchmarks.md; tests/test_cli.py checks it).
 from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn
 
-import numpy as np
-
-from hopbot.model.robot import JOINTS, RobotConfigError, load_robot
-from hopbot.planfile import PlanFile, PlanFileError, read_plan, write_plan
-from hopbot.planner.checks import motor_line_use
-from hopbot.planner.planner import PAPER_TOUCHDOWN, Plan, PlanError, PlanOptions, plan_hop
-from hopbot.planner.posture import Interpretation
-from hopbot.sim import simulate
+if TYPE_CHECKING:
+    from hopbot.planfile import PlanFile
+    from hopbot.planner.planner import Plan, PlanOptions
+    from hopbot.table.codec import Table
 
 EXIT_OK = 0
 EXIT_VIOLATIONS = 1      # a plan was written but some limit is broken
@@ -25,6 +28,14 @@ EXIT_NO_ANSWER = 5       # the board does not answer
 EXIT_VERSION = 6         # firmware protocol / table format differs: reflash
 EXIT_REFUSED = 7         # the board refused the table (reason printed)
 EXIT_DEVICE = 8          # any other error the board reports (e.g. busy)
+EXIT_INTERRUPTED = 130   # Ctrl-C (128 + SIGINT, as a shell reports it)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line: the problem and where to read more."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _triple(text: str) -> tuple[float, float, float]:
@@ -47,16 +58,71 @@ def _positive(text: str) -> float:
     return value
 
 
+def _nonnegative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}")
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def _fraction(text: str) -> float:
+    value = _nonnegative(text)
+    if value > 1:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 1, got {text}")
+    return value
+
+
+def _whole(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
+
+
+def _nonnegative_int(text: str) -> int:
+    value = _whole(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    value = _whole(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def _output_file(path: str) -> Path:
+    """An output file's path with its folder created (as `report` creates its own)."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _output_dir(path: str) -> Path:
+    """An output folder, created with its parents."""
+    out = Path(path)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
 def _add_plan_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--robot", help="robot TOML (default: the paper's robot)")
-    p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M")
+    p.add_argument("--robot", metavar="FILE", help="robot TOML (default: the paper's robot)")
+    p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M",
+                   help="obstacle length along the hop (default 0.01 m)")
     p.add_argument("--obstacle-distance", type=_positive, default=None, metavar="M",
                    help="near edge of the obstacle from the take-off foot (default: "
                         "centred between take-off toe and landing heel)")
-    p.add_argument("--touchdown", type=_triple, default=PAPER_TOUCHDOWN, metavar="T1,T2,T3",
+    p.add_argument("--touchdown", type=_triple, default=None, metavar="T1,T2,T3",
                    help="touchdown posture, absolute angles in rad (default 1.35,2.15,1.40)")
-    p.add_argument("--method", choices=("optimal", "paper"), default="optimal")
-    p.add_argument("--margin", type=float, default=0.005, metavar="M",
+    p.add_argument("--method", choices=("optimal", "paper"), default="optimal",
+                   help="optimal: the SLSQP hop cycle within every limit (default); paper: "
+                        "the paper's method as published")
+    p.add_argument("--margin", type=_nonnegative, default=0.005, metavar="M",
                    help="clearance margin over the obstacle (default 0.005 m)")
     p.add_argument("--end-effector", choices=("cog", "hip"), default="cog",
                    help="inertia matching end effector (eq 5)")
@@ -72,7 +138,11 @@ def _add_servo_limit(p: argparse.ArgumentParser) -> None:
 
 
 def _options(args: argparse.Namespace) -> PlanOptions:
-    return PlanOptions(method=args.method, touchdown=args.touchdown, margin=args.margin,
+    from hopbot.planner.planner import PAPER_TOUCHDOWN, PlanOptions
+    from hopbot.planner.posture import Interpretation
+
+    return PlanOptions(method=args.method, touchdown=args.touchdown or PAPER_TOUCHDOWN,
+                       margin=args.margin,
                        obstacle_distance=args.obstacle_distance,
                        interpretation=Interpretation(args.end_effector, args.weight),
                        servo_limit=args.servo_limit)
@@ -80,6 +150,11 @@ def _options(args: argparse.Namespace) -> PlanOptions:
 
 def summary(plan: Plan) -> str:
     """A short human summary of a plan."""
+    import numpy as np
+
+    from hopbot.model.robot import JOINTS
+    from hopbot.planner.checks import motor_line_use
+
     r, fl, st = plan.robot, plan.flight, plan.stance
     lines = [
         f"method {plan.options.method}; obstacle {plan.obstacle.height * 1000:.1f} x "
@@ -130,18 +205,24 @@ def summary(plan: Plan) -> str:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
+    from hopbot.model.robot import load_robot
+    from hopbot.planfile import write_plan
+    from hopbot.planner.planner import PlanError, plan_hop
+
     robot = load_robot(args.robot)
+    output = _output_file(args.output) if args.output else None
     try:
         plan = plan_hop(robot, args.obstacle_height, args.obstacle_length, _options(args))
     except PlanError as exc:
-        if exc.plan is not None and args.output:
+        if exc.plan is not None and output:
             # Keep the best attempt for inspection; the exit code still says "no plan".
-            write_plan(exc.plan, args.output)
+            write_plan(exc.plan, output)
             print(f"best infeasible attempt written to {args.output}", file=sys.stderr)
-        raise
+        print(f"hopbot: infeasible: {exc}", file=sys.stderr)
+        return EXIT_INFEASIBLE
     print(summary(plan))
-    if args.output:
-        write_plan(plan, args.output)
+    if output:
+        write_plan(plan, output)
         print(f"plan written to {args.output}")
     return EXIT_VIOLATIONS if plan.failed else EXIT_OK
 
@@ -149,6 +230,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     """Write the paper's figures of a plan JSON into a directory (report.py)."""
     # Imported here so that `hopbot plan` does not pay for loading matplotlib.
+    from hopbot.planfile import PlanFileError, read_plan
     from hopbot.report import write_report
 
     data = read_plan(args.plan)
@@ -162,16 +244,22 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     """Forward-simulate a plan JSON; exit 0 only if every hop clears and lands."""
-    result = simulate.simulate_plan(read_plan(args.plan), hops=args.hops, start=args.start)
+    from hopbot.planfile import read_plan
+    from hopbot.sim import simulate
+
+    data = read_plan(args.plan)
+    output = _output_file(args.output) if args.output else None
+    result = simulate.simulate_plan(data, hops=args.hops, start=args.start)
     print(simulate.summary(result))
-    if args.output:
-        simulate.write_result(result, args.output)
+    if output:
+        simulate.write_result(result, output)
         print(f"simulation written to {args.output}")
     return EXIT_OK if result.ok else EXIT_VIOLATIONS
 
 
 def _cmd_pack(args: argparse.Namespace) -> int:
     """Pack a plan JSON into a firmware trajectory table (pack.py)."""
+    from hopbot.planfile import read_plan
     from hopbot.table.codec import encode
     from hopbot.table.pack import PackOptions, c_header, pack_plan
 
@@ -179,14 +267,10 @@ def _cmd_pack(args: argparse.Namespace) -> int:
                           debounce=args.debounce_ms / 1000.0, blank=args.blank)
     table, report = pack_plan(read_plan(args.plan), options)
     data = encode(table)
-    try:
-        with open(args.output, "wb") as f:
-            f.write(data)
-        if args.c_header:
-            with open(args.c_header, "w") as f:
-                f.write(c_header(data, f"hopbot pack {args.plan}", report))
-    except OSError as exc:
-        raise PlanFileError(f"cannot write {exc.filename}: {exc.strerror}") from exc
+    _output_file(args.output).write_bytes(data)
+    if args.c_header:
+        _output_file(args.c_header).write_text(
+            c_header(data, f"hopbot pack {args.plan}", report))
     print(report.describe())
     from hopbot.link.client import UPLOAD_CAPACITY
     if len(data) > UPLOAD_CAPACITY:
@@ -201,51 +285,51 @@ def _cmd_pack(args: argparse.Namespace) -> int:
 def _cmd_expect(args: argparse.Namespace) -> int:
     """Pulses the firmware emits for a table and a contact timeline (table/expect.py)."""
     from hopbot.table import expect as fm
-    from hopbot.table.codec import decode
 
-    try:
-        with open(args.table, "rb") as f:
-            table = decode(f.read())
-    except OSError as exc:
-        raise PlanFileError(f"cannot read table {args.table}: {exc.strerror}") from exc
+    table = _decode_file(args.table)
     timeline = fm.read_timeline(args.contacts)
     for hazard in fm.hazards(table, timeline):
         print(f"hopbot: warning: {hazard}: the firmware may differ by a frame there",
               file=sys.stderr)
     run = fm.simulate(table, timeline, frames=args.frames, fault=args.fault)
-    try:
-        with open(args.output, "w") as f:
-            f.write(fm.to_csv(table, run))
-    except OSError as exc:
-        raise PlanFileError(f"cannot write {args.output}: {exc.strerror}") from exc
+    _output_file(args.output).write_text(fm.to_csv(table, run))
     print(f"{len(run.pulses)} frames, {len(run.touchdowns)} touchdowns"
           + (f", done at frame {run.done_frame}" if run.done_frame is not None else "")
           + f"; written to {args.output}")
     return EXIT_OK
 
 
-def _nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
-    return value
-
-
 def _cmd_limits(args: argparse.Namespace) -> int:
     """Search the highest obstacle the robot clears within its limits (limits.py)."""
+    from hopbot.model.robot import load_robot
+    from hopbot.planfile import write_plan
     from hopbot.planner.limits import highest_obstacle
+    from hopbot.planner.planner import PAPER_TOUCHDOWN, PlanOptions
+    from hopbot.progress import Progress
 
     robot = load_robot(args.robot)
-    opts = PlanOptions(method="optimal", touchdown=args.touchdown, margin=args.margin,
+    opts = PlanOptions(method="optimal", touchdown=args.touchdown or PAPER_TOUCHDOWN,
+                       margin=args.margin,
                        servo_limit=args.servo_limit)
-    found = highest_obstacle(robot, args.obstacle_length, opts, start=args.start,
-                             tolerance=args.tolerance)
+    # The number of plans is not known in advance (doubling, then bisection).
+    with Progress("limits", unit="plan") as bar:
+        found = highest_obstacle(
+            robot, args.obstacle_length, opts, start=args.start, tolerance=args.tolerance,
+            on_attempt=lambda a: bar.step(
+                f"{a.height * 1000:.1f} mm: {'plan' if a.feasible else 'no plan'}"))
     for a in found.attempts:
         print(f"  {a.height * 1000:6.1f} mm: {'plan' if a.feasible else 'no plan'}"
               f"{'' if not a.feasible else ' (' + a.detail + ')'}")
+    if found.interrupted:
+        best = ("no plan found yet" if found.height is None else
+                f"highest obstacle so far {found.height * 1000:.1f} mm")
+        upper = ("" if found.upper is None else
+                 f", none at {found.upper * 1000:.1f} mm ({found.binding})")
+        print(f"interrupted after {len(found.attempts)} plan(s): {best}{upper}")
+        if args.output and found.plan is not None:
+            write_plan(found.plan, _output_file(args.output))
+            print(f"plan at {found.height * 1000:.1f} mm written to {args.output}")
+        return EXIT_INTERRUPTED
     if found.height is None:
         print(f"no obstacle of length {args.obstacle_length * 1000:.1f} mm is feasible "
               f"from {args.start * 1000:.1f} mm down: {found.binding}")
@@ -255,21 +339,28 @@ def _cmd_limits(args: argparse.Namespace) -> int:
           f"{(found.upper or 0) * 1000:.1f} mm)")
     print(f"binding limit above it: {found.binding}")
     if args.output and found.plan is not None:
-        write_plan(found.plan, args.output)
+        write_plan(found.plan, _output_file(args.output))
         print(f"plan at the limit written to {args.output}")
     return EXIT_OK
 
 
-def _sil_plan(args: argparse.Namespace, fw=None) -> PlanFile:
-    """The plan JSON, servo-compensated with --compensate or --tune (servocomp.py)."""
-    data = read_plan(args.plan)
+def _sil_plan(args: argparse.Namespace, data: PlanFile, fw=None) -> PlanFile | None:
+    """The plan, servo-compensated with --compensate or --tune (servocomp.py); None when
+    Ctrl-C stopped the tuning (its best compensation so far is printed)."""
     if args.tune:
+        from hopbot.progress import Progress
         from hopbot.sim.servocomp import compensate, tune_first_hop
-        tuning = tune_first_hop(data, fw, evaluations=args.tune,
-                                params=_sil_options(args, data).servo)
-        print(f"tuned the launch and flight compensation in the loop: cost "
-              f"{tuning.start_cost:.2f} -> {tuning.cost:.2f} in {tuning.evaluations} runs; "
-              f"{tuning.compensation}")
+
+        # Nelder-Mead stops at --tune loop runs, or earlier when it converges.
+        with Progress("sil --tune", total=args.tune + 1, unit="run") as bar:
+            tuning = tune_first_hop(
+                data, fw, evaluations=args.tune, params=_sil_options(args, data).servo,
+                on_evaluation=lambda c, best: bar.step(f"cost {c:.2f}, best {best:.2f}"))
+        print(f"{'interrupted: best so far' if tuning.interrupted else 'tuned'}: the launch "
+              f"and flight compensation in the loop: cost {tuning.start_cost:.2f} -> "
+              f"{tuning.cost:.2f} in {tuning.evaluations} runs; {tuning.compensation}")
+        if tuning.interrupted:
+            return None
         return compensate(data, comp=tuning.compensation)
     if args.compensate:
         from hopbot.sim.servocomp import Compensation, compensate
@@ -288,17 +379,22 @@ def _sil_options(args: argparse.Namespace, data: PlanFile):
 
 def _cmd_sil(args: argparse.Namespace) -> int:
     """Firmware in simavr in lockstep with MuJoCo (sil.py); exit 0 if N hops clear and land."""
-    from hopbot.sim import sil
+    from hopbot.planfile import read_plan
+    from hopbot.sim import sil, simulate
 
+    plan = read_plan(args.plan)
+    output = _output_dir(args.output) if args.output else None
     fw = sil.build_firmware(args.build_dir, args.firmware)
-    data = _sil_plan(args, fw)
+    data = _sil_plan(args, plan, fw)
+    if data is None:
+        return EXIT_INTERRUPTED
     result = sil.run_sil(data, fw, _sil_options(args, data))
     print(sil.summary(result))
-    if args.output:
+    if output:
         from hopbot.sim.figures import write_outputs
         # The reference: the plan as planned (not its compensated commands), ideal servos.
-        ideal = simulate.simulate_plan(read_plan(args.plan), hops=args.hops, start="launch")
-        files = write_outputs(result, ideal, args.output, gif=not args.no_gif)
+        ideal = simulate.simulate_plan(plan, hops=args.hops, start="launch")
+        files = write_outputs(result, ideal, output, gif=not args.no_gif)
         print(f"{len(files)} files written to {args.output}")
     return EXIT_OK if result.ok else EXIT_VIOLATIONS
 
@@ -306,18 +402,17 @@ def _cmd_sil(args: argparse.Namespace) -> int:
 def _cmd_replay(args: argparse.Namespace) -> int:
     """The plan in MuJoCo under ideal servos (replay.py); exit 0 if N hops clear and land."""
     import json
-    from pathlib import Path
 
-    from hopbot.sim import sil
+    from hopbot.planfile import read_plan
+    from hopbot.sim import sil, simulate
     from hopbot.sim.replay import ReplayOptions, replay
 
     data = read_plan(args.plan)
+    out = _output_dir(args.output) if args.output else None
     result = replay(data, ReplayOptions(hops=args.hops, ankle=args.ankle))
     print(sil.summary(result))
-    if args.output:
+    if out:
         from hopbot.sim.figures import plot_joints, plot_paths, write_gif, write_series_csv
-        out = Path(args.output)
-        out.mkdir(parents=True, exist_ok=True)
         (out / "replay.json").write_text(json.dumps(sil.result_to_dict(result), indent=1))
         write_series_csv(result, out / "series.csv")
         ideal = simulate.simulate_plan(data, hops=args.hops, start="launch")
@@ -340,6 +435,7 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
+    from hopbot.model.robot import load_robot
     from hopbot.planner import hoprest as hr
 
     robot = load_robot(args.robot)
@@ -398,42 +494,60 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
 def _cmd_robustness(args: argparse.Namespace) -> int:
     """Monte Carlo of the closed loop (robustness.py)."""
     import json
-    from pathlib import Path
 
+    from hopbot.planfile import read_plan
+    from hopbot.progress import Progress
     from hopbot.sim import sil
     from hopbot.sim.robustness import monte_carlo
 
+    plan = read_plan(args.plan)
+    out = _output_dir(args.output) if args.output else None
     fw = sil.build_firmware(args.build_dir, args.firmware)
-    data = _sil_plan(args, fw)
-    res = monte_carlo(data, fw, args.trials, hops=args.hops, seed=args.seed,
-                      workers=args.workers, base=_sil_options(args, data))
+    data = _sil_plan(args, plan, fw)
+    if data is None:
+        return EXIT_INTERRUPTED
+    with Progress("robustness", total=args.trials, unit="trial") as bar:
+        res = monte_carlo(
+            data, fw, args.trials, hops=args.hops, seed=args.seed, workers=args.workers,
+            base=_sil_options(args, data),
+            on_trial=lambda t: bar.step(
+                f"trial {t['index']}: {t['ok_hops']}/{t['requested']} hops"))
     for t in res.trials:
         print(f"  trial {t['index']}: speed x{t['servo_speed']:.3f}, delay "
               f"{t['switch_delay'] * 1000:.2f} ms: {t['ok_hops']}/{t['requested']} hops clear "
               f"and land{' (fell)' if t['fell'] else ''}")
+    if res.interrupted:
+        print(f"interrupted after {len(res.trials)} of {args.trials} trials: "
+              f"{res.share * 100:.1f} % of their hops clear the obstacle and land; "
+              f"{res.all_ok_share * 100:.1f} % of them do all {args.hops} (nothing written)")
+        return EXIT_INTERRUPTED
     print(f"{res.share * 100:.1f} % of {args.trials * args.hops} hops clear the obstacle and "
-          f"land; {res.all_ok_share * 100:.1f} % of trials do all {args.hops}")
-    if args.output:
+          f"land; {res.all_ok_share * 100:.1f} % of trials do all {args.hops} "
+          f"(required: {args.require * 100:.1f} %)")
+    if out:
         from hopbot.sim.figures import plot_robustness
-        out = Path(args.output)
-        out.mkdir(parents=True, exist_ok=True)
         (out / "robustness.json").write_text(json.dumps(
             {"share": res.share, "all_ok_share": res.all_ok_share, "hops": res.hops,
              "trials": list(res.trials)}, indent=1))
         plot_robustness(res.trials, out / "robustness.png")
         print(f"robustness.json and robustness.png written to {args.output}")
+    # k / n against a decimal SHARE: 1e-12 absorbs the float rounding of either side.
+    if res.all_ok_share < args.require - 1e-12:
+        print(f"hopbot: {res.all_ok_share * 100:.1f} % of trials make every hop, below the "
+              f"{args.require * 100:.1f} % of --require", file=sys.stderr)
+        return EXIT_VIOLATIONS
     return EXIT_OK
 
 
 def _add_sil_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
-    p.add_argument("--hops", type=int, default=3, metavar="N",
+    p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
                    help="hops after the launch (the table's hop count; default 3)")
     p.add_argument("--compensate", action="store_true",
                    help="add the servo lead and torque feedforward (servocomp.py)")
-    p.add_argument("--lead-ms", type=float, default=0.0, metavar="MS",
+    p.add_argument("--lead-ms", type=_nonnegative, default=0.0, metavar="MS",
                    help="with --compensate: command lead in ms (default 0)")
-    p.add_argument("--tune", type=int, default=0, metavar="EVALS",
+    p.add_argument("--tune", type=_nonnegative_int, default=0, metavar="EVALS",
                    help="tune the launch/flight compensation in the loop first "
                         "(Nelder-Mead, EVALS loop runs; ~0.4 s each)")
     p.add_argument("--motor-line", action="store_true",
@@ -461,7 +575,7 @@ def _link_errors(fn):
         except KeyboardInterrupt:
             print("hopbot: interrupted; an unfinished upload is never activated, the "
                   "board keeps its table", file=sys.stderr)
-            return 130
+            return EXIT_INTERRUPTED
     run.__doc__ = fn.__doc__
     return run
 
@@ -476,17 +590,14 @@ def _connect(args: argparse.Namespace):
 
 def _table_bytes(path: str) -> bytes:
     """A .hbt file as is, or a plan JSON packed with the default options."""
+    from hopbot.planfile import read_plan
     from hopbot.table import layout as L
-    from hopbot.table.codec import decode, encode
+    from hopbot.table.codec import encode
     from hopbot.table.pack import pack_plan
 
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError as exc:
-        raise PlanFileError(f"cannot read {path}: {exc.strerror}") from exc
+    data = _read_bytes(path, "table or plan")
     if data[:4] == L.MAGIC.to_bytes(4, "little"):
-        decode(data)             # refuse a broken file before the board does
+        _decode_file(path, data)   # refuse a broken file before the board does
         return data
     table, report = pack_plan(read_plan(path))
     print(f"packed {path}: {report.table_bytes} bytes, {report.segments} segments",
@@ -494,7 +605,27 @@ def _table_bytes(path: str) -> bytes:
     return encode(table)
 
 
-def _progress(done: int, total: int) -> None:
+def _read_bytes(path: str, what: str) -> bytes:
+    from hopbot.planfile import PlanFileError
+
+    try:
+        return Path(path).read_bytes()
+    except OSError as exc:
+        raise PlanFileError(f"cannot read {what} {path}: {exc.strerror}") from exc
+
+
+def _decode_file(path: str, data: bytes | None = None) -> Table:
+    """The table in the file ``path`` (or its bytes ``data``), decoded; a TableError
+    names the file."""
+    from hopbot.table.codec import TableError, decode
+
+    try:
+        return decode(_read_bytes(path, "table") if data is None else data)
+    except TableError as exc:
+        raise TableError(f"{path}: {exc}") from exc
+
+
+def _upload_progress(done: int, total: int) -> None:
     width = 30
     fill = width * done // total
     print(f"\rupload [{'#' * fill}{'.' * (width - fill)}] {done}/{total} bytes",
@@ -506,6 +637,8 @@ def _cmd_upload(args: argparse.Namespace) -> int:
     """Upload a table (or plan JSON), verify it by read-back, optionally start."""
     import time
 
+    from hopbot.planfile import PlanFileError
+
     data = _table_bytes(args.table)
     client, ident = _connect(args)
     if len(data) > ident.capacity:
@@ -513,7 +646,7 @@ def _cmd_upload(args: argparse.Namespace) -> int:
                             f"takes {ident.capacity} over the link: pack it with a lower "
                             "--frame-rate, or build it in (hopbot pack --c-header)")
     t0 = time.perf_counter()
-    client.upload(data, ident.capacity, progress=_progress)
+    client.upload(data, ident.capacity, progress=_upload_progress)
     took = time.perf_counter() - t0
     if client.read_table(len(data)) != data:
         from hopbot.link.client import LinkError
@@ -557,47 +690,130 @@ def _cmd_stop(args: argparse.Namespace) -> int:
 
 def _add_link_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--port", required=True, help="serial port, e.g. /dev/ttyUSB0")
-    p.add_argument("--baud", type=int, default=250_000,
+    p.add_argument("--baud", type=_positive_int, default=250_000,
                    help="line rate the firmware was built for (default 250000)")
     p.add_argument("--timeout", type=_positive, default=0.25, metavar="S",
                    help="seconds before a request is sent again (default 0.25)")
 
 
+# The exit codes of each subcommand: the README's "Exit codes" table and each --help
+# epilog are written from this one table (tests/test_cli.py compares the README).
+_BAD_INPUT = (EXIT_INPUT, "bad input: an argument, robot file, plan, table or output path "
+                          "(the message names it)")
+_INTERRUPTED = (EXIT_INTERRUPTED, "interrupted (Ctrl-C): what was found so far is printed")
+_LINK = ((EXIT_PORT, "no such serial port, or it cannot be opened"),
+         (EXIT_NO_ANSWER, "no answer from the board (power, cable, port, baud rate)"),
+         (EXIT_VERSION, "the firmware speaks another protocol or table format: reflash it "
+                        "(`make -C firmware flash PROGRAMMER=avrisp2 PORT=usb`)"))
+_DEVICE = (EXIT_DEVICE, "another error reported by the board (e.g. `start` while it moves)")
+_LINK_INTERRUPTED = (EXIT_INTERRUPTED, "interrupted (Ctrl-C): the board keeps its table")
+EXIT_CODES: dict[str, tuple[tuple[int, str], ...]] = {
+    "plan": ((EXIT_OK, "a plan that passes every check"),
+             (EXIT_VIOLATIONS, "plan written but some limit is broken (listed)"),
+             _BAD_INPUT,
+             (EXIT_INFEASIBLE, "no plan exists within the limits (the worst broken limit is "
+                               "named; -o still writes the best attempt)")),
+    "limits": ((EXIT_OK, "a highest obstacle found"), _BAD_INPUT,
+               (EXIT_INFEASIBLE, "no obstacle of that length has a plan from --start down"),
+               _INTERRUPTED),
+    "report": ((EXIT_OK, "figures written"), _BAD_INPUT),
+    "simulate": ((EXIT_OK, "every hop clears the obstacle and lands"),
+                 (EXIT_VIOLATIONS, "a hop hits the obstacle or does not land"), _BAD_INPUT),
+    "pack": ((EXIT_OK, "table written"), _BAD_INPUT),
+    "expect": ((EXIT_OK, "pulses written"), _BAD_INPUT),
+    "sil": ((EXIT_OK, "the requested hops clear and land in the loop"),
+            (EXIT_VIOLATIONS, "they do not"),
+            (EXIT_INPUT, _BAD_INPUT[1] + ", or the firmware cannot be built"),
+            (EXIT_INTERRUPTED, "interrupted (Ctrl-C) during --tune: the best compensation "
+                               "so far is printed")),
+    "replay": ((EXIT_OK, "the requested hops clear and land"),
+               (EXIT_VIOLATIONS, "they do not"), _BAD_INPUT),
+    "hoprest": ((EXIT_OK, "a cycle within --drive (and, with --replay, every hop made)"),
+                (EXIT_VIOLATIONS, "--replay N hops fail in MuJoCo"), _BAD_INPUT,
+                (EXIT_INFEASIBLE, "no cycle within --drive (joint, phase and drive needed "
+                                  "are named)")),
+    "robustness": ((EXIT_OK, "the share of trials that make every hop is at least --require"),
+                   (EXIT_VIOLATIONS, "it is below --require (the share is printed)"),
+                   (EXIT_INPUT, _BAD_INPUT[1] + ", or the firmware cannot be built"),
+                   _INTERRUPTED),
+    "upload": ((EXIT_OK, "table uploaded, verified and active"), _BAD_INPUT, *_LINK,
+               (EXIT_REFUSED, "the board refused the table (the reason is printed)"),
+               _DEVICE,
+               (EXIT_INTERRUPTED, "interrupted (Ctrl-C): an unfinished upload is never "
+                                  "activated, the board keeps its table")),
+    "status": ((EXIT_OK, "done"), _BAD_INPUT, *_LINK, _DEVICE, _LINK_INTERRUPTED),
+    "start": ((EXIT_OK, "started"), _BAD_INPUT, *_LINK, _DEVICE, _LINK_INTERRUPTED),
+    "stop": ((EXIT_OK, "holding the landing posture"), _BAD_INPUT, *_LINK, _DEVICE,
+             _LINK_INTERRUPTED),
+}
+
+
+def _epilog(command: str) -> str:
+    return "exit codes:\n" + "\n".join(
+        textwrap.fill(meaning, 79, initial_indent=f"  {code:3d}  ", subsequent_indent=" " * 7)
+        for code, meaning in EXIT_CODES[command])
+
+
+def exit_code_table() -> str:
+    """The README's "Exit codes" table (markdown), one row per subcommand."""
+    rows = ["| command | exit codes |", "| --- | --- |"]
+    rows += [f"| `{command}` | " + "; ".join(f"{code} {meaning}" for code, meaning in codes)
+             + " |" for command, codes in EXIT_CODES.items()]
+    return "\n".join(rows)
+
+
+def _command(sub: argparse._SubParsersAction, name: str,
+             line: str) -> argparse.ArgumentParser:
+    """A subcommand with its one-line description and its exit codes as the epilog."""
+    return sub.add_parser(name, help=line, description=line, epilog=_epilog(name),
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hopbot", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("plan", help="plan a hop over an obstacle")
+    parser = _Parser(prog="hopbot", description=__doc__,
+                     epilog="exit codes of each command: `hopbot COMMAND --help`, or the "
+                            "README's \"Exit codes\"")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p = _command(sub, "plan", "plan a hop over an obstacle and check it against every limit")
     _add_plan_args(p)
-    p.add_argument("--obstacle-height", type=_positive, default=0.01, metavar="M")
-    p.add_argument("-o", "--output", help="write the plan JSON here")
+    p.add_argument("--obstacle-height", type=_positive, default=0.01, metavar="M",
+                   help="obstacle height (default 0.01 m)")
+    p.add_argument("-o", "--output", metavar="FILE",
+                   help="write the plan JSON here (its folder is created)")
     p.set_defaults(func=cmd_plan)
-    p = sub.add_parser("limits", help="the highest obstacle the robot can clear")
-    p.add_argument("--robot", help="robot TOML (default: the paper's robot)")
-    p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M")
-    p.add_argument("--touchdown", type=_triple, default=PAPER_TOUCHDOWN, metavar="T1,T2,T3")
-    p.add_argument("--margin", type=float, default=0.005, metavar="M")
+    p = _command(sub, "limits", "search the highest obstacle the robot clears within every "
+                 "limit, and the limit that binds above it (minutes)")
+    p.add_argument("--robot", metavar="FILE", help="robot TOML (default: the paper's robot)")
+    p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M",
+                   help="obstacle length along the hop (default 0.01 m)")
+    p.add_argument("--touchdown", type=_triple, default=None, metavar="T1,T2,T3",
+                   help="touchdown posture, absolute angles in rad (default 1.35,2.15,1.40)")
+    p.add_argument("--margin", type=_nonnegative, default=0.005, metavar="M",
+                   help="clearance margin over the obstacle (default 0.005 m)")
     _add_servo_limit(p)
     p.add_argument("--start", type=_positive, default=0.01, metavar="M",
                    help="first height tried (default 0.01 m); it doubles, then bisects")
     p.add_argument("--tolerance", type=_positive, default=0.002, metavar="M",
                    help="stop when the bracket is this narrow (default 0.002 m)")
-    p.add_argument("-o", "--output", help="write the plan at the limit here")
+    p.add_argument("-o", "--output", metavar="FILE", help="write the plan at the limit here")
     p.set_defaults(func=_cmd_limits)
-    p = sub.add_parser("report", help="PNG figures of a plan (the paper's Figs 3-13)")
+    p = _command(sub, "report", "write a plan's figures as PNGs (the paper's Figs 3-13) with "
+                 "index.md and report.json")
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
     p.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="directory for the figures, index.md and report.json")
     p.set_defaults(func=_cmd_report)
-    p = sub.add_parser("simulate", help="forward-simulate a plan under ideal servos")
+    p = _command(sub, "simulate", "forward-simulate a plan under ideal servos (multibody "
+                 "dynamics) and compare each hop with the plan")
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
-    p.add_argument("--hops", type=int, default=3, metavar="N",
+    p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
                    help="consecutive hops to simulate (default 3)")
     p.add_argument("--start", choices=("cycle", "launch"), default="cycle",
                    help="start at the plan's stance after impact (cycle) or from "
                         "standing with the launch phase")
-    p.add_argument("-o", "--output", help="write the simulation JSON here")
+    p.add_argument("-o", "--output", metavar="FILE", help="write the simulation JSON here")
     p.set_defaults(func=_cmd_simulate)
-    p = sub.add_parser("pack", help="pack a plan into a firmware trajectory table (.hbt)")
+    p = _command(sub, "pack", "pack a plan into a firmware trajectory table (.hbt)")
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="table file")
     p.add_argument("--c-header", metavar="FILE",
@@ -607,14 +823,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hops", type=_nonnegative_int, default=5, metavar="N",
                    help="touchdowns before holding the landing posture, 0 = never "
                         "stop (default 5)")
-    p.add_argument("--idle", type=float, default=1.0, metavar="S",
+    p.add_argument("--idle", type=_nonnegative, default=1.0, metavar="S",
                    help="seconds of standing posture before the launch (default 1)")
     p.add_argument("--debounce-ms", type=_positive, default=2.0, metavar="MS",
                    help="foot switch must stay closed this long (default 2)")
-    p.add_argument("--blank", type=float, default=0.5, metavar="FRACTION",
+    p.add_argument("--blank", type=_fraction, default=0.5, metavar="FRACTION",
                    help="part of the planned flight that ignores the switch (default 0.5)")
     p.set_defaults(func=_cmd_pack)
-    p = sub.add_parser("expect", help="per-frame pulses the firmware emits for a table")
+    p = _command(sub, "expect", "the per-frame pulses the firmware emits for a table and a "
+                 "foot-switch timeline (bit-exact)")
     p.add_argument("table", help="table written by `hopbot pack`")
     p.add_argument("--contacts", required=True, metavar="TIMELINE",
                    help="foot switch timeline (docs: shared/trajectory_format/README.md)")
@@ -625,23 +842,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fault", action="store_true",
                    help="model a boot after a watchdog reset (hold posture)")
     p.set_defaults(func=_cmd_expect)
-    p = sub.add_parser("sil", help="firmware (simavr) in the loop with a MuJoCo robot")
+    p = _command(sub, "sil", "run the firmware (simavr) in the loop with a MuJoCo robot and "
+                 "servo model")
     _add_sil_args(p)
     p.add_argument("-o", "--output", metavar="DIR", help="figures, GIF, JSON and CSV here")
     p.add_argument("--no-gif", action="store_true", help="skip the stick-figure GIF")
     p.set_defaults(func=_cmd_sil)
-    p = sub.add_parser("replay", help="the plan in MuJoCo under ideal servos, no firmware")
+    p = _command(sub, "replay", "play a plan in MuJoCo under ideal servos, no firmware")
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
-    p.add_argument("--hops", type=int, default=3, metavar="N", help="hops after the launch")
+    p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
+                   help="hops after the launch (default 3)")
     p.add_argument("--ankle", choices=("position", "torque"), default="position",
                    help="torque: in contact the ankle applies the plan's ankle torque "
                         "(an experiment: no servo does this open loop)")
     p.add_argument("-o", "--output", metavar="DIR", help="JSON, CSV, figures and GIF here")
     p.add_argument("--no-gif", action="store_true", help="skip the stick-figure GIF")
     p.set_defaults(func=_cmd_replay)
-    p = sub.add_parser("hoprest", help="plan the hop-to-rest cycle through the servo model "
-                       "(CasADi + IPOPT): the least servo drive, or why there is none")
-    p.add_argument("--robot", help="robot TOML (default: the paper's robot)")
+    p = _command(sub, "hoprest", "plan the hop-to-rest cycle through the servo model "
+                 "(CasADi + IPOPT): the least servo drive, or why there is none")
+    p.add_argument("--robot", metavar="FILE", help="robot TOML (default: the paper's robot)")
     p.add_argument("--obstacle-height", type=_positive, default=0.01, metavar="M",
                    help="obstacle height (default 0.01 m)")
     p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M",
@@ -660,33 +879,41 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--saturate", action="store_true",
                    help="let the drive saturate on the line (no margin): the least a "
                         "servo that clips can do")
-    p.add_argument("--replay", type=int, default=0, metavar="N",
-                   help="play N hops of the solution in MuJoCo through the servo model")
-    p.add_argument("-o", "--output", help="write the solution JSON here")
+    p.add_argument("--replay", type=_nonnegative_int, default=0, metavar="N",
+                   help="play N hops of the solution in MuJoCo through the servo model "
+                        "(default 0: none)")
+    p.add_argument("-o", "--output", metavar="FILE", help="write the solution JSON here")
     p.set_defaults(func=_cmd_hoprest)
-    p = sub.add_parser("robustness", help="Monte Carlo of the closed loop")
+    p = _command(sub, "robustness", "Monte Carlo of the closed loop: masses, inertias, servo "
+                 "speed and switch delay perturbed")
     _add_sil_args(p)
-    p.add_argument("--trials", type=int, default=20, metavar="N")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=None, metavar="N",
+    p.add_argument("--trials", type=_positive_int, default=20, metavar="N",
+                   help="perturbed closed-loop runs (default 20)")
+    p.add_argument("--seed", type=_nonnegative_int, default=0,
+                   help="random seed of the perturbations (default 0)")
+    p.add_argument("--require", type=_fraction, default=1.0, metavar="SHARE",
+                   help="exit 1 when the share of trials that make every hop is below "
+                        "SHARE (default 1.0: any failed trial)")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
                    help="processes (default: one per CPU)")
     p.add_argument("-o", "--output", metavar="DIR", help="robustness.json and .png here")
     p.set_defaults(func=_cmd_robustness)
-    p = sub.add_parser("upload", help="send a table to the board over the serial link")
+    p = _command(sub, "upload", "send a table (or a plan JSON, packed) to the board, verify "
+                 "it and make it active")
     p.add_argument("table", help="table from `hopbot pack` (.hbt), or a plan JSON")
     _add_link_args(p)
     p.add_argument("--start", type=_nonnegative_int, default=None, metavar="N",
                    help="then start N hops (0 = continuous)")
     p.set_defaults(func=_cmd_upload)
-    p = sub.add_parser("status", help="state, active table and link statistics")
+    p = _command(sub, "status", "print the board's state, active table and link statistics")
     _add_link_args(p)
     p.set_defaults(func=_cmd_status)
-    p = sub.add_parser("start", help="start hopping (from stop, done or fault)")
+    p = _command(sub, "start", "start hopping (from stop, done or fault)")
     _add_link_args(p)
     p.add_argument("--hops", type=_nonnegative_int, default=None, metavar="N",
                    help="hops, 0 = continuous (default: the table's)")
     p.set_defaults(func=_cmd_start)
-    p = sub.add_parser("stop", help="hold the landing posture now")
+    p = _command(sub, "stop", "hold the landing posture now, whatever the robot is doing")
     _add_link_args(p)
     p.set_defaults(func=_cmd_stop)
     return parser
@@ -696,11 +923,17 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (RobotConfigError, PlanFileError, ValueError) as exc:
-        if isinstance(exc, PlanError):
-            print(f"hopbot: infeasible: {exc}", file=sys.stderr)
-            return EXIT_INFEASIBLE
+    except ValueError as exc:
+        # The errors of bad input are all ValueErrors that name it: RobotConfigError,
+        # PlanFileError, PackError, TableError, TimelineError, SilError and the
+        # validators'. Caught by their base so that the link commands need not import
+        # the modules (numpy) that define them.
         print(f"hopbot: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except OSError as exc:
+        # An output that cannot be written (its folder is a file, no permission, disk full).
+        print(f"hopbot: error: cannot write {exc.filename or 'the output'}: "
+              f"{exc.strerror or exc}: choose another output path", file=sys.stderr)
         return EXIT_INPUT
 
 
