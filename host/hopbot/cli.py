@@ -412,16 +412,25 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     result = replay(data, ReplayOptions(hops=args.hops, ankle=args.ankle))
     print(sil.summary(result))
     if out:
-        from hopbot.sim.figures import plot_joints, plot_paths, write_gif, write_series_csv
+        from hopbot.sim.figures import (
+            plot_joints,
+            plot_paths,
+            stick_title,
+            write_gif,
+            write_index,
+            write_series_csv,
+        )
         (out / "replay.json").write_text(json.dumps(sil.result_to_dict(result), indent=1))
         write_series_csv(result, out / "series.csv")
         ideal = simulate.simulate_plan(data, hops=args.hops, start="launch")
         plot_joints(result, ideal, out / "joints.png")
         plot_paths(result, ideal, out / "paths.png")
+        files = [out / n for n in ("joints.png", "paths.png", "series.csv", "replay.json")]
         if not args.no_gif:
-            write_gif(result, out / "stick.gif")
-        print(f"replay.json, series.csv, joints.png, paths.png"
-              f"{'' if args.no_gif else ', stick.gif'} written to {args.output}")
+            write_gif(result, out / "stick.gif", ideal)
+            files.insert(0, out / "stick.gif")
+        write_index(out, files, stick_title(result))
+        print(f"{', '.join(f.name for f in files)} and index.md written to {args.output}")
     return EXIT_OK if result.ok else EXIT_VIOLATIONS
 
 

@@ -1,5 +1,8 @@
 """Figures and files of a closed-loop run (`hopbot sil -o DIR`, `hopbot robustness`).
 
+Every time is from the launch (the first frame of the firmware's launch phase,
+`sil.launch_time`), as in the text summary.
+
 matplotlib's object API only (Figure + Agg canvas), no pyplot state. The
 plan side is the plan executed with ideal servos (simulate.py, from the
 launch), shifted to start when the firmware's launch phase starts.
@@ -16,13 +19,13 @@ import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
 from hopbot.model import joints
 from hopbot.model import kinematics as kin
 from hopbot.model.robot import JOINTS
-from hopbot.sim.sil import SilResult, result_to_dict
+from hopbot.sim.sil import SilResult, launch_time, result_to_dict
 from hopbot.sim.simulate import Simulation
-from hopbot.table import layout as L
 
 
 def _fig(rows: int = 1, cols: int = 1, size: tuple[float, float] = (9, 6)):
@@ -30,12 +33,6 @@ def _fig(rows: int = 1, cols: int = 1, size: tuple[float, float] = (9, 6)):
     FigureCanvasAgg(fig)
     axes = fig.subplots(rows, cols, squeeze=False)
     return fig, axes
-
-
-def launch_time(result: SilResult) -> float:
-    s = result.series
-    idx = np.nonzero(s.phase == L.KIND_LAUNCH)[0]
-    return float(s.frame_t[idx[0]]) if idx.size else 0.0
 
 
 def _obstacles(ax, result: SilResult) -> None:
@@ -108,37 +105,98 @@ def plot_pulses(result: SilResult, path: Path) -> None:
     fig.savefig(path)
 
 
-def write_gif(result: SilResult, path: Path, fps: int = 25, stride: float = 0.02) -> None:
-    """Stick figure of the loop, one frame per ``stride`` seconds of motion."""
+def _is_replay(result: SilResult) -> bool:
+    """replay records no firmware pulses; sil does."""
+    return len(result.series.pulses) == 0
+
+
+def stick_title(result: SilResult) -> str:
+    ob = result.obstacle
+    kind = ("replay: plan in MuJoCo, ideal servos" if _is_replay(result)
+            else "closed loop: firmware in simavr, MuJoCo robot")
+    return (f"{kind}; {len(result.hops)} hop(s) over a {ob.height * 1e3:.0f} x "
+            f"{ob.length * 1e3:.0f} mm obstacle")
+
+
+def stick_animation(result: SilResult, ideal: Simulation | None = None,
+                    stride: float = 0.02):
+    """The stick-figure animation's figure, its frame function and frame count (in mm).
+
+    The loop's leg is drawn solid with its COG trail; the plan (ideal servos,
+    from the launch) faint beside it; each hop's obstacle is a solid box with
+    the hop's number and least clearance above it.
+    """
     s = result.series
-    t0 = max(launch_time(result) - 0.1, 0.0)
-    times = np.arange(t0, s.t[-1], stride)
+    t_launch = launch_time(result)
+    t_first = max(t_launch - 0.1, 0.0)
+    times = np.arange(t_first, s.t[-1], stride)
     idx = np.clip(np.searchsorted(s.t, times), 0, len(s.t) - 1)
-    fig, axes = _fig(1, 1, (7, 5))
+    fig, axes = _fig(1, 1, (7, 6))
     ax = axes[0, 0]
-    _obstacles(ax, result)
-    ax.plot([-0.3, 1.0], [0, 0], "k", lw=1)
+    ob = result.obstacle
+    mm = 1e3
+    for h in result.hops:
+        x0 = (h.takeoff_x + ob.near_edge_x) * mm
+        ax.add_patch(Rectangle((x0, 0.0), ob.length * mm, ob.height * mm, facecolor="tab:red",
+                               edgecolor="k", lw=0.8, alpha=1.0, zorder=3,
+                               label="obstacle" if h.index == 0 else None))
+        ax.text(x0 + ob.length * mm / 2, ob.height * mm + 12 + 55 * (h.index % 2),
+                f"hop {h.index + 1}\n{h.min_clearance * mm:+.1f} mm",
+                ha="center", va="bottom", fontsize=8, zorder=4,
+                color="k" if h.cleared else "tab:red")
     x_lo = float(s.foot[:, 0].min()) - 0.35
     x_hi = float(s.foot[:, 0].max()) + 0.45
-    ax.set_xlim(x_lo, x_hi)
-    ax.set_ylim(-0.05, 1.0)
+    ax.plot([x_lo * mm, x_hi * mm], [0, 0], "k", lw=1)
+    ax.set_xlim(x_lo * mm, x_hi * mm)
+    top = max(float(kin.joints(result.robot, s.theta[i], s.foot[i])[:, 1].max()) for i in idx)
+    ax.set_ylim(-20, top * mm + 60)
     ax.set_aspect("equal")
-    (leg,) = ax.plot([], [], "o-", lw=3, color="tab:blue")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("height (mm)")
+    ax.set_title(stick_title(result), fontsize=10)
+    g_leg = g_sole = None
+    if ideal is not None:
+        ig = ideal.series
+        ax.plot(ig.cog[:, 0] * mm, ig.cog[:, 1] * mm, "--", color="0.6", lw=0.8, alpha=0.6,
+                label="COG, plan")
+        ax.plot(ig.foot[:, 0] * mm, ig.foot[:, 1] * mm, ":", color="0.6", lw=0.8, alpha=0.6,
+                label="ankle, plan")
+        (g_leg,) = ax.plot([], [], "o-", lw=3, color="0.6", alpha=0.35, label="leg, plan")
+        (g_sole,) = ax.plot([], [], "-", lw=4, color="0.6", alpha=0.35)
+    (trail,) = ax.plot([], [], "-", color="tab:red", lw=0.8, label="COG, loop")
+    (leg,) = ax.plot([], [], "o-", lw=3, color="tab:blue", label="leg, loop")
     (sole,) = ax.plot([], [], "-", lw=4, color="k")
     (cog,) = ax.plot([], [], "x", color="tab:red", ms=10)
-    label = ax.text(0.02, 0.95, "", transform=ax.transAxes)
+    label = ax.text(0.02, 0.95, "", transform=ax.transAxes, fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
 
     def draw(k: int):
         i = idx[k]
         pts = kin.joints(result.robot, s.theta[i], s.foot[i])
-        leg.set_data(pts[:, 0], pts[:, 1])
+        leg.set_data(pts[:, 0] * mm, pts[:, 1] * mm)
         ht = kin.sole(result.robot, s.foot[i], s.foot_angle[i])
-        sole.set_data(ht[:, 0], ht[:, 1])
-        cog.set_data([s.cog[i, 0]], [s.cog[i, 1]])
-        label.set_text(f"t = {s.t[i]:.3f} s" + ("  contact" if s.contact[i] else ""))
+        sole.set_data(ht[:, 0] * mm, ht[:, 1] * mm)
+        cog.set_data([s.cog[i, 0] * mm], [s.cog[i, 1] * mm])
+        trail.set_data(s.cog[: i + 1, 0] * mm, s.cog[: i + 1, 1] * mm)
+        t = s.t[i] - t_launch
+        if ideal is not None:
+            ig = ideal.series
+            j = int(np.clip(np.searchsorted(ig.t, t), 0, len(ig.t) - 1))
+            gp = kin.joints(result.robot, ig.theta[j], ig.foot[j])
+            g_leg.set_data(gp[:, 0] * mm, gp[:, 1] * mm)
+            gs = kin.sole(result.robot, ig.foot[j], ig.foot_angle[j])
+            g_sole.set_data(gs[:, 0] * mm, gs[:, 1] * mm)
+        label.set_text(f"t = {t:+.3f} s from the launch" + ("  contact" if s.contact[i] else ""))
         return leg, sole, cog, label
 
-    anim = FuncAnimation(fig, draw, frames=len(idx), blit=False)
+    return fig, draw, len(idx)
+
+
+def write_gif(result: SilResult, path: Path, ideal: Simulation | None = None, fps: int = 25,
+              stride: float = 0.02) -> None:
+    """Stick figure of the loop, one frame per ``stride`` seconds of motion."""
+    fig, draw, frames = stick_animation(result, ideal, stride)
+    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
     anim.save(str(path), writer=PillowWriter(fps=fps))
 
 
@@ -157,6 +215,37 @@ def write_series_csv(result: SilResult, path: Path) -> None:
                         f"{s.cog[i, 1]:.6f}", int(s.contact[i])])
 
 
+# One-line captions of the closed-loop output folder's files (index.md).
+CAPTIONS = {
+    "stick.gif": "Stick figure of the run (mm), the plan's leg and paths faint beside it; "
+                 "each hop's obstacle solid, with its number and least clearance",
+    "joints.png": "Servo angles of the run against their setpoints and the plan, "
+                  "time from the launch",
+    "paths.png": "COG and ankle paths of the run and the plan, and the ankle height over "
+                 "the time from the launch",
+    "pulses.png": "Servo pulses the firmware latched and its phase, time from the launch",
+    "series.csv": "Every recorded sample of the run (time in s of simulation)",
+    "sil.json": "The run's hops and their errors against the plan",
+    "replay.json": "The replay's hops and their errors against the plan",
+}
+
+
+def write_index(out: Path, files: Sequence[Path], title: str) -> Path:
+    """``index.md`` of an output folder: each file opens with its one-line caption."""
+    lines = [f"# {title}", "", "Times are from the launch (the start of the launch phase).", ""]
+    for f in files:
+        cap = CAPTIONS.get(f.name, f.name)
+        lines.append(f"**{f.name}**: {cap}.")
+        lines.append("")
+        if f.suffix in (".png", ".gif"):
+            lines += [f"![{cap}]({f.name})", ""]
+        else:
+            lines += [f"[{f.name}]({f.name})", ""]
+    path = out / "index.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
 def write_outputs(result: SilResult, ideal: Simulation | None, out: str | Path,
                   gif: bool = True) -> list[Path]:
     out = Path(out)
@@ -169,23 +258,43 @@ def write_outputs(result: SilResult, ideal: Simulation | None, out: str | Path,
     plot_paths(result, ideal, out / "paths.png")
     plot_pulses(result, out / "pulses.png")
     if gif:
-        write_gif(result, out / "stick.gif")
-        files.append(out / "stick.gif")
+        write_gif(result, out / "stick.gif", ideal)
+        files.insert(0, out / "stick.gif")
+    files.append(write_index(out, files, stick_title(result)))
     return files
 
 
-def plot_robustness(trials: Sequence[dict[str, Any]], path: Path) -> None:
+def robustness_figure(trials: Sequence[dict[str, Any]]) -> Figure:
     """Per trial: hops that cleared and landed, against the sampled servo speed factor."""
     fig, axes = _fig(1, 2, (11, 4.5))
-    speed = np.array([t["servo_speed"] for t in trials])
-    ok = np.array([t["ok_hops"] for t in trials])
-    delay = np.array([t["switch_delay"] for t in trials]) * 1000
-    sc = axes[0, 0].scatter(speed, ok, c=delay, cmap="viridis")
-    fig.colorbar(sc, ax=axes[0, 0], label="foot-switch delay (ms)")
-    axes[0, 0].set_xlabel("servo speed factor")
-    axes[0, 0].set_ylabel("hops that clear and land")
+    speed = np.array([t["servo_speed"] for t in trials], float)
+    ok = np.array([t["ok_hops"] for t in trials], float)
+    delay = np.array([t["switch_delay"] for t in trials], float) * 1000
     req = max(int(t["requested"]) for t in trials) if trials else 1
-    axes[0, 1].hist(ok, bins=np.arange(-0.5, req + 1.5, 1.0))
-    axes[0, 1].set_xlabel("hops that clear and land, per trial")
-    axes[0, 1].set_ylabel("trials")
-    fig.savefig(path)
+    top = max(req, int(ok.max()) if ok.size else 0)
+    ax = axes[0, 0]
+    sc = ax.scatter(speed, ok, c=delay, cmap="viridis")
+    fig.colorbar(sc, ax=ax, label="foot-switch delay (ms)")
+    ax.set_xlabel("servo speed factor (x the rated speed)")
+    ax.set_ylabel("hops that clear and land (of the trial)")
+    # Whole hops from 0 to the requested count, whatever the results (no -0.04..0.04).
+    ax.set_ylim(-0.5, top + 0.5)
+    ax.set_yticks(np.arange(0, top + 1))
+    if speed.size:
+        pad = max(0.02, 0.1 * float(np.ptp(speed)))
+        ax.set_xlim(float(speed.min()) - pad, float(speed.max()) + pad)
+    ax = axes[0, 1]
+    ax.hist(ok, bins=np.arange(-0.5, top + 1.5, 1.0), rwidth=0.8)
+    ax.set_xticks(np.arange(0, top + 1))
+    ax.set_xlim(-0.5, top + 0.5)
+    ax.set_xlabel("hops that clear and land, per trial")
+    ax.set_ylabel("trials")
+    ax.set_ylim(0, max(1, len(trials)) * 1.05)
+    every = float(np.mean(ok >= req) * 100) if ok.size else 0.0
+    fig.suptitle(f"Robustness: {len(trials)} trial(s) of {req} hop(s) with sampled servo, "
+                 f"foot-switch and mass errors; {every:.0f} % make every hop")
+    return fig
+
+
+def plot_robustness(trials: Sequence[dict[str, Any]], path: Path) -> None:
+    robustness_figure(trials).savefig(path)

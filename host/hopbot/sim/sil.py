@@ -477,18 +477,32 @@ def hops_of(robot: Robot, s: SilSeries, obstacle: chk.Obstacle, planned: Referen
     return tuple(out)
 
 
+def launch_time(result: SilResult) -> float:
+    """Start of the launch phase (the first frame the firmware runs it), s of simulation.
+
+    Text and plots give times from here ("from the launch"); 0 without a series.
+    """
+    s = result.series
+    if s is None:
+        return 0.0
+    idx = np.nonzero(np.asarray(s.phase) == L.KIND_LAUNCH)[0]
+    return float(s.frame_t[idx[0]]) if idx.size else 0.0
+
+
 def summary(result: SilResult) -> str:
+    t0 = launch_time(result)
     lines = [f"{len(result.hops)} flight(s) in {result.sim_time:.3f} s simulated, "
              f"{result.wall_time:.2f} s wall ({result.realtime_factor:.1f}x real time)"
-             + ("; the robot FELL" if result.fell else "")]
+             + ("; the robot FELL" if result.fell else "")
+             + f"; times below from the launch (at {t0:.3f} s of simulation)"]
     for h in result.hops:
         e = h.errors()
         # Without the firmware (replay) or a phase start before it, no push-off is timed.
         push = ("no push-off measured" if h.push_time is None else
                 f"push {h.push_time * 1000:.1f} ms, error {e['liftoff_time'] * 1000:+.1f} ms")
         lines.append(
-            f"hop {h.index}: lift-off {h.liftoff_time:.4f} s ({push}), touchdown "
-            f"{h.touchdown_time:.4f} s, flight {h.flight_time * 1000:.1f} ms "
+            f"hop {h.index}: lift-off {h.liftoff_time - t0:.4f} s ({push}), touchdown "
+            f"{h.touchdown_time - t0:.4f} s, flight {h.flight_time * 1000:.1f} ms "
             f"({e['flight_time'] * 1000:+.1f}), apex rise {h.apex_rise * 1000:.1f} mm "
             f"({e['apex_rise'] * 1000:+.1f}), clearance {h.min_clearance * 1000:.1f} mm "
             f"(plan {h.planned.min_clearance * 1000:.1f}), landing {h.landing_x:.3f} m; "
