@@ -534,12 +534,15 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
           f"land; {res.all_ok_share * 100:.1f} % of trials do all {args.hops} "
           f"(required: {args.require * 100:.1f} %)")
     if out:
-        from hopbot.sim.figures import plot_robustness
+        from hopbot.sim.figures import plot_robustness, write_index
         (out / "robustness.json").write_text(json.dumps(
             {"share": res.share, "all_ok_share": res.all_ok_share, "hops": res.hops,
              "trials": list(res.trials)}, indent=1))
         plot_robustness(res.trials, out / "robustness.png")
-        print(f"robustness.json and robustness.png written to {args.output}")
+        write_index(out, [out / "robustness.png", out / "robustness.json"],
+                    f"robustness: {len(res.trials)} closed-loop trials of {args.hops} hop(s)",
+                    timed=False)
+        print(f"robustness.json, robustness.png and index.md written to {args.output}")
     # k / n against a decimal SHARE: 1e-12 absorbs the float rounding of either side.
     if res.all_ok_share < args.require - 1e-12:
         print(f"hopbot: {res.all_ok_share * 100:.1f} % of trials make every hop, below the "

@@ -222,6 +222,7 @@ class Hop:
     points: np.ndarray          # (m, 4, 2): foot F, knee K, hip H, body tip
     sole: np.ndarray            # (m, 2, 2): heel, toe
     cog: np.ndarray             # (n, 2) every sample
+    sole_path: np.ndarray       # (n, 2, 2) heel, toe at every sample
     takeoff_x: float
     landing_x: float
     obstacle_x: float           # near edge of this hop's obstacle
@@ -239,6 +240,7 @@ def stick_hops(plan: PlanFile, robot: Robot, hops: int = STICK_HOPS,
     picks = np.searchsorted(cy.t, np.arange(0.0, cy.t[-1], every))
     idx = np.unique(np.concatenate([picks, [cy.takeoff_index, len(cy.t) - 1]]))
     foot_angle = joints.foot_angle(cy.theta[idx], cy.servo[idx])
+    angle_all = joints.foot_angle(cy.theta, cy.servo)
     out = []
     for i in range(hops):
         shift = np.array([i * stride, 0.0])
@@ -246,34 +248,67 @@ def stick_hops(plan: PlanFile, robot: Robot, hops: int = STICK_HOPS,
         out.append(Hop(t=cy.t[idx], flight=~cy.stance[idx],
                        points=kin.joints(robot, cy.theta[idx], foot),
                        sole=kin.sole(robot, foot, foot_angle), cog=cy.cog + shift,
+                       sole_path=kin.sole(robot, cy.foot + shift, angle_all),
                        takeoff_x=float(foot[np.searchsorted(idx, cy.takeoff_index), 0]),
                        landing_x=float(foot[-1, 0]),
                        obstacle_x=plan.obstacle.near_edge_x + i * stride))
     return out
 
 
+STICK_HIGHLIGHT = 1    # the hop of Fig 6 drawn in full (the others faint)
+FAINT_FLIGHT = "#cfe0f0"   # the other hops of Fig 6: flight and stance postures
+FAINT_STANCE = "0.88"
+
+
 def _draw_stick(hops: list[Hop], plan: PlanFile) -> Figure:
+    """Fig 6 in mm: one hop highlighted over the stride, and a zoom on its obstacle."""
     ob = plan.obstacle
-    fig = Figure(figsize=(5.6, 5.0), layout="constrained")
-    ax = fig.add_subplot()
-    for i, hop in enumerate(hops):
-        for pts, sole, fly in zip(hop.points, hop.sole, hop.flight):
-            colour = "C0" if fly else "0.55"
-            ax.plot(pts[:, 0], pts[:, 1], "-", color=colour, lw=0.8)
-            ax.plot(sole[:, 0], sole[:, 1], "-", color=colour, lw=1.5)
-        ax.plot(hop.cog[:, 0], hop.cog[:, 1], ":", color="C3", lw=1.0,
-                label="COG" if i == 0 else None)
-        ax.add_patch(Rectangle((hop.obstacle_x, 0.0), ob.length, ob.height,
-                               color="k", label="obstacle" if i == 0 else None))
-    ax.plot([], [], "-", color="0.55", label="stance")
-    ax.plot([], [], "-", color="C0", label="flight")
-    ax.axhline(0.0, color="k", lw=0.5)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
-    ax.set_title(f"Fig 6: {len(hops)} consecutive hops (eq 29), a posture every "
-                 f"{STICK_EVERY * 1e3:.0f} ms", fontsize=9)
+    mm = 1e3
+    hi = min(STICK_HIGHLIGHT, len(hops) - 1)
+    fig = Figure(figsize=(8.0, 4.6), layout="constrained")
+    whole, zoom = fig.subplots(1, 2, width_ratios=(0.75, 1.5))
+    for ax in (whole, zoom):
+        for i, hop in enumerate(hops):
+            if ax is zoom and i != hi:
+                continue            # the zoom shows only the highlighted hop's obstacle
+            main = i == hi
+            # Faint: pale solid colours, not alpha (overlaid alpha lines bloat the PNG).
+            fly_c, stance_c = ("C0", "0.45") if main else (FAINT_FLIGHT, FAINT_STANCE)
+            for pts, sole, fly in zip(hop.points, hop.sole, hop.flight):
+                colour = fly_c if fly else stance_c
+                ax.plot(pts[:, 0] * mm, pts[:, 1] * mm, "-", color=colour,
+                        lw=0.8 if main else 0.6, zorder=2 if main else 1, antialiased=main)
+                ax.plot(sole[:, 0] * mm, sole[:, 1] * mm, "-", color=colour, lw=1.5,
+                        zorder=2 if main else 1)
+            ax.plot(hop.cog[:, 0] * mm, hop.cog[:, 1] * mm, ":", color="C3" if main else "#f4b6b6",
+                    lw=1.0, label="COG" if main else None, zorder=2)
+            ax.add_patch(Rectangle((hop.obstacle_x * mm, 0.0), ob.length * mm, ob.height * mm,
+                                   facecolor="k", edgecolor="k", alpha=1.0, zorder=3,
+                                   label="obstacle" if i == hi else None))
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("height (mm)")
+    h = hops[hi]
+    for k, colour in ((0, "C1"), (1, "C2")):
+        zoom.plot(h.sole_path[:, k, 0] * mm, h.sole_path[:, k, 1] * mm, "-", color=colour,
+                  lw=1.0, label=("heel" if k == 0 else "toe") + " path")
+    top = float(max(hp.points[..., 1].max() for hp in hops))
+    whole.set_xlim((h.takeoff_x - 0.12) * mm, (h.landing_x + 0.12) * mm)
+    whole.set_ylim(-10.0, top * mm + 20.0)
+    whole.set_aspect("equal")
+    whole.set_title(f"hop {hi + 1} of {len(hops)}, a posture every "
+                    f"{STICK_EVERY * 1e3:.0f} ms", fontsize=9)
+    pad = max(3.0 * ob.length, 0.04)
+    zoom.set_xlim((h.obstacle_x - pad) * mm, (h.obstacle_x + ob.length + pad) * mm)
+    zoom.set_ylim(-2.0, (ob.height + max(4.0 * ob.height, 0.03)) * mm)
+    zoom.set_aspect("equal")
+    zoom.set_title("zoom on the obstacle: the sole's heel and toe", fontsize=9)
+    whole.plot([], [], "-", color="0.45", label="stance")
+    whole.plot([], [], "-", color="C0", label="flight")
+    whole.legend(fontsize=7, loc="upper left")
+    zoom.legend(fontsize=7, loc="upper right")
+    fig.suptitle(f"Fig 6: {len(hops)} consecutive hops (eq 29) over a {ob.height * mm:.0f} x "
+                 f"{ob.length * mm:.0f} mm obstacle, hop {hi + 1} highlighted", fontsize=10)
     return fig
 
 
@@ -548,7 +583,9 @@ def _entries(plan: PlanFile, robot: Robot) -> list[tuple[FigureEntry, Callable[[
     flight_mu = mom.about_cog[~cycle(plan).stance]
     entries = [
         (FigureEntry("fig06_stick.png", 6,
-                     f"Stick diagram of {len(hops)} consecutive hops over the obstacle",
+                     f"Stick diagram of {len(hops)} consecutive hops (mm), hop "
+                     f"{min(STICK_HIGHLIGHT, len(hops) - 1) + 1} highlighted, with a zoom on "
+                     "its obstacle",
                      {"stride_m": hops[0].landing_x - hops[0].takeoff_x,
                       "cycle_s": float(hops[0].t[-1])}),
          lambda: _draw_stick(hops, plan)),
@@ -629,10 +666,16 @@ def write_report(plan: PlanFile, out_dir: str | Path) -> list[FigureEntry]:
     (out / "report.json").write_text(json.dumps(
         {"format": "hopbot-report", "method": plan.method,
          "figures": [vars(e) for e in entries]}, indent=1))
-    lines = [f"# hopbot report ({plan.method} plan)", "",
-             "Figure numbers are the paper's.", "",
-             "| paper | figure | caption | key numbers |", "| --- | --- | --- | --- |"]
-    lines += [f"| Fig {e.paper_figure} | [{e.file}]({e.file}) | {e.caption} | "
-              + "; ".join(f"{k} = {v}" for k, v in e.numbers.items()) + " |" for e in entries]
-    (out / "index.md").write_text("\n".join(lines) + "\n")
+    (out / "index.md").write_text(index_markdown(plan.method, entries))
     return entries
+
+
+def index_markdown(method: str, entries: list[FigureEntry]) -> str:
+    """``index.md``: each figure opens with its one-line caption, then the image and numbers."""
+    lines = [f"# hopbot report ({method} plan)", "",
+             "Figure numbers are the paper's; each figure opens with its caption.", ""]
+    for e in entries:
+        lines += [f"**Fig {e.paper_figure}.** {e.caption}.", "",
+                  f"![Fig {e.paper_figure}: {e.caption}]({e.file})", "",
+                  "Key numbers: " + "; ".join(f"{k} = {v}" for k, v in e.numbers.items()), ""]
+    return "\n".join(lines)

@@ -227,12 +227,17 @@ CAPTIONS = {
     "series.csv": "Every recorded sample of the run (time in s of simulation)",
     "sil.json": "The run's hops and their errors against the plan",
     "replay.json": "The replay's hops and their errors against the plan",
+    "robustness.png": "Hops that clear and land per trial against the sampled servo speed "
+                      "(colour: foot-switch delay), and their histogram",
+    "robustness.json": "Every trial's sampled errors and its hops",
 }
 
 
-def write_index(out: Path, files: Sequence[Path], title: str) -> Path:
+def write_index(out: Path, files: Sequence[Path], title: str, timed: bool = True) -> Path:
     """``index.md`` of an output folder: each file opens with its one-line caption."""
-    lines = [f"# {title}", "", "Times are from the launch (the start of the launch phase).", ""]
+    lines = [f"# {title}", ""]
+    if timed:
+        lines += ["Times are from the launch (the start of the launch phase).", ""]
     for f in files:
         cap = CAPTIONS.get(f.name, f.name)
         lines.append(f"**{f.name}**: {cap}.")
