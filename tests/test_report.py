@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from matplotlib.image import imread
+from matplotlib.patches import Rectangle
 from numpy.polynomial import Polynomial
 from scipy.integrate import trapezoid
 
@@ -56,6 +57,13 @@ def test_cli_writes_every_paper_figure(written):
         # A drawn plot has many colours (lines, text, antialiasing), not one flat fill.
         assert len(np.unique(rgb @ np.array([65536, 256, 1]))) > 20
         assert fig["file"] in md and fig["caption"] in md
+    # Each figure opens with its one-line caption: the last text line before its image.
+    lines = md.splitlines()
+    for fig in index["figures"]:
+        image = next(i for i, line in enumerate(lines)
+                     if line.startswith("![") and line.endswith(f"({fig['file']})"))
+        opening = [line for line in lines[:image] if line.strip()][-1]
+        assert fig["caption"] in opening and f"Fig {fig['paper_figure']}" in opening
 
 
 @pytest.mark.parametrize("content, message", [
@@ -227,3 +235,28 @@ def test_foot_lift_differs_only_through_the_knee_hip_shape_terms(plan, robot):
     np.testing.assert_allclose(d.coeffs_with[:, 0], d.coeffs_without[:, 0], atol=1e-12)
     np.testing.assert_allclose(d.foot_without[[0, -1]], d.foot_with[[0, -1]], atol=1e-9)
     assert np.abs(d.foot_with[:, 1] - d.foot_without[:, 1]).max() > 1e-3
+
+
+def test_fig6_is_titled_in_mm_with_solid_obstacles_and_a_zoom_on_one(plan, robot):
+    """Fig 6: a title, mm axes, every obstacle a solid box, one panel zoomed on an obstacle."""
+    hops = report.stick_hops(plan, robot)
+    ob = plan.obstacle
+    fig = report._draw_stick(hops, plan)
+    assert fig.get_suptitle().strip()
+    stride_mm = (hops[0].landing_x - hops[0].takeoff_x) * 1e3
+    spans = []
+    for ax in fig.axes:
+        assert "(mm)" in ax.get_xlabel() and "(mm)" in ax.get_ylabel()
+        boxes = [p for p in ax.patches if isinstance(p, Rectangle)]
+        assert boxes
+        for box in boxes:
+            assert box.get_fill() and box.get_facecolor()[3] == 1.0
+            assert box.get_width() == pytest.approx(ob.length * 1e3)
+            assert box.get_height() == pytest.approx(ob.height * 1e3)
+            assert any(box.get_x() == pytest.approx(h.obstacle_x * 1e3) for h in hops)
+        lo, hi = ax.get_xlim()
+        spans.append((hi - lo, ax.get_ylim()))
+        assert hi - lo < 2.5 * stride_mm         # about one hop's stride, not all three
+    width, (y_lo, y_hi) = min(spans)
+    # The zoom: a few obstacle lengths wide, a few obstacle heights tall.
+    assert width < 10 * ob.length * 1e3 and y_hi < 6 * ob.height * 1e3

@@ -5,18 +5,22 @@ docs/closed-loop.md describes the loop and what these tests found.
 
 import json
 import math
+import re
 from pathlib import Path
+from types import SimpleNamespace
 
 import firmware_sim as fs
 import numpy as np
 import pytest
+from matplotlib.patches import Rectangle
 
 from hopbot.cli import main
 from hopbot.model import dynamics as dyn
 from hopbot.model import load_robot
 from hopbot.model.servo import ServoBank, ServoParams, pulse_to_angle
+from hopbot.sim import figures, sil, simulate
 from hopbot.sim import mjmodel as mm
-from hopbot.sim import sil
+from hopbot.sim.replay import ReplayOptions, replay
 from hopbot.sim.robustness import Spread, monte_carlo
 from hopbot.sim.servocomp import compensate, tune_first_hop
 from hopbot.table import expect as fm
@@ -283,6 +287,13 @@ def test_cli_sil_writes_figures_and_gif(tmp_path, plan_dicts, loop_fw, capsys):
     for name in ("joints.png", "paths.png", "pulses.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (out / "stick.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    # index.md: every figure opens with a caption line, just before its image.
+    md = (out / "index.md").read_text().splitlines()
+    for name in ("stick.gif", "joints.png", "paths.png", "pulses.png"):
+        image = next(i for i, line in enumerate(md)
+                     if line.startswith("![") and f"({name})" in line)
+        caption = [line for line in md[:image] if line.strip()][-1]
+        assert name in caption and len(caption) > len(name) + 20
     summary = json.loads((out / "sil.json").read_text())
     assert summary["requested"] == 1 and len(summary["hops"]) >= 1
     assert math.isfinite(summary["realtime_factor"])
@@ -318,3 +329,66 @@ def test_summary_without_a_push_off_says_so(plan_files, robot):
                           sim_time=2.0, wall_time=1.0)
     want = f"push 300.0 ms, error {(0.3 - ref.launch_time) * 1000:+.1f} ms"
     assert want in sil.summary(timed)
+
+
+def test_summary_times_are_from_the_launch(plan_files, robot):
+    """The text gives the same time base as the plots: seconds from the launch phase's start."""
+    ref = plan_files["optimal"].reference
+    series = SimpleNamespace(phase=np.array([0, L.KIND_LAUNCH, L.KIND_FLIGHT]),
+                             frame_t=np.array([0.0, 0.7, 0.98]))
+    result = sil.SilResult(robot=robot, obstacle=plan_files["optimal"].obstacle.box,
+                           requested=1, hops=(_hop(ref, 0.7),), series=series, fell=False,
+                           sim_time=2.0, wall_time=1.0)
+    text = sil.summary(result)
+    # _hop lifts off at 1.0 s and touches down at 1.25 s of simulation.
+    assert "lift-off 0.3000 s" in text and "touchdown 0.5500 s" in text
+    assert "from the launch" in text
+
+
+# --- figures ------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def replayed(plan_files):
+    plan = plan_files["optimal"]
+    return (replay(plan, ReplayOptions(hops=2)),
+            simulate.simulate_plan(plan, hops=2, start="launch"))
+
+
+def test_stick_gif_frame_has_title_mm_axes_solid_obstacles_and_hop_labels(replayed, plan_files):
+    result, ideal = replayed
+    ob = plan_files["optimal"].obstacle
+    fig, draw, frames = figures.stick_animation(result, ideal)
+    draw(frames // 2)
+    (ax,) = fig.axes
+    assert ax.get_title().strip()
+    assert "(mm)" in ax.get_xlabel() and "(mm)" in ax.get_ylabel()
+    boxes = [p for p in ax.patches if isinstance(p, Rectangle)]
+    assert len(boxes) == len(result.hops) >= 1
+    for box, hop in zip(boxes, result.hops):
+        assert box.get_fill() and box.get_facecolor()[3] == 1.0     # solid, opaque
+        assert box.get_width() == pytest.approx(ob.length * 1e3)
+        assert box.get_height() == pytest.approx(ob.height * 1e3)
+        assert box.get_x() == pytest.approx((hop.takeoff_x + ob.near_edge_x) * 1e3)
+    labels = [t.get_text() for t in ax.texts if t.get_text().startswith("hop ")]
+    assert len(labels) == len(result.hops)
+    for text, hop in zip(labels, result.hops):
+        number, clearance = re.fullmatch(r"hop (\d+)\n([-+0-9.]+) mm", text).groups()
+        assert int(number) == hop.index + 1
+        assert float(clearance) == pytest.approx(hop.min_clearance * 1e3, abs=0.051)
+    # The plan's COG path, faint, beside the loop's.
+    ghost = [ln for ln in ax.lines if len(ln.get_xdata()) == len(ideal.series.t)
+             and np.allclose(ln.get_ydata(), ideal.series.cog[:, 1] * 1e3)]
+    assert ghost and all((ln.get_alpha() or 1.0) < 1.0 for ln in ghost)
+    assert any("from the launch" in t.get_text() for t in ax.texts)
+
+
+def test_robustness_plot_is_titled_with_hop_axes_when_every_trial_fails():
+    trials = [{"servo_speed": s, "ok_hops": 0, "switch_delay": 0.001, "requested": 3}
+              for s in (0.9, 1.0, 1.1)]
+    fig = figures.robustness_figure(trials)
+    assert fig.get_suptitle().strip()
+    scatter = fig.axes[0]
+    lo, hi = scatter.get_ylim()
+    assert lo < 0 and hi >= 3                       # 0..3 hops, not -0.04..0.04
+    assert set(scatter.get_yticks()) == {0, 1, 2, 3}
+    assert "(" in scatter.get_xlabel()              # a unit

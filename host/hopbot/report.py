@@ -293,19 +293,19 @@ def _draw_stick(hops: list[Hop], plan: PlanFile) -> Figure:
         zoom.plot(h.sole_path[:, k, 0] * mm, h.sole_path[:, k, 1] * mm, "-", color=colour,
                   lw=1.0, label=("heel" if k == 0 else "toe") + " path")
     top = float(max(hp.points[..., 1].max() for hp in hops))
-    whole.set_xlim((h.takeoff_x - 0.12) * mm, (h.landing_x + 0.12) * mm)
+    # The highlighted hop's stride and a sole's length around it, not all the hops.
+    side = max(0.4 * (h.landing_x - h.takeoff_x), plan.robot.toe + 0.01)
+    whole.set_xlim((h.takeoff_x - side) * mm, (h.landing_x + side) * mm)
     whole.set_ylim(-10.0, top * mm + 20.0)
     whole.set_aspect("equal")
-    whole.set_title(f"hop {hi + 1} of {len(hops)}, a posture every "
-                    f"{STICK_EVERY * 1e3:.0f} ms", fontsize=9)
+    whole.set_title(f"hop {hi + 1}, every {STICK_EVERY * 1e3:.0f} ms", fontsize=9)
     pad = max(3.0 * ob.length, 0.04)
     zoom.set_xlim((h.obstacle_x - pad) * mm, (h.obstacle_x + ob.length + pad) * mm)
     zoom.set_ylim(-2.0, (ob.height + max(4.0 * ob.height, 0.03)) * mm)
     zoom.set_aspect("equal")
     zoom.set_title("zoom on the obstacle: the sole's heel and toe", fontsize=9)
-    whole.plot([], [], "-", color="0.45", label="stance")
-    whole.plot([], [], "-", color="C0", label="flight")
-    whole.legend(fontsize=7, loc="upper left")
+    zoom.plot([], [], "-", color="0.45", label="stance posture")
+    zoom.plot([], [], "-", color="C0", label="flight posture")
     zoom.legend(fontsize=7, loc="upper right")
     fig.suptitle(f"Fig 6: {len(hops)} consecutive hops (eq 29) over a {ob.height * mm:.0f} x "
                  f"{ob.length * mm:.0f} mm obstacle, hop {hi + 1} highlighted", fontsize=10)
