@@ -114,8 +114,8 @@ def stick_title(result: SilResult) -> str:
     ob = result.obstacle
     kind = ("replay: plan in MuJoCo, ideal servos" if _is_replay(result)
             else "closed loop: firmware in simavr, MuJoCo robot")
-    return (f"{kind}; {len(result.hops)} hop(s) over a {ob.height * 1e3:.0f} x "
-            f"{ob.length * 1e3:.0f} mm obstacle")
+    return (f"{kind}\n{result.requested} hop(s) requested, {len(result.hops)} flight(s); "
+            f"obstacle {ob.height * 1e3:.0f} x {ob.length * 1e3:.0f} mm (height x length)")
 
 
 def stick_animation(result: SilResult, ideal: Simulation | None = None,
@@ -235,7 +235,8 @@ CAPTIONS = {
 
 def write_index(out: Path, files: Sequence[Path], title: str, timed: bool = True) -> Path:
     """``index.md`` of an output folder: each file opens with its one-line caption."""
-    lines = [f"# {title}", ""]
+    heading = title.replace("\n", "; ")
+    lines = [f"# {heading}", ""]
     if timed:
         lines += ["Times are from the launch (the start of the launch phase).", ""]
     for f in files:
