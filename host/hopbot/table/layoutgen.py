@@ -11,13 +11,14 @@ hopbot has no shared/ directory); ``--check`` fails when they are stale.
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from hopbot.codegen import generator_main
 
 # Paths in the checkout, from its root: the generator is a tool of the checkout (an
 # installed hopbot carries only the generated module), run from the root as make does,
@@ -145,27 +146,7 @@ def generated(root: Path = Path(".")) -> dict[Path, str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m hopbot.table.layoutgen")
-    group = parser.add_mutually_exclusive_group(required=True)
-    group.add_argument("--write", action="store_true")
-    group.add_argument("--check", action="store_true")
-    parser.add_argument("--root", type=Path, default=Path("."), metavar="DIR",
-                        help="the hopbot checkout (default: the current directory)")
-    args = parser.parse_args(argv)
-    try:
-        files = generated(args.root)
-    except LayoutError as exc:
-        print(f"layoutgen: {exc}", file=sys.stderr)
-        return 2
-    stale = []
-    for path, text in files.items():
-        if args.write:
-            path.write_text(text)
-        elif not path.exists() or path.read_text() != text:
-            stale.append(path)
-    for path in stale:
-        print(f"{path} is stale: run python -m hopbot.table.layoutgen --write", file=sys.stderr)
-    return 1 if stale else 0
+    return generator_main("hopbot.table.layoutgen", generated, LayoutError, argv)
 
 
 if __name__ == "__main__":
