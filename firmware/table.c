@@ -9,32 +9,32 @@ uint8_t table_error;
  * EEPROM slot or the fuzzer's buffer). */
 static table_reader rd;
 
-static uint8_t tbl_u8(uint16_t off)
+static uint8_t chk_u8(uint16_t off)
 {
     return rd(off);
 }
 
-static uint16_t tbl_u16(uint16_t off)
+static uint16_t chk_u16(uint16_t off)
 {
     return rd(off) | (uint16_t)rd(off + 1) << 8;
 }
 
-static uint32_t tbl_u32(uint16_t off)
+static uint32_t chk_u32(uint16_t off)
 {
-    return tbl_u16(off) | (uint32_t)tbl_u16(off + 2) << 16;
+    return chk_u16(off) | (uint32_t)chk_u16(off + 2) << 16;
 }
 
 static uint8_t check_header(uint16_t len)
 {
-    uint16_t frame = tbl_u16(HBT_HEADER_FRAME_TICKS);
-    uint16_t db = tbl_u16(HBT_HEADER_DEBOUNCE_TICKS);
-    uint8_t n = tbl_u8(HBT_HEADER_N_PHASES);
+    uint16_t frame = chk_u16(HBT_HEADER_FRAME_TICKS);
+    uint16_t db = chk_u16(HBT_HEADER_DEBOUNCE_TICKS);
+    uint8_t n = chk_u8(HBT_HEADER_N_PHASES);
 
-    if (tbl_u32(HBT_HEADER_TIMER_HZ) != F_CPU / HBT_PRESCALER)
+    if (chk_u32(HBT_HEADER_TIMER_HZ) != F_CPU / HBT_PRESCALER)
         return TABLE_BAD_TIMER;
     if (frame < HBT_MIN_FRAME_TICKS || db == 0 || db > HBT_MAX_DEBOUNCE_TICKS)
         return TABLE_BAD_HEADER;
-    if (n == 0 || n > HBT_MAX_PHASES || tbl_u8(HBT_HEADER_START_PHASE) >= n)
+    if (n == 0 || n > HBT_MAX_PHASES || chk_u8(HBT_HEADER_START_PHASE) >= n)
         return TABLE_BAD_HEADER;
     if (tbl_phase(n) > len - HBT_TRAILER_SIZE)
         return TABLE_BAD_LENGTH;
@@ -43,15 +43,15 @@ static uint8_t check_header(uint16_t len)
 
 static uint8_t check_joints(uint8_t strict)
 {
-    uint16_t frame = tbl_u16(HBT_HEADER_FRAME_TICKS);
+    uint16_t frame = chk_u16(HBT_HEADER_FRAME_TICKS);
 
     for (uint8_t j = 0; j < HBT_JOINTS; j++) {
         uint16_t o = tbl_joint(j);
-        uint16_t lo = tbl_u16(o + HBT_JOINT_MIN_TICK);
-        uint16_t hi = tbl_u16(o + HBT_JOINT_MAX_TICK);
-        uint16_t stand = tbl_u16(o + HBT_JOINT_STAND_TICK);
-        uint16_t hold = tbl_u16(o + HBT_JOINT_HOLD_TICK);
-        int8_t dir = (int8_t)tbl_u8(o + HBT_JOINT_DIRECTION);
+        uint16_t lo = chk_u16(o + HBT_JOINT_MIN_TICK);
+        uint16_t hi = chk_u16(o + HBT_JOINT_MAX_TICK);
+        uint16_t stand = chk_u16(o + HBT_JOINT_STAND_TICK);
+        uint16_t hold = chk_u16(o + HBT_JOINT_HOLD_TICK);
+        int8_t dir = (int8_t)chk_u8(o + HBT_JOINT_DIRECTION);
 
         /* The pin is high OCR1x + 1 ticks, so no pulse is shorter than
          * one tick; one as long as the frame would keep the pin high for
@@ -73,12 +73,12 @@ static uint8_t check_joints(uint8_t strict)
  * phase's frames, so the control loop never runs off a segment list. */
 static uint8_t check_segments(uint16_t o, uint16_t frames, uint16_t len)
 {
-    uint16_t first = tbl_phase(tbl_u8(HBT_HEADER_N_PHASES));
+    uint16_t first = tbl_phase(chk_u8(HBT_HEADER_N_PHASES));
     uint16_t end = len - HBT_TRAILER_SIZE;
 
     for (uint8_t j = 0; j < HBT_JOINTS; j++) {
-        uint16_t s = tbl_u16(o + HBT_PHASE_SEG_OFFSET + 2 * j);
-        uint16_t count = tbl_u16(o + HBT_PHASE_SEG_COUNT + 2 * j);
+        uint16_t s = chk_u16(o + HBT_PHASE_SEG_OFFSET + 2 * j);
+        uint16_t count = chk_u16(o + HBT_PHASE_SEG_COUNT + 2 * j);
         uint16_t covered = 0;
 
         if (count == 0 || s < first || s > end)
@@ -86,9 +86,9 @@ static uint8_t check_segments(uint16_t o, uint16_t frames, uint16_t len)
         if (count > (end - s) / HBT_SEGMENT_SIZE)
             return TABLE_BAD_SEGMENT;
         for (uint16_t i = 0; i < count; i++, s += HBT_SEGMENT_SIZE) {
-            uint8_t n = tbl_u8(s + HBT_SEGMENT_FRAMES);
+            uint8_t n = chk_u8(s + HBT_SEGMENT_FRAMES);
 
-            if (n == 0 || tbl_u8(s + HBT_SEGMENT_SHIFT) > HBT_MAX_SHIFT)
+            if (n == 0 || chk_u8(s + HBT_SEGMENT_SHIFT) > HBT_MAX_SHIFT)
                 return TABLE_BAD_SEGMENT;
             if ((uint16_t)(covered + n) < covered)
                 return TABLE_BAD_SEGMENT;
@@ -102,22 +102,22 @@ static uint8_t check_segments(uint16_t o, uint16_t frames, uint16_t len)
 
 static uint8_t check_phases(uint16_t len)
 {
-    uint8_t n = tbl_u8(HBT_HEADER_N_PHASES);
+    uint8_t n = chk_u8(HBT_HEADER_N_PHASES);
 
     for (uint8_t p = 0; p < n; p++) {
         uint16_t o = tbl_phase(p);
-        uint8_t kind = tbl_u8(o + HBT_PHASE_KIND);
-        uint8_t rule = tbl_u8(o + HBT_PHASE_END_RULE);
-        uint16_t frames = tbl_u16(o + HBT_PHASE_FRAMES);
+        uint8_t kind = chk_u8(o + HBT_PHASE_KIND);
+        uint8_t rule = chk_u8(o + HBT_PHASE_END_RULE);
+        uint16_t frames = chk_u16(o + HBT_PHASE_FRAMES);
         uint8_t st;
 
         if (kind < HBT_KIND_LAUNCH || kind > HBT_KIND_STANCE)
             return TABLE_BAD_PHASE;
         if (rule != HBT_END_TIME && rule != HBT_END_TOUCHDOWN)
             return TABLE_BAD_PHASE;
-        if (tbl_u8(o + HBT_PHASE_NEXT) >= n || frames == 0)
+        if (chk_u8(o + HBT_PHASE_NEXT) >= n || frames == 0)
             return TABLE_BAD_PHASE;
-        if (tbl_u16(o + HBT_PHASE_BLANK_FRAMES) > frames)
+        if (chk_u16(o + HBT_PHASE_BLANK_FRAMES) > frames)
             return TABLE_BAD_PHASE;
         st = check_segments(o, frames, len);
         if (st != TABLE_OK)
@@ -134,20 +134,20 @@ uint8_t table_validate(table_reader reader, uint16_t capacity,
     uint8_t st;
 
     rd = reader;
-    len = tbl_u16(HBT_HEADER_LENGTH);
+    len = chk_u16(HBT_HEADER_LENGTH);
 
-    if (tbl_u32(HBT_HEADER_MAGIC) != HBT_MAGIC)
+    if (chk_u32(HBT_HEADER_MAGIC) != HBT_MAGIC)
         return table_error = TABLE_BAD_MAGIC;
-    if (tbl_u16(HBT_HEADER_VERSION) != HBT_VERSION)
+    if (chk_u16(HBT_HEADER_VERSION) != HBT_VERSION)
         return table_error = TABLE_BAD_VERSION;
     if (len < HBT_HEADER_SIZE + HBT_TRAILER_SIZE || len > capacity)
         return table_error = TABLE_BAD_LENGTH;
     for (uint16_t i = 0; i < len - HBT_TRAILER_SIZE; i++) {
-        crc = _crc_xmodem_update(crc, tbl_u8(i));
+        crc = _crc_xmodem_update(crc, chk_u8(i));
         if ((i & 63) == 63)
             port_service();
     }
-    if (crc != tbl_u16(len - HBT_TRAILER_SIZE + HBT_TRAILER_CRC))
+    if (crc != chk_u16(len - HBT_TRAILER_SIZE + HBT_TRAILER_CRC))
         return table_error = TABLE_BAD_CRC;
     st = check_header(len);
     if (st == TABLE_OK)
