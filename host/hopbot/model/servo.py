@@ -53,11 +53,6 @@ def pulse_to_angle(cal: ServoCalibration, pulse_us: np.ndarray | float) -> np.nd
         cal.direction * cal.us_per_rad)
 
 
-def angle_to_pulse(cal: ServoCalibration, angle: np.ndarray | float) -> np.ndarray:
-    return cal.neutral_us + cal.direction * cal.us_per_rad * (np.asarray(angle, float)
-                                                             - cal.zero_angle)
-
-
 @dataclass(frozen=True)
 class ServoState:
     """Three servos: the target of the last pulse and the slewed setpoint (rad)."""
