@@ -216,6 +216,21 @@ def smax(vals, k):
 
 
 @dataclass(frozen=True)
+class GuessShape:
+    """The first guess's postures: rest COG height and body angle, the push's
+    COG travel, the take-off and landing body angles, the landing COG behind
+    the foot (m, rad). The stages that follow do not depend on it much."""
+
+    rest_height: float = 0.42
+    rest_body: float = 1.3
+    push_dx: float = 0.03
+    push_dy: float = 0.08
+    takeoff_body: float = 1.3
+    land_dx: float = 0.03
+    land_body: float = 1.0
+
+
+@dataclass(frozen=True)
 class Obstacle:
     height: float = 0.01
     length: float = 0.01
@@ -247,14 +262,14 @@ class HopToRest:
     def __init__(self, robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo = Servo(),
                  margins: Margins = Margins(), layout: Layout = Layout(),
                  use_cap: float | None = None, with_obstacle: bool = True,
-                 saturate: float = 0.0):
+                 saturate: float = 0.0, guess: "GuessShape | None" = None):
+        guess = GuessShape() if guess is None else guess
         self.robot, self.ob, self.sv, self.mg, self.lay = robot, obstacle, servo, margins, layout
         self.saturate = saturate
         self.m = Model(robot, servo, saturate)
         self.use_cap = margins.use if use_cap is None else use_cap
         self.with_obstacle = with_obstacle
-        self.guess_shape = dict(rest_height=0.42, rest_body=1.3, push_dx=0.03, push_dy=0.08,
-                                takeoff_body=1.3, land_dx=0.03, land_body=1.0)
+        self.guess_shape = guess
         self._build()
 
     # ----------------------------------------------------------------- build
@@ -444,10 +459,10 @@ class HopToRest:
         lay, T, m, sv = self.lay, self.sv.frame, self.m, self.sv
         nP, nF, nL = lay.n_push, lay.n_flight, lay.n_land
         gs = self.guess_shape
-        th_rest = self._posture(np.array([0.01, gs["rest_height"]]), gs["rest_body"],
+        th_rest = self._posture(np.array([0.01, gs.rest_height]), gs.rest_body,
                                 np.array([1.0, 2.4, 1.2]))
         cog_r = np.array(m.f_cog(th_rest)).ravel()
-        th_to = self._posture(cog_r + np.array([gs["push_dx"], gs["push_dy"]]), gs["takeoff_body"],
+        th_to = self._posture(cog_r + np.array([gs.push_dx, gs.push_dy]), gs.takeoff_body,
                               np.array([1.2, 2.2, 1.2]))
         Tp = nP * T
 
@@ -480,7 +495,7 @@ class HopToRest:
         # flight: targets move the shape from take-off to a landing posture
         xlo = XP[nP]
         cog_to = np.array(m.f_cog(xlo[:3])).ravel()
-        th_td = self._posture(np.array([-gs["land_dx"], cog_to[1] - 0.01]), gs["land_body"],
+        th_td = self._posture(np.array([-gs.land_dx, cog_to[1] - 0.01]), gs.land_body,
                               xlo[:3])
         s_to, s_td = S_MAP @ xlo[:3], S_MAP @ th_td
         tuck = np.array([0.0, 0.5, -0.4])
