@@ -4,7 +4,7 @@ PY      := .venv/bin/python
 HOPBOT  := .venv/bin/hopbot
 STAMP   := .venv/.installed
 
-.PHONY: demo test test-all docs-hoprest lock venv clean firmware-deps firmware default-table bench bench-link fuzz
+.PHONY: demo test test-all docs docs-hoprest lock venv clean firmware-deps firmware default-table bench bench-link fuzz
 
 LOCK    := host/requirements.lock
 
@@ -77,6 +77,14 @@ bench-link: $(STAMP) firmware-deps
 # `make test` runs it for 60 s (tests/test_fuzz.py).
 fuzz: firmware-deps
 	$(MAKE) -C firmware fuzz FUZZ_SECONDS=$(or $(FUZZ_SECONDS),600)
+
+# The figures in docs/ from the default plan (tests/test_docs_current.py
+# fails when their numbers are stale).
+docs: $(STAMP)
+	mkdir -p out
+	$(HOPBOT) plan -o out/plan.json; status=$$?; \
+	  if [ $$status -gt 1 ]; then exit $$status; fi
+	$(HOPBOT) report out/plan.json -o docs/figures
 
 # The hop-to-rest study table of docs/hop-to-rest.md (IPOPT, several minutes).
 docs-hoprest: $(STAMP)
