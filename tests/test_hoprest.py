@@ -23,7 +23,7 @@ RNG = np.random.default_rng(7)
 @pytest.fixture(scope="module")
 def ideal(robot):
     """No drive train: the servo is a pure spring kp about its target."""
-    sv = dataclasses.replace(hr.Servo(), rotor_inertia=0.0, deadband=0.0, friction=0.0,
+    sv = dataclasses.replace(hr.Servo.of(robot), rotor_inertia=0.0, deadband=0.0, friction=0.0,
                              damping=0.0, sole_inertia=1e-12)
     return hr.Model(robot, sv), sv
 
@@ -80,7 +80,7 @@ def test_flat_impact_with_rotor_is_an_impulse_on_the_sole(robot):
     the sole is what changed the momenta: M dv_G = (P_x, P_y); the legs'
     angular momentum about the foot point (armature included) by P_m; the
     ankle rotor's J a' by -P_m (the moment reaches the leg through the gear)."""
-    sv = hr.Servo()
+    sv = hr.Servo.of(robot)
     m = hr.Model(robot, sv)
     th, thd, _ = _state()
     foot_v = np.array([0.2, -0.9])
@@ -119,7 +119,7 @@ def test_armature_is_mujocos(robot):
 
 def test_servo_law_by_hand(robot):
     """tau = kp (e - clip(e, db)) - b w - F tanh(w / w_f), deadband smoothed."""
-    sv = hr.Servo()
+    sv = hr.Servo.of(robot)
     m = hr.Model(robot, sv)
     e, w = 0.1, 2.0
     out, drive, motor = (float(a) for a in m.f_servo(e, w))
@@ -147,7 +147,7 @@ def test_smooth_max_never_exceeds_the_max():
 @pytest.fixture(scope="module")
 def shuffle(robot):
     """The first stage of the staged solve: no obstacle, no deadband or friction."""
-    sv = dataclasses.replace(hr.Servo(), deadband=0.0, friction=0.0)
+    sv = dataclasses.replace(hr.Servo.of(robot), deadband=0.0, friction=0.0)
     nlp = hr.HopToRest(robot, hr.Obstacle(), sv, hr.Margins(), hr.Layout(), use_cap=3.0,
                        with_obstacle=False)
     return nlp.solve(), sv
@@ -210,3 +210,24 @@ def test_the_solution_keeps_its_limits_at_the_nodes(robot, shuffle):
                                                                sol.targets[k])[:2])
         assert g[1] >= 0.1 * w - 1e-6
         assert -(robot.heel - 0.008) - 1e-6 <= tau[0] / g[1] <= robot.toe - 0.008 + 1e-6
+
+
+def test_mujoco_pushes_off_as_the_optimizer_predicts(robot, shuffle):
+    """MuJoCo (its own dynamics, soft contacts, armature, joint damping) under the
+    solution's held targets follows the optimizer's push-off.
+
+    The plan's drive is not clipped (it needs up to ~1.8 of the line), so the
+    replay's servo clips at 3x stall torque with the same gain and damping:
+    the same law as the plan's. The tolerance is the contact's: 5 ms time
+    constant under ~30 N sinks the sole by a fraction of a millimetre.
+    """
+    from hopbot.model import kinematics as kin
+    from hopbot.sim.servo_replay import ReplayOptions, replay
+    sol, sv = shuffle
+    strong = dataclasses.replace(sv, stall_torque=3 * sv.stall_torque)
+    rep = replay(robot, strong, sol, hr.Obstacle(), ReplayOptions(hops=1, rest=0.1))
+    start = ReplayOptions().settle_first
+    for k in range(sol.layout.n_push - 2):
+        i = np.argmin(abs(rep.t - (start + k * sv.frame)))
+        planned = kin.cog(robot, sol.x_push[k, :3])
+        np.testing.assert_allclose(rep.cog[i] - [rep.foot[0][0], 0.0], planned, atol=1e-3)

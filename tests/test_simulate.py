@@ -101,14 +101,9 @@ def test_liftoff_at_stance_end_and_bounce_after_impact(plans, sims):
             assert h.stance_time == pytest.approx(plans[method]["stance"]["duration"], abs=1e-9)
     paper = sims["paper"].hops[0]
     assert len(paper.bounces) == 1
-    # "Right after the impact": the ground would have to pull only while the
-    # planned GRF_y < 0, and the foot falls back within a few times that
-    # window. The bound is the stance's first tenth, a skip and not a second
-    # flight; it holds for any library version in which the plan's GRF_y is
-    # negative only at the stance start (asserted through grf0 above and
-    # the lift-off at the planned time).
-    negative = np.array(plans["paper"]["samples"]["grf"])[:, 1] < 0
-    assert negative[0]
+    # "Right after the impact": a skip, not a second flight. The bound is the
+    # stance's first tenth, not a timing of the skip, which moves with the
+    # library versions (21.6 ms with the lock's, 20 ms once was the bound).
     stance = plans["paper"]["stance"]["duration"]
     assert paper.bounces[0].time - paper.start_time < 0.1 * stance
     assert not sims["optimal"].hops[0].bounces

@@ -450,7 +450,7 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     case = hr.Case(label="cli", frame_rate=args.frame_rate, scale=args.servo_scale,
                    kp=args.gain)
-    base = hr.Servo()
+    base = hr.Servo.of(robot)
     if args.rotor_inertia is not None:
         base = replace(base, rotor_inertia=args.rotor_inertia)
     servo, layout = hr.case_servo(case, base)
@@ -475,8 +475,8 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
     print(f"peak drive {sol.peak_use:.3f} of the line at the {peak.joint}, {peak.phase}, "
           f"t = {peak.time:.3f} s (push-off {pu[0]:.2f}, flight {pu[1]:.2f}, "
           f"landing {pu[2]:.2f}); hop {sol.values['hop'] * 1e3:.1f} mm")
-    limit = 1.0 if args.saturate else margins.use
-    if sol.peak_use > limit + 1e-6 and not args.saturate:
+    # Riding the line (--saturate) has no margin to keep; otherwise the drive must.
+    if not args.saturate and sol.peak_use > margins.use + 1e-6:
         print(f"no cycle within the margins: the servo drive needs {sol.peak_use:.2f} of the "
               f"line ({peak.joint}, {peak.phase}) against the {margins.use} allowed "
               f"(docs/hop-to-rest.md)", file=sys.stderr)

@@ -34,22 +34,41 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
-from ..model import Robot
+from ..model import Robot, joints
+from ..model.servo import ServoParams
 
 
 @dataclass(frozen=True)
 class Servo:
-    """The servo as the optimizer models it (SI units, per joint the same)."""
+    """The servo as the optimizer models it (SI units, per joint the same).
 
-    stall_torque: float = 4.12
-    no_load_speed: float = 8.72
-    damping: float = 4.12 / 8.72        # back-EMF, N m s/rad
+    Stall torque and no-load speed are the robot's (`Servo.of`); the
+    back-EMF damping is their ratio unless given, so that full drive is the
+    DC line. The drive-train values are estimates for this servo class
+    (docs/hop-to-rest.md), not yet part of the robot description.
+    """
+
+    stall_torque: float
+    no_load_speed: float
+    damping: float | None = None        # back-EMF, N m s/rad; None: stall / no-load
     rotor_inertia: float = 1e-2         # reflected, kg m^2
     friction: float = 0.2               # gear Coulomb friction, N m
-    kp: float = 60.0                    # N m/rad below saturation
-    deadband: float = 4.0 / 381.97      # rad
+    kp: float = ServoParams.kp          # N m/rad below saturation
+    deadband: float = 0.0               # rad (`Servo.of`: the closed loop's, in rad)
     frame: float = 0.02                 # s
     sole_inertia: float = 2e-4          # kg m^2 of the sole about the ankle
+
+    def __post_init__(self) -> None:
+        if self.damping is None:
+            object.__setattr__(self, "damping", self.stall_torque / self.no_load_speed)
+
+    @staticmethod
+    def of(robot: Robot) -> "Servo":
+        """The robot's servo, with the closed loop's gain and deadband (model/servo.py)."""
+        p = ServoParams.of(robot)
+        deadband = max(p.deadband_us / c.us_per_rad for c in robot.calibration)
+        return Servo(stall_torque=p.stall_torque, no_load_speed=p.max_speed, kp=p.kp,
+                     deadband=deadband)
 
 
 @dataclass(frozen=True)
@@ -82,7 +101,7 @@ FRICTION_SPEED = 0.1
 # Smoothing of the drive's clip at the line (fraction of stall): the clip is
 # exact to 0.2 % below 0.85 of the line.
 SATURATION_SMOOTHING = 0.05      # rad/s over which the smoothed gear friction builds up
-S_MAP = np.array([[1.0, 0.0, 0.0], [-1.0, 1.0, 0.0], [0.0, -1.0, 1.0]])
+S_MAP = joints.SERVO_FROM_THETA      # servo angles from absolute angles, foot flat
 
 
 def _u(th):
@@ -259,11 +278,12 @@ class Solution:
 class HopToRest:
     """The NLP of one hop-to-rest cycle."""
 
-    def __init__(self, robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo = Servo(),
+    def __init__(self, robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | None = None,
                  margins: Margins = Margins(), layout: Layout = Layout(),
                  use_cap: float | None = None, with_obstacle: bool = True,
                  saturate: float = 0.0, guess: "GuessShape | None" = None):
         guess = GuessShape() if guess is None else guess
+        servo = Servo.of(robot) if servo is None else servo
         self.robot, self.ob, self.sv, self.mg, self.lay = robot, obstacle, servo, margins, layout
         self.saturate = saturate
         self.m = Model(robot, servo, saturate)
@@ -566,7 +586,7 @@ class HopToRest:
 SATURATION_PATH = (3.0, 2.0, 1.6, 1.4, 1.25, 1.1, 1.0)
 
 
-def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo = Servo(),
+def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | None = None,
                  margins: Margins = Margins(), layout: Layout = Layout(),
                  use_cap: float = 3.0, verbose: bool = False,
                  saturate: bool = False) -> list[Solution]:
@@ -580,6 +600,7 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo = S
     A cold start of the whole problem stalls (the notes' experience, and
     ours), and so does a cold start with the clip at the line.
     """
+    servo = Servo.of(robot) if servo is None else servo
     plain = replace(servo, deadband=0.0, friction=0.0)
     stages: list[tuple[Servo, bool, float]] = [(plain, False, 0.0), (plain, True, 0.0)]
     if saturate:
@@ -663,12 +684,12 @@ STUDY = (Case("S777, 50 Hz (as specified)"),
          Case("2 x S777, digital 330 Hz", frame_rate=330.0, scale=2.0))
 
 
-def case_servo(case: Case, base: Servo = Servo()) -> tuple[Servo, Layout]:
+def case_servo(case: Case, base: Servo) -> tuple[Servo, Layout]:
     """The servo and the frame layout (same phase durations) of a study case."""
     sv = replace(base, frame=1.0 / case.frame_rate,
                  stall_torque=base.stall_torque * case.scale,
                  no_load_speed=base.no_load_speed * case.scale,
-                 damping=base.damping, kp=(base.kp if case.kp is None else case.kp) * case.scale)
+                 kp=(base.kp if case.kp is None else case.kp) * case.scale)
     n = case.frame_rate / 50.0
     lay = Layout()
     sub = max(1, round(lay.sub_stance / n))
@@ -682,7 +703,7 @@ def study_rows(robot: Robot, cases=STUDY, obstacle: Obstacle = Obstacle(),
     """Least peak servo drive of the hop-to-rest cycle for each case."""
     rows = []
     for case in cases:
-        sv, lay = case_servo(case)
+        sv, lay = case_servo(case, Servo.of(robot))
         stages = solve_staged(robot, obstacle, sv, margins, lay)
         sol = stages[-1]
         peak = peak_of(robot, sv, sol) if sol.ok else None

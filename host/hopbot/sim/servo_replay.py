@@ -125,8 +125,7 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
         return heel, toe
 
     def state():
-        theta, foot, ankle = mjmodel.paper_state(data)
-        return theta, foot, ankle
+        return mjmodel.paper_state(data)
 
     def cog_now():
         theta, foot, _ = state()
@@ -137,19 +136,22 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
     kp, ts_ = servo.kp, servo.stall_torque
     db = servo.deadband
 
-    def run_frame(u: np.ndarray) -> tuple[bool, bool]:
-        """One frame with targets u; returns whether heel/toe touched at its end."""
+    def step(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, bool]:
+        """One physics step under targets u, recorded: (theta, foot, ankle, sole down)."""
+        e = u - data.qpos[qadr]
+        e = e - np.clip(e, -db, db)
+        data.qfrc_applied[:] = 0.0
+        data.qfrc_applied[dofs] = ts_ * _sat(kp * e / ts_)
+        mujoco.mj_step(model, data)
+        theta, foot, ankle = state()
+        ts.append(data.time)
+        cogs.append(foot + kin.cog(robot, theta))
+        feet.append(foot.copy())
+        return theta, foot, ankle, any(contacts())
+
+    def run_frame(u: np.ndarray) -> None:
         for _ in range(steps):
-            e = u - data.qpos[qadr]
-            e = e - np.clip(e, -db, db)
-            data.ctrl[:] = 0.0
-            data.qfrc_applied[:] = 0.0
-            data.qfrc_applied[dofs] = ts_ * _sat(kp * e / ts_)
-            mujoco.mj_step(model, data)
-            ts.append(data.time)
-            cogs.append(cog_now())
-            feet.append(state()[1].copy())
-        return contacts()
+            step(u)
 
     for _ in range(round(options.settle_first / T)):
         run_frame(sol.u_rest)
@@ -160,7 +162,10 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
         cog_rest = cog_now()[1]
         lift = None
         for u in push:
-            run_frame(u)
+            for _ in range(steps):
+                down = step(u)[3]
+                if lift is None and not down:
+                    lift = data.time - t0
         # flight: until the debounced touchdown, then the landing from the next frame
         touch_t = None
         down_since = None
@@ -171,23 +176,12 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
         while touch_t is None and data.time - t0 < nP * T + 3 * nF * T:
             u = flight[min(i, nF - 1)]
             for _ in range(steps):
-                e = u - data.qpos[qadr]
-                e = e - np.clip(e, -db, db)
-                data.qfrc_applied[:] = 0.0
-                data.qfrc_applied[dofs] = ts_ * _sat(kp * e / ts_)
-                mujoco.mj_step(model, data)
-                ts.append(data.time)
-                cogs.append(cog_now())
-                theta, foot, ankle = state()
-                feet.append(foot.copy())
-                heel, toe = contacts()
-                down = heel or toe
+                theta, foot, ankle, down = step(u)
                 if lift is None and not down:
                     lift = data.time - t0
                 if lift is not None:
                     apex = max(apex, cogs[-1][1] - cog_rest)
-                    phi = theta[0] - ankle
-                    d = _sole_box_distance(robot, foot, phi, x0, obstacle)
+                    d = _sole_box_distance(robot, foot, theta[0] - ankle, x0, obstacle)
                     if d < clearance:
                         clearance, clear_t = d, data.time - t0
                 if lift is not None and down:
