@@ -345,10 +345,15 @@ class HopToRest:
             opti.subject_to(x[1] <= math.pi - 0.05)
 
         def shoot(f, x, u, h, n, path):
+            # The limits hold at every substep and at the interval's end: the
+            # drive sawtooths within a frame (largest at the frame's start,
+            # smallest at its end), so the normal force and the CoP are at
+            # their extremes at the ends of the frame, not inside it.
             dt = h / n
             for _ in range(n):
                 path(x, u)
                 x = m.rk4(f, x, u, dt)
+            path(x, u)
             return x
 
         # push-off

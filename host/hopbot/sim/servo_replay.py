@@ -89,7 +89,9 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
     import mujoco
 
     T = servo.frame
-    mo = replace(mjmodel.ModelOptions(), timestep=options.timestep, solref=options.solref,
+    # a whole number of physics steps per frame, so targets change on the frame grid
+    steps = max(1, round(T / options.timestep))
+    mo = replace(mjmodel.ModelOptions(), timestep=T / steps, solref=options.solref,
                  sole_mass=options.sole_mass, sole_inertia=options.sole_inertia,
                  ankle_armature=servo.rotor_inertia)
     model, data = mjmodel.build(robot, mo)
@@ -132,7 +134,6 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
         return foot + kin.cog(robot, theta)
 
     ts, cogs, feet = [], [], []
-    steps = round(T / options.timestep)
     kp, ts_ = servo.kp, servo.stall_torque
     db = servo.deadband
 
