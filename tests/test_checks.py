@@ -1,19 +1,21 @@
 """checks.motor_line_use: the S777's DC-motor torque-speed line, by hand."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from hopbot.planner import PlanOptions, evaluate_checks, optimal
+from hopbot.planner import evaluate_checks, optimal
 from hopbot.planner.checks import line_checks, motor_line_use
 
 
 def test_motoring_samples_use_the_line_braking_ones_the_box(robot):
-    half_t, half_w = robot.stall_torque / 2, robot.max_speed / 2
+    half_t, half_w = robot.servo.stall_torque / 2, robot.servo.no_load_speed / 2
     # Gamma = -half: the servo's torque on its joint is +half, at +half speed
     # (power out: 0.5 + 0.5 of the line); at -half speed it brakes: box 0.5.
     torque = np.array([[-half_t, -half_t, 0.0],
                        [0.0, 0.0, 0.0]])
-    servo_dot = np.array([[half_w, -half_w, 0.9 * robot.max_speed],
+    servo_dot = np.array([[half_w, -half_w, 0.9 * robot.servo.no_load_speed],
                           [0.0, 0.0, 0.0]])
     np.testing.assert_allclose(motor_line_use(robot, servo_dot, torque), [1.0, 0.5, 0.9])
 
@@ -21,9 +23,10 @@ def test_motoring_samples_use_the_line_braking_ones_the_box(robot):
 def test_the_peak_over_samples_per_joint(robot):
     torque = -np.array([[1.0, 2.0, 0.5], [3.0, 1.0, 0.5]])
     servo_dot = np.array([[1.0, 1.0, 1.0], [1.0, -4.0, 2.0]])
-    want = [3.0 / robot.stall_torque + 1.0 / robot.max_speed,
-            max(2.0 / robot.stall_torque + 1.0 / robot.max_speed, 4.0 / robot.max_speed),
-            0.5 / robot.stall_torque + 2.0 / robot.max_speed]
+    stall, speed = robot.servo.stall_torque, robot.servo.no_load_speed
+    want = [3.0 / stall + 1.0 / speed,
+            max(2.0 / stall + 1.0 / speed, 4.0 / speed),
+            0.5 / stall + 2.0 / speed]
     assert motor_line_use(robot, servo_dot, torque) == pytest.approx(want)
 
 
@@ -36,11 +39,6 @@ def test_line_checks_name_the_joint_value_and_time(robot):
     assert knee.value == pytest.approx(0.5 + 6.0 / 8.72) and knee.at_time == 0.1
     assert hip.ok and hip.value == pytest.approx(1.0)          # braking: the box
     assert ankle.ok and ankle.value == 0.0
-
-
-def test_servo_limit_option():
-    with pytest.raises(ValueError, match="servo limit must be 'box' or 'line'"):
-        PlanOptions(servo_limit="cone")
 
 
 def test_optimizer_rows_follow_the_line_only_while_motoring(robot):
@@ -56,8 +54,9 @@ def test_optimizer_rows_follow_the_line_only_while_motoring(robot):
 def test_line_checks_of_the_default_plan(robot, planned):
     """Finding 5 of docs/closed-loop.md: the default plan's push-offs exceed the line."""
     plan = planned["optimal"]
-    checks = {c.name: c for c in evaluate_checks(robot, plan.obstacle, plan.flight,
-                                                 plan.stance, plan.launch, 0.005, line=True)}
+    line = dataclasses.replace(robot, servo=dataclasses.replace(robot.servo, limit="line"))
+    checks = {c.name: c for c in evaluate_checks(line, plan.obstacle, plan.flight,
+                                                 plan.stance, plan.launch, 0.005)}
     knee = checks["launch_stance_line_knee"]
     assert not knee.ok and knee.value > 1.5
     assert 0.0 <= knee.at_time <= plan.launch.duration

@@ -125,7 +125,7 @@ def _exact_pulses(plan: dict, table, phase_ids: np.ndarray) -> np.ndarray:
     range, from the plan's own polynomials (docs/plan-format.md) and calibration:
     pulse = 2 * (neutral_us + direction * us_per_rad * (angle - zero_angle)) ticks,
     the phase's polynomial taken at local time n * frame period."""
-    cals = robot_from_dict(plan["robot"]).calibration
+    cals = robot_from_dict(plan["robot"]).servo.calibration
     groups: list[tuple[str, list[tuple[float, list]]]] = []
     for ph in plan["phases"]:
         rows = ph["servo_coeffs"]

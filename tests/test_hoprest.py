@@ -23,9 +23,9 @@ RNG = np.random.default_rng(7)
 @pytest.fixture(scope="module")
 def ideal(robot):
     """No drive train: the servo is a pure spring kp about its target."""
-    sv = dataclasses.replace(hr.Servo.of(robot), rotor_inertia=0.0, deadband=0.0, friction=0.0,
-                             damping=0.0, sole_inertia=1e-12)
-    return hr.Model(robot, sv), sv
+    sv = dataclasses.replace(hr.Servo.of(robot), rotor_inertia=0.0, deadband_us=0.0,
+                             friction=0.0, damping=0.0)
+    return hr.Model(robot, sv, sole_inertia=1e-12), sv
 
 
 def _state():
@@ -95,7 +95,7 @@ def test_flat_impact_with_rotor_is_an_impulse_on_the_sole(robot):
     mu_minus = dyn.angular_momentum_foot(robot, th, thd, foot_v) + np.ones(3) @ arm @ thd
     mu_plus = dyn.angular_momentum_foot(robot, th, plus) + np.ones(3) @ arm @ plus
     assert mu_plus - mu_minus == pytest.approx(lam[2], abs=1e-9)
-    ja = sv.rotor_inertia + sv.sole_inertia
+    ja = sv.rotor_inertia + m.sole_inertia
     assert ja * (plus[0] - a_dot) == pytest.approx(-lam[2], abs=1e-9)
 
 
@@ -147,7 +147,7 @@ def test_smooth_max_never_exceeds_the_max():
 @pytest.fixture(scope="module")
 def shuffle(robot):
     """The first stage of the staged solve: no obstacle, no deadband or friction."""
-    sv = dataclasses.replace(hr.Servo.of(robot), deadband=0.0, friction=0.0)
+    sv = dataclasses.replace(hr.Servo.of(robot), deadband_us=0.0, friction=0.0)
     nlp = hr.HopToRest(robot, hr.Obstacle(), sv, hr.Margins(), hr.Layout(), use_cap=3.0,
                        with_obstacle=False)
     return nlp.solve(), sv

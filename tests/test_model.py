@@ -9,8 +9,9 @@ def test_default_is_table_1(robot):
     """The embedded robot holds the paper's Table 1 and the S777 ratings."""
     assert [s.length for s in robot.segments] == [0.34, 0.31, 0.37]
     assert [s.mass for s in robot.segments] == [0.178, 0.137, 0.851]
-    assert robot.stall_torque == pytest.approx(42 * 9.80665 / 100, abs=0.01)
-    assert robot.max_speed == pytest.approx((60 / 180 * 3.141592653589793) / 0.12, abs=0.01)
+    assert robot.servo.stall_torque == pytest.approx(42 * 9.80665 / 100, abs=0.01)
+    assert robot.servo.no_load_speed == pytest.approx((60 / 180 * 3.141592653589793) / 0.12,
+                                                      abs=0.01)
 
 
 @pytest.mark.parametrize("old,new,key", [

@@ -34,12 +34,12 @@ def test_servo_limits_hold_on_the_samples(robot, plan_dicts):
     s = plan_dicts["optimal"]["samples"]
     t, servo = np.array(s["t"]), np.array(s["servo"])
     speed = np.abs(np.diff(servo, axis=0) / np.diff(t)[:, None])
-    assert speed.max() <= robot.max_speed * 1.001
+    assert speed.max() <= robot.servo.no_load_speed * 1.001
     assert np.all(servo >= robot.range_min - 1e-9) and np.all(servo <= robot.range_max + 1e-9)
     stance = np.array(s["phase"]) == "stance"
     th, thd, thdd = (np.array(s[k])[stance] for k in ("theta", "theta_dot", "theta_ddot"))
     torque = dyn.stance_torques(robot, th, thd, thdd)
-    assert np.abs(torque).max() <= robot.stall_torque * (1 + 1e-9)
+    assert np.abs(torque).max() <= robot.servo.stall_torque * (1 + 1e-9)
 
 
 def test_contact_holds_in_stance(robot, plan_dicts):

@@ -216,7 +216,7 @@ def test_joint_series_agree_with_the_plan_checks(plan, robot):
         peak = max(checks[f"{ph}_torque_{name}"] for ph in ("stance", "flight"))
         assert np.abs(torques.values[:, j]).max() == pytest.approx(peak, abs=1e-6)
     np.testing.assert_array_equal(torques.upper, -torques.lower)
-    assert torques.upper[0] == robot.stall_torque
+    assert torques.upper[0] == robot.servo.stall_torque
 
 
 def test_foot_lift_differs_only_through_the_knee_hip_shape_terms(plan, robot):

@@ -3,6 +3,7 @@
 docs/closed-loop.md describes the loop and what these tests found.
 """
 
+import dataclasses
 import json
 import math
 import re
@@ -17,7 +18,7 @@ from matplotlib.patches import Rectangle
 from hopbot.cli import main
 from hopbot.model import dynamics as dyn
 from hopbot.model import load_robot
-from hopbot.model.servo import ServoBank, ServoParams, pulse_to_angle
+from hopbot.model.servo import ServoBank, pulse_to_angle
 from hopbot.sim import figures, sil, simulate
 from hopbot.sim import mjmodel as mm
 from hopbot.sim.replay import ReplayOptions, replay
@@ -114,7 +115,7 @@ def test_standing_robot_is_static(robot, plan_files):
     model, data = mm.build(robot)
     stand = np.asarray(plan.stand)
     mm.set_state(model, data, np.asarray(plan.stand_theta), stand[0], np.zeros(2))
-    bank = ServoBank(ServoParams.of(robot), robot.calibration)
+    bank = ServoBank(robot.servo)
     state = bank.start(stand)
     qi, vi = mm.servo_qpos(model), mm.servo_dofs(model)
     contact = []
@@ -141,8 +142,8 @@ def test_joints_are_found_by_name(robot):
 # --- the servo model ----------------------------------------------------------------
 
 def test_servo_slew_deadband_and_stall(robot):
-    p = ServoParams(deadband_us=4.0)
-    bank = ServoBank(p, robot.calibration)
+    p = dataclasses.replace(robot.servo, deadband_us=4.0)
+    bank = ServoBank(p)
     state = bank.start(np.zeros(3))
     state = bank.receive(state, [1500.0 + 381.97 * 2.0] * 3)   # far away
     dt = 1e-3
@@ -153,26 +154,26 @@ def test_servo_slew_deadband_and_stall(robot):
     assert np.allclose(np.abs(state.rate), 8.72)
     assert np.all(np.sign(state.setpoint) == np.sign(state.target))
     held = bank.start(np.array([0.5, 0.5, 0.5]))
-    inside = bank.deadband * 0.9
+    inside = p.deadbands * 0.9
     tau = bank.torque(held, held.setpoint - inside, np.zeros(3))
     assert np.all(tau == 0.0)
     tau = bank.torque(held, held.setpoint - 1.0, np.zeros(3))
     assert np.allclose(tau, p.stall_torque)
-    small = bank.torque(held, held.setpoint - (bank.deadband + 0.01), np.zeros(3))
+    small = bank.torque(held, held.setpoint - (p.deadbands + 0.01), np.zeros(3))
     assert np.allclose(small, p.kp * 0.01)
 
 
 def test_servo_motor_line_limits_the_torque_with_speed(robot):
-    p = ServoParams(motor_line=True, deadband_us=0.0)
-    bank = ServoBank(p, robot.calibration)
+    p = dataclasses.replace(robot.servo, limit="line", deadband_us=0.0)
+    bank = ServoBank(p)
     held = bank.start(np.zeros(3))
-    w = p.max_speed * np.array([0.5, -0.5, 1.2])
+    w = p.no_load_speed * np.array([0.5, -0.5, 1.2])
     # Far below the setpoint, so the PD asks for far more than stall.
     push = bank.torque(held, held.setpoint - 5.0, w)
     np.testing.assert_allclose(push, 4.12 * np.array([0.5, 1.0, -0.2]))
     pull = bank.torque(held, held.setpoint + 5.0, w)
     np.testing.assert_allclose(pull, -4.12 * np.array([1.0, 0.5, 1.0]))
-    box = ServoBank(ServoParams(deadband_us=0.0), robot.calibration)
+    box = ServoBank(dataclasses.replace(robot.servo, limit="box", deadband_us=0.0))
     np.testing.assert_allclose(box.torque(held, held.setpoint - 5.0, w), 4.12)
 
 
@@ -180,7 +181,7 @@ def test_pulse_to_angle_inverts_the_packed_calibration(plan_files):
     plan = plan_files["optimal"]
     table, _ = pack_plan(plan)
     robot = load_robot()
-    for j, cal in enumerate(robot.calibration):
+    for j, cal in enumerate(robot.servo.calibration):
         angle = pulse_to_angle(cal, table.joints[j].stand_tick * 1e6 / L.TIMER_HZ)
         half_tick = 0.5 * 1e6 / L.TIMER_HZ / cal.us_per_rad
         assert abs(angle - plan.stand[j]) <= half_tick + 1e-12

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 if TYPE_CHECKING:
+    from hopbot.model.robot import Robot
     from hopbot.planfile import PlanFile
     from hopbot.planner.planner import Plan, PlanOptions
     from hopbot.table.codec import Table
@@ -132,9 +133,20 @@ def _add_plan_args(p: argparse.ArgumentParser) -> None:
 
 
 def _add_servo_limit(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--servo-limit", choices=("box", "line"), default="box",
-                   help="box: stall torque and rated speed apart (default); line: also "
-                        "the DC motor's torque-speed line (docs/closed-loop.md 5)")
+    p.add_argument("--servo-limit", choices=("box", "line"), default=None,
+                   help="box: stall torque and rated speed apart; line: also the DC "
+                        "motor's torque-speed line (docs/closed-loop.md 5); default: the "
+                        "robot's [servo] limit")
+
+
+def _robot(args: argparse.Namespace) -> Robot:
+    """The robot of --robot, with the servo limit of --servo-limit when given."""
+    from hopbot.model.robot import load_robot
+
+    robot = load_robot(args.robot)
+    if args.servo_limit is None:
+        return robot
+    return replace(robot, servo=replace(robot.servo, limit=args.servo_limit))
 
 
 def _options(args: argparse.Namespace) -> PlanOptions:
@@ -144,8 +156,7 @@ def _options(args: argparse.Namespace) -> PlanOptions:
     return PlanOptions(method=args.method, touchdown=args.touchdown or PAPER_TOUCHDOWN,
                        margin=args.margin,
                        obstacle_distance=args.obstacle_distance,
-                       interpretation=Interpretation(args.end_effector, args.weight),
-                       servo_limit=args.servo_limit)
+                       interpretation=Interpretation(args.end_effector, args.weight))
 
 
 def summary(plan: Plan) -> str:
@@ -184,11 +195,11 @@ def summary(plan: Plan) -> str:
     for j, name in enumerate(JOINTS):
         tau = max(np.abs(ph.torque[:, j]).max() for ph in (st, fl, plan.launch))
         spd = max(np.abs(ph.servo_dot[:, j]).max() for ph in (st, fl, plan.launch))
-        lines.append(f"  {name:5s}: peak torque {tau:5.2f} / {r.stall_torque:.2f} N m, "
-                     f"peak speed {spd:5.2f} / {r.max_speed:.2f} rad/s")
+        lines.append(f"  {name:5s}: peak torque {tau:5.2f} / {r.servo.stall_torque:.2f} N m, "
+                     f"peak speed {spd:5.2f} / {r.servo.no_load_speed:.2f} rad/s")
     line = np.max([motor_line_use(r, ph.servo_dot, ph.torque)
                    for ph in (st, fl, plan.launch)], axis=0)
-    lines.append("torque-speed line use (a planner limit only with --servo-limit line; "
+    lines.append("torque-speed line use (a planner limit only with the line as servo limit; "
                  "docs/closed-loop.md 5): "
                  + ", ".join(f"{n} {u:.2f}" for n, u in zip(JOINTS, line)))
     clear = [c for c in plan.checks if c.name.startswith("clearance_")]
@@ -205,11 +216,10 @@ def summary(plan: Plan) -> str:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from hopbot.model.robot import load_robot
     from hopbot.planfile import write_plan
     from hopbot.planner.planner import PlanError, plan_hop
 
-    robot = load_robot(args.robot)
+    robot = _robot(args)
     output = _output_file(args.output) if args.output else None
     try:
         plan = plan_hop(robot, args.obstacle_height, args.obstacle_length, _options(args))
@@ -301,16 +311,14 @@ def _cmd_expect(args: argparse.Namespace) -> int:
 
 def _cmd_limits(args: argparse.Namespace) -> int:
     """Search the highest obstacle the robot clears within its limits (limits.py)."""
-    from hopbot.model.robot import load_robot
     from hopbot.planfile import write_plan
     from hopbot.planner.limits import highest_obstacle
     from hopbot.planner.planner import PAPER_TOUCHDOWN, PlanOptions
     from hopbot.progress import Progress
 
-    robot = load_robot(args.robot)
+    robot = _robot(args)
     opts = PlanOptions(method="optimal", touchdown=args.touchdown or PAPER_TOUCHDOWN,
-                       margin=args.margin,
-                       servo_limit=args.servo_limit)
+                       margin=args.margin)
     # The number of plans is not known in advance (doubling, then bisection).
     with Progress("limits", unit="plan") as bar:
         found = highest_obstacle(
@@ -354,7 +362,7 @@ def _sil_plan(args: argparse.Namespace, data: PlanFile, fw=None) -> PlanFile | N
         # Nelder-Mead stops at --tune loop runs, or earlier when it converges.
         with Progress("sil --tune", total=args.tune + 1, unit="run") as bar:
             tuning = tune_first_hop(
-                data, fw, evaluations=args.tune, params=_sil_options(args, data).servo,
+                data, fw, evaluations=args.tune, servo=_sil_options(args, data).servo,
                 on_evaluation=lambda c, best: bar.step(f"cost {c:.2f}, best {best:.2f}"))
         print(f"{'interrupted: best so far' if tuning.interrupted else 'tuned'}: the launch "
               f"and flight compensation in the loop: cost {tuning.start_cost:.2f} -> "
@@ -369,12 +377,12 @@ def _sil_plan(args: argparse.Namespace, data: PlanFile, fw=None) -> PlanFile | N
 
 
 def _sil_options(args: argparse.Namespace, data: PlanFile):
-    """SilOptions of the command line: hops, and the servo model's motor line."""
-    from hopbot.model.servo import ServoParams
+    """SilOptions of the command line: hops, and the servo with the motor line if asked."""
     from hopbot.sim.sil import SilOptions
 
-    servo = ServoParams.of(data.robot)
-    return SilOptions(hops=args.hops, servo=replace(servo, motor_line=args.motor_line))
+    servo = data.robot.servo
+    return SilOptions(hops=args.hops,
+                      servo=replace(servo, limit="line") if args.motor_line else servo)
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:
@@ -450,7 +458,7 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     case = hr.Case(label="cli", frame_rate=args.frame_rate, scale=args.servo_scale,
                    kp=args.gain)
-    base = hr.Servo.of(robot)
+    base = robot.servo
     if args.rotor_inertia is not None:
         base = replace(base, rotor_inertia=args.rotor_inertia)
     servo, layout = hr.case_servo(case, base)
@@ -564,7 +572,7 @@ def _add_sil_args(p: argparse.ArgumentParser) -> None:
                         "(Nelder-Mead, EVALS loop runs; ~0.4 s each)")
     p.add_argument("--motor-line", action="store_true",
                    help="servo torque limited by the DC motor's torque-speed line "
-                        "(default: the box of stall torque and slew speed)")
+                        "(default: the plan robot's [servo] limit)")
     p.add_argument("--firmware", default=None, metavar="DIR",
                    help="firmware source directory (default: $HOPBOT_FIRMWARE, else "
                         "./firmware when run from the checkout)")
@@ -830,8 +838,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="table file")
     p.add_argument("--c-header", metavar="FILE",
                    help="also write the table as a C header (firmware/default_table.h)")
-    p.add_argument("--frame-rate", type=_positive, default=50.0, metavar="HZ",
-                   help="servo frame rate: 50 analog, up to ~330 digital (default 50)")
+    p.add_argument("--frame-rate", type=_positive, default=None, metavar="HZ",
+                   help="servo frame rate: 50 analog, up to ~330 digital (default: the "
+                        "plan robot's [servo] frame_rate)")
     p.add_argument("--hops", type=_nonnegative_int, default=5, metavar="N",
                    help="touchdowns before holding the landing posture, 0 = never "
                         "stop (default 5)")
@@ -877,15 +886,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="obstacle height (default 0.01 m)")
     p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M",
                    help="obstacle length along the hop (default 0.01 m)")
-    p.add_argument("--frame-rate", type=_positive, default=50.0, metavar="HZ",
-                   help="servo pulse rate (default 50 Hz, an analog servo)")
+    p.add_argument("--frame-rate", type=_positive, default=None, metavar="HZ",
+                   help="servo pulse rate (default: the robot's [servo] frame_rate)")
     p.add_argument("--servo-scale", type=_positive, default=1.0, metavar="X",
-                   help="stall torque, speed and gain times X (default 1: the S777)")
+                   help="stall torque, speed and gain times X (default 1: the robot's servo)")
     p.add_argument("--gain", type=_positive, default=None, metavar="NM_PER_RAD",
-                   help="servo position gain before saturation (default: the servo's, "
-                        "60 N m/rad)")
+                   help="servo position gain before saturation (default: the robot's "
+                        "[servo] kp)")
     p.add_argument("--rotor-inertia", type=_positive, default=None, metavar="KG_M2",
-                   help="reflected rotor inertia per servo (default: the servo's, 1e-2)")
+                   help="reflected rotor inertia per servo (default: the robot's [servo] "
+                        "rotor_inertia)")
     p.add_argument("--drive", type=_positive, default=0.85, metavar="FRACTION",
                    help="largest servo drive allowed, a fraction of the DC line (default 0.85)")
     p.add_argument("--saturate", action="store_true",

@@ -471,7 +471,7 @@ def joint_angles(plan: PlanFile, robot: Robot) -> JointSeries:
 def joint_torques(plan: PlanFile, robot: Robot) -> JointSeries:
     """Fig 12: Gamma_s = (tau_F, tau_K, tau_H) (eq 3) against +-stall torque."""
     cy = cycle(plan)
-    limit = np.full(3, robot.stall_torque)
+    limit = np.full(3, robot.servo.stall_torque)
     return JointSeries(cy.t, cy.torque, -limit, limit, cy.stance_duration)
 
 
@@ -605,7 +605,7 @@ def _entries(plan: PlanFile, robot: Robot) -> list[tuple[FigureEntry, Callable[[
                               "rad", "joint range")),
         (FigureEntry("fig12_torques.png", 12, "Joint torques against the servo stall torque",
                      {"peak_abs_Nm": np.abs(torques.values).max(axis=0),
-                      "stall_Nm": robot.stall_torque}),
+                      "stall_Nm": robot.servo.stall_torque}),
          lambda: _draw_joints(torques, "Fig 12: joint torques Gamma_s (eq 3) and the "
                               "servo stall torque", "N m", "stall torque")),
     ]

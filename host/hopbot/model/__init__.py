@@ -5,19 +5,17 @@ description's public names are re-exported here.
 """
 
 from hopbot.model.robot import (
-                                DEFAULT_CALIBRATION,
                                 JOINTS,
                                 SEGMENTS,
                                 JointRange,
                                 Robot,
                                 RobotConfigError,
                                 Segment,
-                                ServoCalibration,
                                 default_robot_text,
                                 load_robot,
                                 robot_from_dict,
 )
+from hopbot.model.servo import Servo, ServoCalibration
 
-__all__ = ["DEFAULT_CALIBRATION", "JOINTS", "SEGMENTS", "JointRange", "Robot",
-           "RobotConfigError", "Segment", "ServoCalibration", "default_robot_text",
-           "load_robot", "robot_from_dict"]
+__all__ = ["JOINTS", "SEGMENTS", "JointRange", "Robot", "RobotConfigError", "Segment",
+           "Servo", "ServoCalibration", "default_robot_text", "load_robot", "robot_from_dict"]

@@ -1,4 +1,4 @@
-"""The robot description: segments, servos, joint ranges, foot and ground.
+"""The robot description: segments, servo, joint ranges, foot and ground.
 
 The robot is the paper's planar one-legged hopper (Fig. 1, Table 1): a
 massless foot F, lower leg F->K, upper leg K->H and upper body from H.
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import tomllib
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
@@ -19,8 +19,16 @@ from typing import Any
 
 import numpy as np
 
+from hopbot.model.servo import KINDS, LIMIT_FORMS, Servo, ServoCalibration
+
 SEGMENTS = ("lower_leg", "upper_leg", "body")
 JOINTS = ("ankle", "knee", "hip")
+# The [servo] keys as written (robot.to_dict); a file may give the no-load
+# speed under its older name, max_speed.
+SERVO_KEYS = ("stall_torque", "no_load_speed", "limit", "damping", "rotor_inertia",
+              "friction", "kp", "kd", "deadband_us", "frame_rate", "kind")
+CALIBRATION_KEYS = ("neutral_us", "us_per_rad", "direction", "zero_angle", "min_us",
+                    "max_us")
 
 
 class RobotConfigError(ValueError):
@@ -46,31 +54,17 @@ class JointRange:
 
 
 @dataclass(frozen=True)
-class ServoCalibration:
-    """Servo angle -> pulse width: pulse = neutral + direction*us_per_rad*(angle - zero)."""
-
-    neutral_us: float
-    us_per_rad: float
-    direction: int
-    zero_angle: float
-    min_us: float
-    max_us: float
-
-
-@dataclass(frozen=True)
 class Robot:
     """A validated robot description. SI units, radians."""
 
     name: str
     segments: tuple[Segment, Segment, Segment]
-    stall_torque: float
-    max_speed: float
+    servo: Servo
     joint_ranges: tuple[JointRange, JointRange, JointRange]
     toe: float
     heel: float
     friction: float
     gravity: float
-    calibration: tuple[ServoCalibration, ...] = field(default=())
 
     @cached_property
     def lengths(self) -> np.ndarray:
@@ -109,10 +103,6 @@ class Robot:
         return a.T @ (self.masses[:, None] * a)
 
     @cached_property
-    def torque_limits(self) -> np.ndarray:
-        return np.full(3, self.stall_torque)
-
-    @cached_property
     def range_min(self) -> np.ndarray:
         return np.array([r.min for r in self.joint_ranges])
 
@@ -136,19 +126,14 @@ class Robot:
             "segments": {n: {"length": s.length, "com_ratio": s.com_ratio,
                              "mass": s.mass, "inertia": s.inertia}
                          for n, s in zip(SEGMENTS, self.segments)},
-            "servo": {"stall_torque": self.stall_torque,
-                      "max_speed": self.max_speed},
+            "servo": {k: getattr(self.servo, k) for k in SERVO_KEYS},
             "joints": {n: {"min": r.min, "max": r.max}
                        for n, r in zip(JOINTS, self.joint_ranges)},
             "foot": {"toe": self.toe, "heel": self.heel},
             "ground": {"friction": self.friction, "gravity": self.gravity},
         }
-        if self.calibration:
-            out["calibration"] = {
-                n: {"neutral_us": c.neutral_us, "us_per_rad": c.us_per_rad,
-                    "direction": c.direction, "zero_angle": c.zero_angle,
-                    "min_us": c.min_us, "max_us": c.max_us}
-                for n, c in zip(JOINTS, self.calibration)}
+        out["calibration"] = {n: {k: getattr(c, k) for k in CALIBRATION_KEYS}
+                              for n, c in zip(JOINTS, self.servo.calibration)}
         return out
 
 
@@ -189,30 +174,47 @@ def _reject_unknown(data: dict[str, Any], allowed: set[str], path: str) -> None:
             f"unknown key '{path}{unknown[0]}' (allowed here: {', '.join(sorted(allowed))})")
 
 
-DEFAULT_CALIBRATION = {
-    # GWS S777: 1500 us neutral, about 600 us per 90 deg; neutral placed at
-    # mid-range of each joint so the whole range fits 900..2100 us.
-    "ankle": {"neutral_us": 1500.0, "us_per_rad": 381.97, "direction": 1,
-              "zero_angle": 1.15, "min_us": 900.0, "max_us": 2100.0},
-    "knee": {"neutral_us": 1500.0, "us_per_rad": 381.97, "direction": 1,
-             "zero_angle": 1.00, "min_us": 900.0, "max_us": 2100.0},
-    "hip": {"neutral_us": 1500.0, "us_per_rad": 381.97, "direction": -1,
-            "zero_angle": -0.70, "min_us": 900.0, "max_us": 2100.0},
-}
+def _choice(data: dict[str, Any], key: str, path: str, choices: tuple[str, ...]) -> str:
+    value = data[key]
+    if value not in choices:
+        raise RobotConfigError(f"'{path}{key}' must be one of {', '.join(choices)}, "
+                               f"got {value!r}")
+    return value
+
+
+def _servo(data: dict[str, Any], calibration: tuple[ServoCalibration, ...]) -> Servo:
+    """The [servo] table: the rating is required, the drive train defaults to the S777's."""
+    table, path = _table(data, "servo", ""), "servo."
+    _reject_unknown(table, {*SERVO_KEYS, "max_speed"}, path)
+    speed_key = "no_load_speed"
+    if "max_speed" in table:
+        if speed_key in table:
+            raise RobotConfigError("'servo.max_speed' is the older name of "
+                                   "'servo.no_load_speed': give one of them")
+        speed_key = "max_speed"
+    given: dict[str, Any] = {}
+    # Every drive-train value is a magnitude; (key, whether 0 itself is refused).
+    for key, lo_open in (("damping", False), ("rotor_inertia", False), ("friction", False),
+                         ("kp", True), ("kd", False), ("deadband_us", False),
+                         ("frame_rate", True)):
+        if key in table:
+            given[key] = _number(table, key, path, lo=0.0, lo_open=lo_open)
+    for key, choices in (("limit", LIMIT_FORMS), ("kind", KINDS)):
+        if key in table:
+            given[key] = _choice(table, key, path, choices)
+    return Servo(stall_torque=_number(table, "stall_torque", path, lo=0.0),
+                 no_load_speed=_number(table, speed_key, path, lo=0.0),
+                 calibration=calibration, **given)
 
 
 def _calibration(data: dict[str, Any]) -> tuple[ServoCalibration, ...]:
-    table = data.get("calibration")
-    if table is None:
-        table = DEFAULT_CALIBRATION
-    if not isinstance(table, dict):
-        raise RobotConfigError("[calibration] must be a table")
+    table = _table(data, "calibration", "")
     _reject_unknown(table, set(JOINTS), "calibration.")
     out = []
     for joint in JOINTS:
         entry = _table(table, joint, "calibration.")
         path = f"calibration.{joint}."
-        _reject_unknown(entry, set(DEFAULT_CALIBRATION["ankle"]), path)
+        _reject_unknown(entry, set(CALIBRATION_KEYS), path)
         direction = entry.get("direction")
         if direction not in (1, -1) or isinstance(direction, bool):
             raise RobotConfigError(f"'{path}direction' must be 1 or -1, got {direction!r}")
@@ -250,8 +252,6 @@ def robot_from_dict(data: dict[str, Any]) -> Robot:
             com_ratio=_number(entry, "com_ratio", path, lo=0.0, hi=1.0),
             mass=_number(entry, "mass", path, lo=0.0),
             inertia=_number(entry, "inertia", path, lo=0.0)))
-    servo = _table(data, "servo", "")
-    _reject_unknown(servo, {"stall_torque", "max_speed"}, "servo.")
     joints = _table(data, "joints", "")
     _reject_unknown(joints, set(JOINTS), "joints.")
     ranges = []
@@ -271,14 +271,12 @@ def robot_from_dict(data: dict[str, Any]) -> Robot:
     return Robot(
         name=name,
         segments=tuple(segments),  # type: ignore[arg-type]
-        stall_torque=_number(servo, "stall_torque", "servo.", lo=0.0),
-        max_speed=_number(servo, "max_speed", "servo.", lo=0.0),
+        servo=_servo(data, _calibration(data)),
         joint_ranges=tuple(ranges),  # type: ignore[arg-type]
         toe=_number(foot, "toe", "foot.", lo=0.0, lo_open=False),
         heel=_number(foot, "heel", "foot.", lo=0.0, lo_open=False),
         friction=_number(ground, "friction", "ground.", lo=0.0),
         gravity=_number(ground, "gravity", "ground.", lo=0.0),
-        calibration=_calibration(data),
     )
 
 

@@ -1,50 +1,146 @@
-"""A hobby position servo (GWS S777) as the closed loop sees it.
+"""The servo: one concept for every planner check and every simulator.
 
-Per joint: the latest pulse width the servo received (50 Hz frames) is
-turned into a target angle by the robot's calibration; the servo slews its
-internal setpoint towards the target at no more than ``max_speed`` (this is
-what limits the speed) and drives the horn with a saturated PD law,
+:class:`Servo` is the robot's servo type (every joint the same), read from
+the robot TOML's ``[servo]`` table and the per-joint ``[calibration]``
+(docs/design.md, "Servo"; docs/hardware.md). Its defaults are the GWS S777
+at 6 V; the rating (stall torque, no-load speed) and the calibration have
+none, a robot description must give them.
 
-    tau = clip(kp * e + kd * (setpoint' - omega), -stall, +stall),
-    e = setpoint - angle,
+- :meth:`Servo.use` is the one measure of how much of its rating a servo
+  uses (the planner's checks and the paper method's stance time).
+- :class:`ServoBank` is the closed loop's servo (``sim/sil.py``): per joint
+  the latest pulse width the servo received is turned into a target angle
+  by the calibration; the servo slews its internal setpoint towards the
+  target at no more than the no-load speed and drives the horn with a
+  saturated PD law,
 
-with no proportional action inside the deadband (|e| < deadband). A new
-pulse only counts once it has ended (the servo measures its width), i.e.
-``pulse width`` after the frame start.
+      tau = clip(kp * e + kd * (setpoint' - omega), lo(omega), hi(omega)),
+      e = setpoint - angle,
 
-``motor_line`` adds the DC motor's torque-speed line: at horn speed omega
-the motor reaches at most stall * (1 - omega / max_speed) in the direction
-of motion (and stall against it), so it has no torque left at its no-load
-speed (docs/closed-loop.md, finding 5). The issue's servo model, and the
-default here, is the box above.
+  with no proportional action inside the deadband (|e| < deadband) and the
+  bounds of :meth:`Servo.torque_bounds` (the box, or the DC motor's line).
+  A new pulse only counts once it has ended (the servo measures its width),
+  i.e. ``pulse width`` after the frame start.
+- The hop-to-rest optimizer (``planner/hoprest.py``) and its MuJoCo replay
+  (``sim/servo_replay.py``) take the drive train from the same object: the
+  back-EMF damping, reflected rotor inertia and gear friction, the gain,
+  the deadband (:attr:`Servo.deadband`) and the frame (:attr:`Servo.frame`).
+
+Analog or digital: an analog servo drives its motor only in a short window
+after each pulse, so when the pulses stop it goes limp; a digital one holds
+its last target. :class:`ServoBank` models the analog servo as limp (no
+torque) once no pulse has ended for more than :data:`ANALOG_LIMP_FRAMES`
+frame periods (1 / ``frame_rate``). The clock starts with the first pulse:
+before it the robot is held on the bench (``sim/sil.py``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hopbot.model.robot import Robot, ServoCalibration
+if TYPE_CHECKING:
+    from hopbot.model.robot import Robot
+
+LIMIT_FORMS = ("box", "line")
+KINDS = ("analog", "digital")
+# Frame periods without a pulse after which an analog servo is limp: one
+# period is the normal gap, the half period more tolerates a late frame.
+ANALOG_LIMP_FRAMES = 1.5
 
 
 @dataclass(frozen=True)
-class ServoParams:
-    """One servo type; SI units."""
+class ServoCalibration:
+    """Servo angle -> pulse width: pulse = neutral + direction*us_per_rad*(angle - zero),
+    clamped to min_us..max_us (the firmware's clamp)."""
 
-    stall_torque: float = 4.12      # N m
-    max_speed: float = 8.72         # rad/s, setpoint slew limit
-    kp: float = 60.0                # N m/rad: stall torque at ~0.07 rad error
-    kd: float = 0.3                 # N m s/rad, on the error rate
-    deadband_us: float = 4.0        # pulse width the servo ignores (S777: a few us)
-    motor_line: bool = False        # limit the torque by the DC motor's torque-speed line
+    neutral_us: float
+    us_per_rad: float
+    direction: int
+    zero_angle: float
+    min_us: float
+    max_us: float
+
+
+@dataclass(frozen=True)
+class Servo:
+    """One servo type; SI units. Defaults: GWS S777 at 6 V (docs/design.md, "Servo").
+
+    ``damping`` given as None becomes stall / no-load: the back-EMF makes
+    full drive the DC motor's torque-speed line. ``dataclasses.replace``
+    keeps the resolved value (it is a field like the others).
+    """
+
+    stall_torque: float                 # N m
+    no_load_speed: float                # rad/s, the setpoint slew limit of the closed loop
+    calibration: tuple[ServoCalibration, ...]   # per joint: ankle, knee, hip
+    limit: str = "box"                  # "box" | "line": the planner's limit form
+    damping: float | None = None        # back-EMF, N m s/rad; None: stall / no-load
+    rotor_inertia: float = 1e-2         # reflected to the horn, kg m^2
+    friction: float = 0.2               # gear Coulomb friction, N m
+    kp: float = 60.0                    # N m/rad: stall torque at ~0.07 rad (4 deg) error
+    kd: float = 0.3                     # N m s/rad, on the error rate (closed loop)
+    deadband_us: float = 4.0            # pulse-width change the servo ignores, us
+    frame_rate: float = 50.0            # Hz, pulses per second
+    kind: str = "analog"                # "analog" (limp without pulses) | "digital"
+
+    def __post_init__(self) -> None:
+        if self.damping is None:
+            object.__setattr__(self, "damping", self.stall_torque / self.no_load_speed)
 
     @staticmethod
-    def of(robot: Robot) -> "ServoParams":
-        return ServoParams(stall_torque=robot.stall_torque, max_speed=robot.max_speed)
+    def of(robot: Robot) -> Servo:
+        """The robot's servo."""
+        return robot.servo
 
-    def scaled_speed(self, factor: float) -> "ServoParams":
-        return replace(self, max_speed=self.max_speed * factor)
+    @property
+    def frame(self) -> float:
+        """Frame period, s."""
+        return 1.0 / self.frame_rate
+
+    @property
+    def deadbands(self) -> np.ndarray:
+        """The deadband per joint in rad (through each joint's us_per_rad)."""
+        return np.array([self.deadband_us / c.us_per_rad for c in self.calibration])
+
+    @property
+    def deadband(self) -> float:
+        """The widest joint's deadband, rad: one value for a model of one servo per joint."""
+        return float(self.deadbands.max())
+
+    def use(self, speed: np.ndarray, torque: np.ndarray, form: str | None = None) -> np.ndarray:
+        """Share of the rating used, elementwise: ``torque`` (N m) is the servo's on its
+        joint (-Gamma_s of the planner), ``speed`` (rad/s) the joint's; ``form`` defaults
+        to the servo's ``limit``.
+
+        box: max(|tau| / stall, |w| / no-load), torque and speed limited apart.
+        line: while the motor delivers power (tau w > 0) the DC motor's line,
+        |tau| / stall + |w| / no-load; braking (tau w <= 0) the box.
+        Use <= 1 exactly where ``torque_bounds`` hold and |w| <= no-load.
+        """
+        tau, w = np.asarray(torque, float), np.asarray(speed, float)
+        t, s = np.abs(tau) / self.stall_torque, np.abs(w) / self.no_load_speed
+        box = np.maximum(t, s)
+        if (form or self.limit) == "box":
+            return box
+        return np.where(tau * w > 0, t + s, box)
+
+    def torque_bounds(self, speed: np.ndarray,
+                      form: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Least and largest torque (N m) the servo can put on its joint at ``speed``.
+
+        box: +-stall. line: stall * min(1, 1 -+ w / no-load), so no torque is
+        left in the direction of motion at the no-load speed (and full stall
+        against it).
+        """
+        w = np.asarray(speed, float) / self.no_load_speed
+        ones = np.ones_like(w)
+        if (form or self.limit) == "box":
+            return -self.stall_torque * ones, self.stall_torque * ones
+        return (-self.stall_torque * np.minimum(1.0, 1.0 + w),
+                self.stall_torque * np.minimum(1.0, 1.0 - w))
 
 
 def pulse_to_angle(cal: ServoCalibration, pulse_us: np.ndarray | float) -> np.ndarray:
@@ -60,45 +156,46 @@ class ServoState:
     target: np.ndarray
     setpoint: np.ndarray
     rate: np.ndarray          # setpoint rate of the last step, rad/s
+    idle: np.ndarray          # s since the last pulse ended; -inf before the first
 
 
 @dataclass(frozen=True)
 class ServoBank:
-    """The three joint servos (ankle, knee, hip) of one robot."""
+    """The three joint servos (ankle, knee, hip) of one robot, as the closed loop runs them."""
 
-    params: ServoParams
-    calibration: tuple[ServoCalibration, ...]
-
-    @property
-    def deadband(self) -> np.ndarray:
-        return np.array([self.params.deadband_us / c.us_per_rad for c in self.calibration])
+    servo: Servo
 
     def start(self, angles: np.ndarray) -> ServoState:
+        """Holding ``angles``, no pulse seen yet (held on the bench)."""
         a = np.asarray(angles, float).copy()
-        return ServoState(target=a, setpoint=a.copy(), rate=np.zeros_like(a))
+        return ServoState(target=a, setpoint=a.copy(), rate=np.zeros_like(a),
+                          idle=np.full_like(a, -np.inf))
 
     def receive(self, state: ServoState, pulse_us: np.ndarray) -> ServoState:
-        """A complete pulse per joint arrived: new targets."""
-        target = np.array([float(pulse_to_angle(c, p))
-                           for c, p in zip(self.calibration, pulse_us)])
-        return ServoState(target=target, setpoint=state.setpoint, rate=state.rate)
+        """Pulses (us) that ended now, per joint; NaN: none for that joint."""
+        p = np.asarray(pulse_us, float)
+        got = ~np.isnan(p)
+        target = np.array([float(pulse_to_angle(c, u)) if g else t for c, u, g, t
+                           in zip(self.servo.calibration, p, got, state.target)])
+        return ServoState(target=target, setpoint=state.setpoint, rate=state.rate,
+                          idle=np.where(got, 0.0, state.idle))
 
     def step(self, state: ServoState, dt: float) -> ServoState:
         """Slew the setpoints towards the targets for dt."""
-        limit = self.params.max_speed * dt
+        limit = self.servo.no_load_speed * dt
         step = np.clip(state.target - state.setpoint, -limit, limit)
-        return ServoState(target=state.target, setpoint=state.setpoint + step, rate=step / dt)
+        return ServoState(target=state.target, setpoint=state.setpoint + step,
+                          rate=step / dt, idle=state.idle + dt)
 
     def torque(self, state: ServoState, angle: np.ndarray, omega: np.ndarray) -> np.ndarray:
         """Horn torques (N m) at the joint angles and rates."""
-        p = self.params
+        s = self.servo
         e = state.setpoint - np.asarray(angle, float)
-        db = self.deadband
+        db = s.deadbands
         e = np.where(np.abs(e) < db, 0.0, e - np.sign(e) * db)
         omega = np.asarray(omega, float)
-        tau = p.kp * e + p.kd * (state.rate - omega)
-        if not p.motor_line:
-            return np.clip(tau, -p.stall_torque, p.stall_torque)
-        w = omega / p.max_speed
-        return np.clip(tau, -p.stall_torque * np.minimum(1.0, 1.0 + w),
-                       p.stall_torque * np.minimum(1.0, 1.0 - w))
+        lo, hi = s.torque_bounds(omega)
+        tau = np.clip(s.kp * e + s.kd * (state.rate - omega), lo, hi)
+        if s.kind == "analog":
+            tau = np.where(state.idle > ANALOG_LIMP_FRAMES * s.frame, 0.0, tau)
+        return tau

@@ -102,15 +102,16 @@ def _worst(t: np.ndarray, excess: np.ndarray) -> tuple[float, float]:
 
 def servo_checks(robot: Robot, t: np.ndarray, servo: np.ndarray, servo_dot: np.ndarray,
                  torque: np.ndarray) -> list[Check]:
-    """Torque, speed and range of each joint's servo."""
+    """Torque, speed and range of each joint's servo (the box, limit by limit)."""
     out = []
+    stall, speed = robot.servo.stall_torque, robot.servo.no_load_speed
     for j, name in enumerate(JOINTS):
         i = int(np.argmax(np.abs(torque[:, j])))
-        out.append(Check(f"torque_{name}", bool(abs(torque[i, j]) <= robot.stall_torque),
-                         float(abs(torque[i, j])), robot.stall_torque, float(t[i])))
+        out.append(Check(f"torque_{name}", bool(abs(torque[i, j]) <= stall),
+                         float(abs(torque[i, j])), stall, float(t[i])))
         i = int(np.argmax(np.abs(servo_dot[:, j])))
-        out.append(Check(f"speed_{name}", bool(abs(servo_dot[i, j]) <= robot.max_speed),
-                         float(abs(servo_dot[i, j])), robot.max_speed, float(t[i])))
+        out.append(Check(f"speed_{name}", bool(abs(servo_dot[i, j]) <= speed),
+                         float(abs(servo_dot[i, j])), speed, float(t[i])))
         i, k = int(np.argmin(servo[:, j])), int(np.argmax(servo[:, j]))
         lo, hi = robot.range_min[j], robot.range_max[j]
         out.append(Check(f"range_{name}_min", bool(servo[i, j] >= lo), float(servo[i, j]), lo,
@@ -121,21 +122,18 @@ def servo_checks(robot: Robot, t: np.ndarray, servo: np.ndarray, servo_dot: np.n
 
 
 def _line_use(robot: Robot, servo_dot: np.ndarray, torque: np.ndarray) -> np.ndarray:
-    tau = -np.asarray(torque, float)
-    w = np.asarray(servo_dot, float)
-    box = np.maximum(np.abs(tau) / robot.stall_torque, np.abs(w) / robot.max_speed)
-    line = np.abs(tau) / robot.stall_torque + np.abs(w) / robot.max_speed
-    return np.where(tau * w > 0, line, box)
+    # Gamma_s is the joint's torque on the servo: the servo's own is -Gamma_s.
+    return robot.servo.use(servo_dot, -np.asarray(torque, float), "line")
 
 
 def motor_line_use(robot: Robot, servo_dot: np.ndarray, torque: np.ndarray) -> np.ndarray:
-    """Peak use of each servo's DC-motor torque-speed line.
+    """Peak use of each servo's DC-motor torque-speed line (``Servo.use``, form "line").
 
     A DC motor delivering power (its torque on the joint, -Gamma, and its
     speed of one sign) reaches |tau| / stall + |omega| / no-load <= 1; braking,
     only the box applies. Returns the largest use per joint (ankle, knee,
-    hip); docs/closed-loop.md, finding 5. A limit of the planner only with
-    ``PlanOptions(servo_limit="line")``.
+    hip); docs/closed-loop.md, finding 5. A limit of the planner only when
+    the robot's ``[servo] limit`` is "line".
     """
     return _line_use(robot, servo_dot, torque).max(axis=0)
 

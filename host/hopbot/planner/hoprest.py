@@ -35,40 +35,7 @@ import casadi as ca
 import numpy as np
 
 from ..model import Robot, joints
-from ..model.servo import ServoParams
-
-
-@dataclass(frozen=True)
-class Servo:
-    """The servo as the optimizer models it (SI units, per joint the same).
-
-    Stall torque and no-load speed are the robot's (`Servo.of`); the
-    back-EMF damping is their ratio unless given, so that full drive is the
-    DC line. The drive-train values are estimates for this servo class
-    (docs/hop-to-rest.md), not yet part of the robot description.
-    """
-
-    stall_torque: float
-    no_load_speed: float
-    damping: float | None = None        # back-EMF, N m s/rad; None: stall / no-load
-    rotor_inertia: float = 1e-2         # reflected, kg m^2
-    friction: float = 0.2               # gear Coulomb friction, N m
-    kp: float = ServoParams.kp          # N m/rad below saturation
-    deadband: float = 0.0               # rad (`Servo.of`: the closed loop's, in rad)
-    frame: float = 0.02                 # s
-    sole_inertia: float = 2e-4          # kg m^2 of the sole about the ankle
-
-    def __post_init__(self) -> None:
-        if self.damping is None:
-            object.__setattr__(self, "damping", self.stall_torque / self.no_load_speed)
-
-    @staticmethod
-    def of(robot: Robot) -> "Servo":
-        """The robot's servo, with the closed loop's gain and deadband (model/servo.py)."""
-        p = ServoParams.of(robot)
-        deadband = max(p.deadband_us / c.us_per_rad for c in robot.calibration)
-        return Servo(stall_torque=p.stall_torque, no_load_speed=p.max_speed, kp=p.kp,
-                     deadband=deadband)
+from ..model.servo import Servo  # the robot's, from its TOML (drive train: model/servo.py)
 
 
 @dataclass(frozen=True)
@@ -102,6 +69,8 @@ FRICTION_SPEED = 0.1
 # exact to 0.2 % below 0.85 of the line.
 SATURATION_SMOOTHING = 0.05      # rad/s over which the smoothed gear friction builds up
 S_MAP = joints.SERVO_FROM_THETA      # servo angles from absolute angles, foot flat
+SOLE_INERTIA = 2e-4     # kg m^2 of the sole about the ankle: keeps the flight ankle regular
+LAYOUT_RATE = 50.0      # Hz: the frame rate Layout()'s frame counts are written for
 
 
 def _u(th):
@@ -111,8 +80,9 @@ def _u(th):
 class Model:
     """Symbolic dynamics of the robot with its servos."""
 
-    def __init__(self, robot: Robot, servo: Servo, saturate: float = 0.0):
-        self.robot, self.servo = robot, servo
+    def __init__(self, robot: Robot, servo: Servo, saturate: float = 0.0,
+                 sole_inertia: float = SOLE_INERTIA):
+        self.robot, self.servo, self.sole_inertia = robot, servo, sole_inertia
         self.P = robot.mass_products
         self.c = robot.cog_arms
         self.I = robot.inertias
@@ -197,14 +167,14 @@ class Model:
         Df[3, 3] = Df[4, 4] = self.M
         rhs = ca.vertcat(Sk.T @ tauf[1:] - Hq - G, -self.M * Jgdq - ca.vertcat(0, self.M * self.g))
         qdd = ca.solve(Df, rhs)
-        add = tauf[0] / (Jr + self.servo.sole_inertia)
+        add = tauf[0] / (Jr + self.sole_inertia)
         self.f_flight = ca.Function("flight", [xf, u],
                                     [ca.vertcat(thdf, pdf, adf, qdd, add)])
         self.f_flight_out = ca.Function("flight_out", [xf, u], [tauf, voltf, motf])
         # impact: augmented q = (th, XF, YF, a); constraints XF' = YF' = 0, th1' - a' = 0
         Ma = ca.SX(6, 6)
         Ma[:5, :5] = Df
-        Ma[5, 5] = Jr + self.servo.sole_inertia
+        Ma[5, 5] = Jr + self.sole_inertia
         Jc = ca.DM([[0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 1, 0], [1, 0, 0, 0, 0, -1]])
         qd = ca.vertcat(thdf, pdf, adf)
         Minv_JcT = ca.solve(Ma, Jc.T)
@@ -601,7 +571,7 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
     ours), and so does a cold start with the clip at the line.
     """
     servo = Servo.of(robot) if servo is None else servo
-    plain = replace(servo, deadband=0.0, friction=0.0)
+    plain = replace(servo, deadband_us=0.0, friction=0.0)
     stages: list[tuple[Servo, bool, float]] = [(plain, False, 0.0), (plain, True, 0.0)]
     if saturate:
         stages += [(plain, True, lev) for lev in SATURATION_PATH]
@@ -670,7 +640,7 @@ class Case:
     """One servo configuration of the study."""
 
     label: str
-    frame_rate: float = 50.0          # Hz
+    frame_rate: float | None = None   # Hz (None: the servo's)
     scale: float = 1.0                # stall torque, no-load speed and gain together
     kp: float | None = None           # position gain, N m/rad (None: the servo's)
 
@@ -686,11 +656,12 @@ STUDY = (Case("S777, 50 Hz (as specified)"),
 
 def case_servo(case: Case, base: Servo) -> tuple[Servo, Layout]:
     """The servo and the frame layout (same phase durations) of a study case."""
-    sv = replace(base, frame=1.0 / case.frame_rate,
+    rate = base.frame_rate if case.frame_rate is None else case.frame_rate
+    sv = replace(base, frame_rate=rate,
                  stall_torque=base.stall_torque * case.scale,
                  no_load_speed=base.no_load_speed * case.scale,
                  kp=(base.kp if case.kp is None else case.kp) * case.scale)
-    n = case.frame_rate / 50.0
+    n = rate / LAYOUT_RATE
     lay = Layout()
     sub = max(1, round(lay.sub_stance / n))
     return sv, Layout(n_push=round(lay.n_push * n), n_flight=round(lay.n_flight * n),

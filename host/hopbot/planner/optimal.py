@@ -110,8 +110,8 @@ class _Vector:
 
 def _servo_rows(robot: Robot, s: float, servo: np.ndarray, servo_dot: np.ndarray,
                 torque: np.ndarray, line: bool = False) -> list[np.ndarray]:
-    rows = [s - np.abs(servo_dot).ravel() / robot.max_speed,
-            s - np.abs(torque).ravel() / robot.stall_torque,
+    rows = [s - np.abs(servo_dot).ravel() / robot.servo.no_load_speed,
+            s - np.abs(torque).ravel() / robot.servo.stall_torque,
             (servo - robot.range_min - _RANGE_MARGIN).ravel(),
             (robot.range_max - _RANGE_MARGIN - servo).ravel()]
     if line:
@@ -119,7 +119,8 @@ def _servo_rows(robot: Robot, s: float, servo: np.ndarray, servo_dot: np.ndarray
         # power in place of its sign keeps the rows smooth for SLSQP.
         power = -torque * servo_dot
         on = 0.5 * (1.0 + np.tanh(power / _LINE_POWER))
-        use = np.abs(torque) / robot.stall_torque + np.abs(servo_dot) / robot.max_speed
+        use = (np.abs(torque) / robot.servo.stall_torque
+               + np.abs(servo_dot) / robot.servo.no_load_speed)
         rows.append(s - (on * use).ravel())
     return rows
 
@@ -250,7 +251,7 @@ class _Cycle:
             return _unbuilt_rows(self._n_rows, "hop cycle")
         s, (flight, stance), r = z[0], built, self.robot
         obstacle = self.obstacle(flight)
-        line = self.opts.servo_limit == "line"
+        line = r.servo.limit == "line"
         parts = _servo_rows(r, s, flight.servo, flight.servo_dot, flight.torque, line)
         parts += _servo_rows(r, s, stance.servo, stance.servo_dot, stance.torque, line)
         parts += _contact_rows(r, stance)
@@ -356,7 +357,7 @@ class _Launch:
         r = self.robot
         stand_x = kin.cog(r, self.v.get(z[1:], "stand"))[0]
         parts = _servo_rows(r, z[0], st.servo, st.servo_dot, st.torque,
-                            self.opts.servo_limit == "line") + _contact_rows(r, st)
+                            r.servo.limit == "line") + _contact_rows(r, st)
         # Standing still: the COG over the sole, with the margin of the contact rows.
         parts.append(np.array([r.toe - stand_x, stand_x + r.heel]) / 0.01 - 0.5)
         out = np.concatenate(parts)
@@ -421,7 +422,7 @@ def _solve_cycle(robot, height, length, opts):
         flight = plan_flight(robot, cycle.spec(x), body_rate=rough[0].body_rate_takeoff)
         stance = cycle.stance(x, flight, SAMPLE_STEP)
         checks = evaluate_checks(robot, cycle.obstacle(flight), flight, stance, stance,
-                                 opts.margin, opts.servo_limit == "line")
+                                 opts.margin)
         failed = sum(not c.ok for c in checks)
         if best is None or (failed, res.x[0]) < best[0]:
             best = ((failed, res.x[0]), (cycle, x, res, flight, stance))
@@ -451,7 +452,7 @@ def _solve_launch(robot, flight: Flight, opts):
         t = launch.t
         ok = all(c.ok for c in chk.servo_checks(robot, t, launch.servo, launch.servo_dot,
                                                 launch.torque))
-        if opts.servo_limit == "line":
+        if robot.servo.limit == "line":
             ok = ok and all(c.ok for c in chk.line_checks(robot, t, launch.servo_dot,
                                                           launch.torque))
         ok = ok and all(c.ok for c in chk.contact_checks(robot, t[:-1], launch.grf[:-1],
@@ -468,8 +469,7 @@ def plan_optimal(robot: Robot, height: float, length: float, opts: PlanOptions) 
     stand = launch_problem.v.get(y, "stand")
 
     obstacle = cycle.obstacle(flight)
-    checks = evaluate_checks(robot, obstacle, flight, stance, launch, opts.margin,
-                             opts.servo_limit == "line")
+    checks = evaluate_checks(robot, obstacle, flight, stance, launch, opts.margin)
     post = Posture(theta=tuple(float(v) for v in flight.spec.takeoff),
                    inertia_matching=float(inertia_matching(
                        robot, np.asarray(flight.spec.takeoff),

@@ -95,8 +95,7 @@ def _stance_time(robot: Robot, start, end) -> tuple[float, str]:
 
     def peak(t: float) -> float:
         st = plan_stance(robot, start, end, t)
-        return float(max(np.abs(st.torque).max() / robot.stall_torque,
-                         np.abs(st.servo_dot).max() / robot.max_speed))
+        return float(robot.servo.use(st.servo_dot, -st.torque).max())
 
     best = minimize_scalar(peak, bounds=STANCE_TIME_RANGE, method="bounded",
                            options={"xatol": 1e-4})
@@ -143,8 +142,7 @@ def _plan(robot, height, length, opts, takeoff, t_f) -> Plan:
     t_l, launch_rule = _stance_time(robot, rest_state(stand), end)
     launch = plan_stance(robot, rest_state(stand), end, t_l)
     obstacle = centred_obstacle(robot, height, length, flight.landing_x, opts)
-    checks = evaluate_checks(robot, obstacle, flight, stance, launch, opts.margin,
-                             opts.servo_limit == "line")
+    checks = evaluate_checks(robot, obstacle, flight, stance, launch, opts.margin)
     choices = {"flight_time": t_f, "apex_time": float(t_star),
                "correction_K": [float(v / poly.correction_scale(t_f, t_star)) for v in c],
                "correction_converged": bool(sol.success),

@@ -51,13 +51,10 @@ class PlanOptions:
     obstacle_distance: float | None = None
     seed: tuple[float, ...] | None = None   # optimizer start (a previous solution)
     warm_start: bool = True        # start from the stored nominal cycle if it fits
-    servo_limit: str = "box"       # or "line": also the DC motor's torque-speed line
 
     def __post_init__(self) -> None:
         if self.method not in ("optimal", "paper"):
             raise ValueError(f"method must be 'optimal' or 'paper', got {self.method!r}")
-        if self.servo_limit not in ("box", "line"):
-            raise ValueError(f"servo limit must be 'box' or 'line', got {self.servo_limit!r}")
         if self.margin < 0:
             raise ValueError(f"clearance margin must be >= 0, got {self.margin}")
         if self.stance_segments < 1 or self.launch_segments < 1:
@@ -106,10 +103,10 @@ def centred_obstacle(robot: Robot, height: float, length: float, landing_x: floa
 
 
 def evaluate_checks(robot: Robot, obstacle: chk.Obstacle, flight: Flight, stance: Stance,
-                    launch: Stance, margin: float,
-                    line: bool = False) -> tuple[chk.Check, ...]:
+                    launch: Stance, margin: float) -> tuple[chk.Check, ...]:
     """All limits of a plan: stance, launch and flight servo use, contact, clearance;
-    with ``line`` also each servo's torque-speed line (checks.line_checks)."""
+    for a servo whose limit is the line also its torque-speed line (checks.line_checks)."""
+    line = robot.servo.limit == "line"
     out: list[chk.Check] = []
     t_s = stance.t
     t_f = stance.duration + flight.t

@@ -74,7 +74,7 @@ def directional_manipulability(robot: Robot, theta: np.ndarray, direction: np.nd
     """DM_IM of eq 12 along ``direction`` (unit 2-vectors, broadcast), N^2."""
     qp = np.einsum("...ij,...j->...i", matching_matrix(robot, theta, interp),
                    np.asarray(direction, float))
-    scaled = qp / robot.torque_limits
+    scaled = qp / robot.servo.stall_torque
     return 1.0 / np.einsum("...i,...i->...", scaled, scaled)
 
 

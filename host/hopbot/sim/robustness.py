@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 
-from hopbot.model.servo import ServoParams
 from hopbot.planfile import PlanFile
 from hopbot.sim.sil import FirmwareFiles, SilOptions, run_sil
 
@@ -57,8 +56,8 @@ def draw_trials(n: int, seed: int = 0, spread: Spread = Spread()) -> list[Trial]
 
 def run_trial(plan: PlanFile, fw: FirmwareFiles, trial: Trial, hops: int,
               base: SilOptions = SilOptions()) -> dict[str, Any]:
-    robot = plan.robot
-    servo = (base.servo or ServoParams.of(robot)).scaled_speed(trial.servo_speed)
+    servo = base.servo or plan.robot.servo
+    servo = replace(servo, no_load_speed=servo.no_load_speed * trial.servo_speed)
     opts = replace(base, hops=hops, servo=servo, mass_scale=trial.mass_scale,
                    inertia_scale=trial.inertia_scale, switch_delay=trial.switch_delay)
     r = run_sil(plan, fw, opts)

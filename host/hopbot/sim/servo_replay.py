@@ -20,7 +20,8 @@ import numpy as np
 
 from hopbot.model import kinematics as kin
 from hopbot.model.robot import Robot
-from hopbot.planner.hoprest import Obstacle, Servo, Solution
+from hopbot.model.servo import Servo
+from hopbot.planner.hoprest import Obstacle, Solution
 from hopbot.sim import mjmodel
 
 
@@ -65,8 +66,26 @@ class Replay:
         return n
 
 
-def _sat(v: np.ndarray) -> np.ndarray:
-    return np.clip(v, -1.0, 1.0)
+def servo_torques(servo: Servo, target: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """The drive each servo applies on its hinge: kp (e - clip(e, db)) clipped at the
+    stall torque (the back-EMF and the gear friction are MuJoCo's, see ``build``)."""
+    e = np.asarray(target, float) - np.asarray(angle, float)
+    e = e - np.clip(e, -servo.deadband, servo.deadband)
+    return np.clip(servo.kp * e, -servo.stall_torque, servo.stall_torque)
+
+
+def build(robot: Robot, servo: Servo, options: ReplayOptions = ReplayOptions()):
+    """MuJoCo model and data with the servo's drive train on the three hinges:
+    rotor inertia as armature, back-EMF as damping, gear friction as friction loss."""
+    mo = replace(mjmodel.ModelOptions(), timestep=options.timestep, solref=options.solref,
+                 sole_mass=options.sole_mass, sole_inertia=options.sole_inertia,
+                 ankle_armature=servo.rotor_inertia)
+    model, data = mjmodel.build(robot, mo)
+    for d in mjmodel.servo_dofs(model):
+        model.dof_armature[d] = servo.rotor_inertia
+        model.dof_damping[d] = servo.damping
+        model.dof_frictionloss[d] = servo.friction
+    return model, data
 
 
 def _sole_box_distance(robot: Robot, foot: np.ndarray, phi: float, x0: float,
@@ -89,16 +108,9 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
     import mujoco
 
     T = servo.frame
-    mo = replace(mjmodel.ModelOptions(), timestep=options.timestep, solref=options.solref,
-                 sole_mass=options.sole_mass, sole_inertia=options.sole_inertia,
-                 ankle_armature=servo.rotor_inertia)
-    model, data = mjmodel.build(robot, mo)
+    model, data = build(robot, servo, options)
     dofs = mjmodel.servo_dofs(model)
     qadr = mjmodel.servo_qpos(model)
-    for d in dofs:
-        model.dof_armature[d] = servo.rotor_inertia
-        model.dof_damping[d] = servo.damping
-        model.dof_frictionloss[d] = servo.friction
     floor = model.geom("floor").id
     sole_geoms = {model.geom("heel").id, model.geom("toe").id}
     lay = sol.layout
@@ -133,15 +145,11 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
 
     ts, cogs, feet = [], [], []
     steps = round(T / options.timestep)
-    kp, ts_ = servo.kp, servo.stall_torque
-    db = servo.deadband
 
     def step(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, bool]:
         """One physics step under targets u, recorded: (theta, foot, ankle, sole down)."""
-        e = u - data.qpos[qadr]
-        e = e - np.clip(e, -db, db)
         data.qfrc_applied[:] = 0.0
-        data.qfrc_applied[dofs] = ts_ * _sat(kp * e / ts_)
+        data.qfrc_applied[dofs] = servo_torques(servo, u, data.qpos[qadr])
         mujoco.mj_step(model, data)
         theta, foot, ankle = state()
         ts.append(data.time)

@@ -32,8 +32,7 @@ import numpy as np
 
 from hopbot.model import dynamics as dyn
 from hopbot.model import joints
-from hopbot.model.robot import Robot
-from hopbot.model.servo import ServoParams
+from hopbot.model.servo import Servo
 from hopbot.planfile import PlanFile
 from hopbot.poly import Piecewise
 
@@ -95,11 +94,7 @@ class Reference:
         return angle, torque
 
 
-def _deadband(params: ServoParams, robot: Robot) -> np.ndarray:
-    return np.array([params.deadband_us / c.us_per_rad for c in robot.calibration])
-
-
-def compensate(plan: PlanFile, params: ServoParams | None = None,
+def compensate(plan: PlanFile, servo: Servo | None = None,
                comp: Compensation = Compensation()) -> PlanFile:
     """The plan with servo commands that carry the lead and the torque feedforward.
 
@@ -107,14 +102,14 @@ def compensate(plan: PlanFile, params: ServoParams | None = None,
     the plan's, and ``extra["servo_compensation"]`` records what was added.
     """
     robot = plan.robot
-    params = params or ServoParams.of(robot)
+    servo = servo or robot.servo
     ref = Reference(plan)
-    db = _deadband(params, robot)
+    db = servo.deadbands
 
     def command(angle: np.ndarray, torque: np.ndarray, phase: str = "stance") -> np.ndarray:
         if not comp.torque:
             return angle
-        ff = comp.scale_of(phase) * (torque / params.kp + np.sign(torque) * db)
+        ff = comp.scale_of(phase) * (torque / servo.kp + np.sign(torque) * db)
         return angle + ff
 
     phases = []
@@ -134,7 +129,7 @@ def compensate(plan: PlanFile, params: ServoParams | None = None,
                                       np.zeros(3))
     hold = command(np.asarray(plan.hold)[None], hold_static[None])[0]
     record = {"lead": comp.lead, "torque": comp.torque, "torque_scale": comp.torque_scale,
-              "kp": params.kp, "deadband_us": params.deadband_us,
+              "kp": servo.kp, "deadband_us": servo.deadband_us,
               "phase_scale": dict(comp.phase_scale), "phase_lead": dict(comp.phase_lead)}
     return replace(plan, phases=tuple(phases), stand=_vec3(stand), hold=_vec3(hold),
                    extra=MappingProxyType({**plan.extra, "servo_compensation": record}))
@@ -200,7 +195,7 @@ def _tuned(x: np.ndarray) -> Compensation:
 
 
 def tune_first_hop(plan: PlanFile, fw: Any, evaluations: int = 150,
-                   params: ServoParams | None = None,
+                   servo: Servo | None = None,
                    on_evaluation: Callable[[float, float], None] | None = None) -> Tuning:
     """Per-joint feedforward scales and leads of launch and flight, by Nelder-Mead on the loop.
 
@@ -213,13 +208,13 @@ def tune_first_hop(plan: PlanFile, fw: Any, evaluations: int = 150,
 
     from hopbot.sim.sil import SilOptions, run_sil
 
-    opts = SilOptions(hops=1, after=0.25, servo=params)
+    opts = SilOptions(hops=1, after=0.25, servo=servo)
 
     x0 = np.array([1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0])
     seen: list[tuple[float, np.ndarray]] = []    # (cost, x) of every evaluation
 
     def cost(x: np.ndarray) -> float:
-        c = _first_hop_cost(plan, run_sil(compensate(plan, params, _tuned(x)), fw, opts))
+        c = _first_hop_cost(plan, run_sil(compensate(plan, servo, _tuned(x)), fw, opts))
         seen.append((c, np.array(x, float)))
         if on_evaluation is not None:
             on_evaluation(c, min(s[0] for s in seen))

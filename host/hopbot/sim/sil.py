@@ -29,7 +29,7 @@ import sys
 import time
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +38,7 @@ import numpy as np
 from hopbot.model import joints
 from hopbot.model import kinematics as kin
 from hopbot.model.robot import Robot
-from hopbot.model.servo import ServoBank, ServoParams
+from hopbot.model.servo import Servo, ServoBank
 from hopbot.planfile import PlanFile, Reference
 from hopbot.planner import checks as chk
 from hopbot.sim import mjmodel as mm
@@ -198,7 +198,7 @@ class Avr:
 @dataclass(frozen=True)
 class SilOptions:
     hops: int = 3
-    servo: ServoParams | None = None            # default: ServoParams.of(robot)
+    servo: Servo | None = None                  # default: the plan robot's
     model: mm.ModelOptions = field(default_factory=mm.ModelOptions)
     pack: PackOptions | None = None             # default: PackOptions(hops=hops)
     switch_delay: float = 0.0                   # s, contact -> PE4 edge
@@ -322,8 +322,7 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
     planned = plan.reference
     data_table = table if table is not None else table_for(plan, options)
     pack = options.pack or PackOptions(hops=options.hops)
-    servo_params = options.servo or ServoParams.of(plan_robot)
-    bank = ServoBank(servo_params, plan_robot.calibration)
+    bank = ServoBank(options.servo or plan_robot.servo)
     model, data, stand = standing_model(robot, plan, options.model)
     dt = model.opt.timestep
     servo_state = bank.start(stand)
@@ -376,10 +375,7 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
                 pulse_us = np.array([np.nan, np.nan, np.nan])
                 for _, j, u in due:
                     pulse_us[j] = u
-                got = ~np.isnan(pulse_us)
-                new = bank.receive(servo_state, np.where(got, pulse_us, 0.0))
-                servo_state = replace(servo_state, target=np.where(
-                    got, new.target, servo_state.target))
+                servo_state = bank.receive(servo_state, pulse_us)
             servo_state = bank.step(servo_state, dt)
             tau = bank.torque(servo_state, data.qpos[qi], data.qvel[vi])
             data.ctrl[0], data.ctrl[1], data.ctrl[2] = tau[0], tau[1], tau[2]

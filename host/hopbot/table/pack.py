@@ -40,7 +40,7 @@ class PackError(ValueError):
 
 @dataclass(frozen=True)
 class PackOptions:
-    frame_rate: float = 50.0        # Hz; 50 for analog servos, up to ~330 digital
+    frame_rate: float | None = None  # Hz; None: the robot's servo frame_rate
     idle: float = 1.0               # s of stand posture before the launch
     hops: int = 5                   # touchdowns before holding (0 = never stop)
     debounce: float = 0.002         # s the switch must stay closed
@@ -212,8 +212,9 @@ def pack_plan(plan: PlanFile, options: PackOptions = PackOptions(),
               ) -> tuple[Table, PackReport]:
     """The table for a plan and its quantization report."""
     robot = plan.robot
-    cals = robot.calibration
-    frame_ticks = frame_ticks_for(options.frame_rate)
+    cals = robot.servo.calibration
+    rate = robot.servo.frame_rate if options.frame_rate is None else options.frame_rate
+    frame_ticks = frame_ticks_for(rate)
     T = Fraction(frame_ticks, L.TIMER_HZ)
     joints = []
     for name, cal in zip(JOINTS, cals):
@@ -229,7 +230,7 @@ def pack_plan(plan: PlanFile, options: PackOptions = PackOptions(),
                     f"{float(L.SERVO_MAX_TICK / TICKS_PER_US):g} us the board accepts")
         if hi >= frame_ticks - 1:
             raise PackError(f"calibration.{name}.max_us = {cal.max_us} needs {hi} ticks, the "
-                            f"{frame_ticks}-tick frame at {options.frame_rate:g} Hz is too "
+                            f"{frame_ticks}-tick frame at {rate:g} Hz is too "
                             "short: lower --frame-rate")
 
         def clamp(x: Fraction, lo: int = lo, hi: int = hi) -> int:
