@@ -1,0 +1,204 @@
+"""The servo concept (model/servo.py): read from the robot TOML, validated, one use(),
+and the one object every planner check and simulator takes its numbers from."""
+
+import dataclasses
+import tomllib
+
+import numpy as np
+import pytest
+
+from hopbot.cli import EXIT_INPUT, main
+from hopbot.model import RobotConfigError, default_robot_text, load_robot, robot_from_dict
+from hopbot.model.servo import ServoBank
+
+# Every [servo] key at a value unlike its default, so that a key that is not read,
+# or not written, shows.
+EVERY_KEY = {"stall_torque": 5.0, "no_load_speed": 7.5, "limit": "line", "damping": 0.9,
+             "rotor_inertia": 0.02, "friction": 0.35, "kp": 45.0, "kd": 0.5,
+             "deadband_us": 6.0, "frame_rate": 100.0, "kind": "digital"}
+
+
+def _data(**servo) -> dict:
+    data = tomllib.loads(default_robot_text())
+    data["servo"] = {"stall_torque": 4.12, "no_load_speed": 8.72, **servo}
+    return data
+
+
+def _robot_file(tmp_path, old: str, new: str):
+    text = default_robot_text()
+    assert old in text
+    path = tmp_path / "robot.toml"
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+def test_every_servo_key_round_trips(robot):
+    """robot.to_dict -> robot_from_dict keeps every [servo] key and the calibration."""
+    r = robot_from_dict(_data(**EVERY_KEY))
+    for key, value in EVERY_KEY.items():
+        assert getattr(r.servo, key) == value, key
+    out = r.to_dict()
+    assert out["servo"] == EVERY_KEY
+    assert robot_from_dict(out) == r
+    assert robot_from_dict(robot.to_dict()) == robot
+    assert out["calibration"]["hip"] == {"neutral_us": 1500.0, "us_per_rad": 381.97,
+                                         "direction": -1, "zero_angle": -0.70,
+                                         "min_us": 900.0, "max_us": 2100.0}
+
+
+def test_defaults_and_the_old_speed_key(robot):
+    """Without the drive-train keys the S777's values hold, the damping is stall / no-load
+    (4.12 / 8.72 = 0.4725 N m s/rad); an older file's max_speed is the no-load speed."""
+    data = _data()
+    data["servo"] = {"stall_torque": 4.12, "max_speed": 8.72}
+    old = robot_from_dict(data)
+    assert old.servo == robot.servo
+    assert old.servo.damping == pytest.approx(0.4725, abs=1e-4)
+    assert (old.servo.rotor_inertia, old.servo.friction, old.servo.kp, old.servo.kd,
+            old.servo.deadband_us, old.servo.frame_rate, old.servo.kind, old.servo.limit) == (
+        1e-2, 0.2, 60.0, 0.3, 4.0, 50.0, "analog", "box")
+    data["servo"]["no_load_speed"] = 8.72
+    with pytest.raises(RobotConfigError, match=r"servo\.max_speed.*servo\.no_load_speed"):
+        robot_from_dict(data)
+
+
+@pytest.mark.parametrize("key,value,message", [
+    ("rotor_inertia", -1e-3, r"'servo\.rotor_inertia' = -0\.001 is not physical"),
+    ("friction", -0.1, r"'servo\.friction' = -0\.1 is not physical"),
+    ("damping", -0.5, r"'servo\.damping' = -0\.5 is not physical"),
+    ("kp", 0.0, r"'servo\.kp' = 0\.0 is not physical: must be > 0"),
+    ("kd", -0.3, r"'servo\.kd' = -0\.3 is not physical"),
+    ("deadband_us", -4.0, r"'servo\.deadband_us' = -4\.0 is not physical"),
+    ("frame_rate", 0.0, r"'servo\.frame_rate' = 0\.0 is not physical: must be > 0"),
+    ("frame_rate", "fast", r"'servo\.frame_rate' must be a number"),
+    ("kind", "foo", r"'servo\.kind' must be one of analog, digital, got 'foo'"),
+    ("limit", "triangle", r"'servo\.limit' must be one of box, line, got 'triangle'"),
+    ("gain", 60.0, r"unknown key 'servo\.gain'"),
+])
+def test_bad_servo_value_names_its_key(key, value, message):
+    with pytest.raises(RobotConfigError, match=message):
+        robot_from_dict(_data(**{key: value}))
+
+
+def test_the_calibration_is_required():
+    data = _data()
+    del data["calibration"]
+    with pytest.raises(RobotConfigError, match=r"missing table \[calibration\]"):
+        robot_from_dict(data)
+
+
+@pytest.mark.parametrize("old,new,key", [
+    ("rotor_inertia = 1e-2", "rotor_inertia = -1e-2", "servo.rotor_inertia"),
+    ('kind = "analog"', 'kind = "foo"', "servo.kind"),
+    ('limit = "box"', 'limit = "triangle"', "servo.limit"),
+    ("frame_rate = 50.0", "frame_rate = 0", "servo.frame_rate"),
+])
+def test_the_cli_exits_2_naming_the_servo_key(tmp_path, capsys, old, new, key):
+    path = _robot_file(tmp_path, old, new)
+    assert main(["plan", "--robot", str(path)]) == EXIT_INPUT
+    assert key in capsys.readouterr().err
+
+
+def test_use_box_and_line_by_hand(robot):
+    """Stall 4 N m, no-load 8 rad/s. Box: max(|tau|/4, |w|/8). Line while motoring
+    (tau w > 0): |tau|/4 + |w|/8; braking: the box."""
+    sv = dataclasses.replace(robot.servo, stall_torque=4.0, no_load_speed=8.0)
+    torque = np.array([2.0, 2.0, -1.0, 0.0, 3.0])
+    speed = np.array([2.0, -2.0, -6.0, 4.0, 0.0])
+    # box:      max(0.5, 0.25), max(0.5, 0.25), max(0.25, 0.75), 0.5, 0.75
+    np.testing.assert_allclose(sv.use(speed, torque, "box"), [0.5, 0.5, 0.75, 0.5, 0.75])
+    # line: motoring 0.5 + 0.25; braking box 0.5; motoring 0.25 + 0.75; no torque or
+    # no speed: no power, the box
+    np.testing.assert_allclose(sv.use(speed, torque, "line"), [0.75, 0.5, 1.0, 0.5, 0.75])
+    # the servo's own form unless one is given
+    np.testing.assert_allclose(sv.use(speed, torque), sv.use(speed, torque, "box"))
+    line = dataclasses.replace(sv, limit="line")
+    np.testing.assert_allclose(line.use(speed, torque), [0.75, 0.5, 1.0, 0.5, 0.75])
+    # line bounds at half the no-load speed: 4 (1 - 0.5) = 2 with the motion, 4 against
+    lo, hi = line.torque_bounds(np.array([4.0, -4.0]))
+    np.testing.assert_allclose(hi, [2.0, 4.0])
+    np.testing.assert_allclose(lo, [-4.0, -2.0])
+    lo, hi = sv.torque_bounds(np.array([4.0, -4.0]))
+    np.testing.assert_allclose([lo, hi], [[-4.0, -4.0], [4.0, 4.0]])
+
+
+@pytest.mark.parametrize("kind,limp", [("analog", True), ("digital", False)])
+def test_an_analog_servo_goes_limp_when_the_pulses_stop(robot, kind, limp):
+    """50 Hz frames: an analog servo is limp 1.5 frames (30 ms) after its last pulse,
+    a digital one keeps pushing towards the last target. Before the first pulse both
+    hold (the robot is held on the bench)."""
+    sv = dataclasses.replace(robot.servo, kind=kind, deadband_us=0.0)
+    bank = ServoBank(sv)
+    state = bank.start(np.zeros(3))
+    far = np.full(3, 1.0)                 # 1 rad from the setpoint: saturated at stall
+    for _ in range(100):                  # 100 ms before any pulse
+        state = bank.step(state, 1e-3)
+    np.testing.assert_allclose(bank.torque(state, state.setpoint - far, np.zeros(3)), 4.12)
+    state = bank.receive(state, np.array([1500.0, np.nan, 1500.0]))
+    assert state.idle.tolist() == [0.0, -np.inf, 0.0]
+    for _ in range(25):
+        state = bank.step(state, 1e-3)
+    np.testing.assert_allclose(bank.torque(state, state.setpoint - far, np.zeros(3)), 4.12)
+    for _ in range(10):                   # 35 ms since the pulse
+        state = bank.step(state, 1e-3)
+    tau = bank.torque(state, state.setpoint - far, np.zeros(3))
+    # the knee never had a pulse: held either way
+    np.testing.assert_allclose(tau, [0.0, 4.12, 0.0] if limp else 4.12)
+
+
+@pytest.fixture(scope="module")
+def changed(tmp_path_factory):
+    """The default robot with stall 5.0 N m, rotor inertia 0.02 kg m^2, 100 Hz frames."""
+    text = default_robot_text()
+    for old, new in (("stall_torque = 4.12", "stall_torque = 5.0"),
+                     ("rotor_inertia = 1e-2", "rotor_inertia = 0.02"),
+                     ("frame_rate = 50.0", "frame_rate = 100.0")):
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path_factory.mktemp("robot") / "robot.toml"
+    path.write_text(text)
+    return load_robot(path)
+
+
+def test_planner_checks_read_the_toml(changed):
+    from hopbot.planner.checks import servo_checks
+
+    t = np.array([0.0, 0.1])
+    torque = np.array([[4.9, 0.0, 0.0], [0.0, 5.1, 0.0]])
+    checks = {c.name: c for c in servo_checks(changed, t, np.ones((2, 3)), np.zeros((2, 3)),
+                                              torque)}
+    assert checks["torque_ankle"].limit == 5.0 and checks["torque_ankle"].ok
+    assert checks["torque_knee"].limit == 5.0 and not checks["torque_knee"].ok
+
+
+def test_hoprest_reads_the_toml(changed):
+    from hopbot.planner import hoprest as hr
+
+    sv = hr.Servo.of(changed)
+    assert sv is changed.servo and sv.frame == pytest.approx(0.01)
+    # saturated drive (1 rad error, 60 N m/rad >> 5 N m) at rest: the stall torque
+    out = float(hr.Model(changed, sv, saturate=1.0).f_servo(1.0, 0.0)[0])
+    assert out == pytest.approx(5.0, rel=1e-5)
+    # the study's layout keeps its durations at the robot's 100 Hz: twice the frames
+    case_sv, lay = hr.case_servo(hr.Case("toml"), sv)
+    assert case_sv.frame == pytest.approx(0.01) and lay.n_push == 2 * hr.Layout().n_push
+
+
+def test_the_simulators_read_the_toml(changed, plan_files):
+    from hopbot.sim import mjmodel, servo_replay
+    from hopbot.table.pack import pack_plan
+
+    sv = changed.servo
+    np.testing.assert_allclose(servo_replay.servo_torques(sv, np.full(3, 1.0), np.zeros(3)),
+                               5.0)
+    model, _ = servo_replay.build(changed, sv)
+    for d in mjmodel.servo_dofs(model):
+        assert model.dof_armature[d] == 0.02
+        assert model.dof_damping[d] == pytest.approx(5.0 / 8.72)
+    bank = ServoBank(sv)
+    held = bank.start(np.zeros(3))
+    np.testing.assert_allclose(bank.torque(held, -np.ones(3), np.zeros(3)), 5.0)
+    # the packer's frame is the servo's: 2 MHz timer / 100 Hz = 20000 ticks
+    plan = dataclasses.replace(plan_files["optimal"], robot=changed)
+    _, report = pack_plan(plan)
+    assert report.frame_ticks == 20000
