@@ -199,7 +199,7 @@ def summary(plan: Plan) -> str:
                      f"peak speed {spd:5.2f} / {r.servo.no_load_speed:.2f} rad/s")
     line = np.max([motor_line_use(r, ph.servo_dot, ph.torque)
                    for ph in (st, fl, plan.launch)], axis=0)
-    lines.append("torque-speed line use (a planner limit only with the line as servo limit; "
+    lines.append("torque-speed line use (a planner limit only with --servo-limit line; "
                  "docs/closed-loop.md 5): "
                  + ", ".join(f"{n} {u:.2f}" for n, u in zip(JOINTS, line)))
     clear = [c for c in plan.checks if c.name.startswith("clearance_")]
