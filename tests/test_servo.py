@@ -202,3 +202,24 @@ def test_the_simulators_read_the_toml(changed, plan_files):
     plan = dataclasses.replace(plan_files["optimal"], robot=changed)
     _, report = pack_plan(plan)
     assert report.frame_ticks == 20000
+
+
+def test_an_old_plan_file_reads_with_the_default_drive_train(robot, plan_dicts):
+    """Plan files written before the servo keys hold stall_torque and max_speed only."""
+    from hopbot.planfile import plan_from_dict
+
+    old = dict(plan_dicts["optimal"])
+    old["robot"] = {**old["robot"], "servo": {"stall_torque": 4.12, "max_speed": 8.72}}
+    assert plan_from_dict(old).robot == robot
+
+
+@pytest.mark.parametrize("argv,limit", [(["plan"], "box"),
+                                        (["plan", "--servo-limit", "line"], "line"),
+                                        (["limits", "--servo-limit", "line"], "line")])
+def test_the_cli_servo_limit_replaces_the_robots(argv, limit):
+    from hopbot import cli
+
+    args = cli.build_parser().parse_args(argv)
+    r = cli._robot(args)
+    assert r.servo.limit == limit
+    assert dataclasses.replace(r.servo, limit="box") == load_robot().servo

@@ -60,7 +60,9 @@ class ModelOptions:
     solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
     link_radius: float = 0.01       # m, visual capsules (no collision)
     joint_damping: float = 0.0      # N m s/rad, passive, on the servo hinges
-    ankle_armature: float = 1e-4    # kg m^2: reflected rotor inertia of the ankle servo
+    # kg m^2 on the ankle hinge: keeps the explicit servo loop stable on the nearly
+    # massless sole; not the servo's rotor inertia (sil models none, servo_replay sets it)
+    ankle_armature: float = 1e-4
 
 
 def _f(x: float) -> str:
