@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import tomllib
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
@@ -23,12 +23,11 @@ from hopbot.model.servo import KINDS, LIMIT_FORMS, Servo, ServoCalibration
 
 SEGMENTS = ("lower_leg", "upper_leg", "body")
 JOINTS = ("ankle", "knee", "hip")
-# The [servo] keys as written (robot.to_dict); a file may give the no-load
-# speed under its older name, max_speed.
-SERVO_KEYS = ("stall_torque", "no_load_speed", "limit", "damping", "rotor_inertia",
-              "friction", "kp", "kd", "deadband_us", "frame_rate", "kind")
-CALIBRATION_KEYS = ("neutral_us", "us_per_rad", "direction", "zero_angle", "min_us",
-                    "max_us")
+# The TOML keys are the dataclasses' fields: [servo] all of Servo's but its
+# calibration, which is the per-joint [calibration] tables. A file may give
+# the no-load speed under its older name, max_speed.
+SERVO_KEYS = tuple(f.name for f in fields(Servo) if f.name != "calibration")
+CALIBRATION_KEYS = tuple(f.name for f in fields(ServoCalibration))
 
 
 class RobotConfigError(ValueError):
