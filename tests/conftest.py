@@ -34,3 +34,30 @@ def plan_dicts(planned):
 def plan_files(planned):
     """The same plans as the downstream side reads them (planfile.PlanFile)."""
     return {m: planfile.plan_file(p) for m, p in planned.items()}
+
+
+@pytest.fixture(scope="session")
+def shuffle(robot):
+    """The hop-to-rest optimizer's first stage: no obstacle, no deadband or friction
+    (about a minute of IPOPT, once per session)."""
+    import dataclasses
+
+    from hopbot.planner import hoprest as hr
+    sv = dataclasses.replace(hr.Servo.of(robot), deadband_us=0.0, friction=0.0)
+    nlp = hr.HopToRest(robot, hr.Obstacle(), sv, hr.Margins(), hr.Layout(), use_cap=3.0,
+                       with_obstacle=False)
+    return nlp.solve(), sv
+
+
+@pytest.fixture(scope="session")
+def shuffle_plan(robot, shuffle):
+    """That stage's solution as a plan, its targets moved to whole ticks."""
+    import dataclasses
+
+    from hopbot.planner import hoprest as hr
+    from hopbot.planner import hoprest_plan as hp
+    from hopbot.table import layout
+    sol, sv = shuffle
+    plan = hp.make_plan(dataclasses.replace(robot, servo=sv), sv, sol, hr.Obstacle(),
+                        rest=0.3, pulse_step_us=1e6 / layout.TIMER_HZ)
+    return plan, sol, sv

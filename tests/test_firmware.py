@@ -303,3 +303,16 @@ def test_watchdog_reset_holds_landing_posture(firmware, paper_table):
     assert np.array_equal(sim.pulses, model.pulses)
     assert (sim.phase == L.STATE_FAULT).all()
     assert (sim.pulses == [j.hold_tick for j in paper_table.joints]).all()
+
+
+@pytest.mark.parametrize("kind", fs.KINDS)
+def test_hop_to_rest_table_bit_exact(firmware, shuffle_plan, kind):
+    """A hop-to-rest plan (launch, flight, stance = landing + rest + push-off) plays
+    in the firmware as hopbot expect says, over every contact timeline."""
+    from hopbot.planfile import plan_file
+    plan, _, sv = shuffle_plan
+    table, _ = pack_plan(plan_file(plan), PackOptions(frame_rate=sv.frame_rate, idle=0.2,
+                                                      hops=3))
+    model, sim = check_against_model(firmware, table, encode(table), kind, seed=5)
+    assert len(model.touchdowns) == (2 if kind == "missed" else 3)
+    assert {L.KIND_LAUNCH, L.KIND_FLIGHT, L.KIND_STANCE} <= set(sim.phase.tolist())

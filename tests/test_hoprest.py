@@ -14,8 +14,12 @@ import pytest
 
 from hopbot.model import dynamics as dyn
 from hopbot.model import kinematics as kin
+from hopbot.planfile import plan_file, read_plan, write_plan
 from hopbot.planner import hoprest as hr
+from hopbot.planner import hoprest_plan as hp
+from hopbot.poly import Piecewise
 from hopbot.sim import mjmodel
+from hopbot.table.pack import PackOptions, pack_plan
 
 RNG = np.random.default_rng(7)
 
@@ -144,15 +148,6 @@ def test_smooth_max_never_exceeds_the_max():
         assert got >= v.max() - np.log(3) / 2000.0 - 1e-15
 
 
-@pytest.fixture(scope="module")
-def shuffle(robot):
-    """The first stage of the staged solve: no obstacle, no deadband or friction."""
-    sv = dataclasses.replace(hr.Servo.of(robot), deadband_us=0.0, friction=0.0)
-    nlp = hr.HopToRest(robot, hr.Obstacle(), sv, hr.Margins(), hr.Layout(), use_cap=3.0,
-                       with_obstacle=False)
-    return nlp.solve(), sv
-
-
 def _stance_rhs(robot, sv, u):
     s_map = hr.S_MAP
     arm = sv.rotor_inertia * s_map.T @ s_map
@@ -212,22 +207,138 @@ def test_the_solution_keeps_its_limits_at_the_nodes(robot, shuffle):
         assert -(robot.heel - 0.008) - 1e-6 <= tau[0] / g[1] <= robot.toe - 0.008 + 1e-6
 
 
-def test_mujoco_pushes_off_as_the_optimizer_predicts(robot, shuffle):
+def test_mujoco_pushes_off_as_the_optimizer_predicts(robot, shuffle_plan):
     """MuJoCo (its own dynamics, soft contacts, armature, joint damping) under the
-    solution's held targets follows the optimizer's push-off.
+    plan file's frame targets follows the optimizer's push-off.
 
     The plan's drive is not clipped (it needs up to ~1.8 of the line), so the
     replay's servo clips at 3x stall torque with the same gain and damping:
-    the same law as the plan's. The tolerance is the contact's: 5 ms time
-    constant under ~30 N sinks the sole by a fraction of a millimetre.
+    the same law as the plan's. The targets are the plan file's pieces at
+    the frames, within 0.5 tick (1.3 mrad) of the optimizer's: 60 N m/rad x
+    1.3 mrad = 0.08 N m, a fraction of a millimetre of COG over the push.
+    The tolerance is the contact's: 5 ms time constant under ~30 N sinks the
+    sole by a fraction of a millimetre.
     """
     from hopbot.model import kinematics as kin
     from hopbot.sim.servo_replay import ReplayOptions, replay
-    sol, sv = shuffle
+    plan, sol, sv = shuffle_plan
     strong = dataclasses.replace(sv, stall_torque=3 * sv.stall_torque)
-    rep = replay(robot, strong, sol, hr.Obstacle(), ReplayOptions(hops=1, rest=0.1))
+    rep = replay(plan_file(plan), ReplayOptions(hops=1), servo=strong)
     start = ReplayOptions().settle_first
     for k in range(sol.layout.n_push - 2):
         i = np.argmin(abs(rep.t - (start + k * sv.frame)))
         planned = kin.cog(robot, sol.x_push[k, :3])
         np.testing.assert_allclose(rep.cog[i] - [rep.foot[0][0], 0.0], planned, atol=1e-3)
+
+
+def _piecewise(pieces):
+    return Piecewise.of([(d, c) for d, c in pieces])
+
+
+def test_frame_pieces_pass_through_every_frame():
+    """Without a tolerance every frame's value is its target (to rounding): the
+    interpolating sextic of seven frames, or one constant piece for a run."""
+    T = 0.02
+    targets = np.vstack([RNG.normal(size=(23, 3)), np.tile([0.5, 1.0, -0.5], (12, 1)),
+                         RNG.normal(size=(5, 3))])
+    pieces = hp.frame_pieces(targets, T)
+    pw = _piecewise(pieces)
+    got = np.array([pw(k * T) for k in range(len(targets))])
+    np.testing.assert_allclose(got, targets, atol=1e-9)
+    assert sum(d for d, _ in pieces) == pytest.approx(len(targets) * T, abs=1e-12)
+    # the 12-frame stand is one constant piece
+    assert any(np.all(c[:, 1:] == 0) and np.allclose(c[:, 0], [0.5, 1.0, -0.5])
+               for _, c in pieces)
+    # boundaries lie half a frame from any frame start
+    edges = np.cumsum([d for d, _ in pieces])[:-1] / T
+    np.testing.assert_allclose(edges % 1.0, 0.5, atol=1e-9)
+
+
+def test_frame_pieces_keep_the_tolerance_and_save_pieces():
+    """With a tolerance a smooth run is fitted by fewer, longer pieces, each frame
+    within it."""
+    T = 0.02
+    t = np.arange(120) * T
+    targets = np.stack([np.sin(3 * t), np.cos(2 * t), 0.3 * t], axis=1)
+    tol = np.array([1e-4, 2e-4, 3e-4])
+    pieces = hp.frame_pieces(targets, T, tol)
+    assert len(pieces) < 120 / hp.PIECE_FRAMES
+    got = np.array([_piecewise(pieces)(k * T) for k in range(120)])
+    assert np.all(np.abs(got - targets) <= tol + 1e-12)
+
+
+def test_quantize_moves_targets_to_whole_ticks(robot):
+    """pulse = neutral + direction us_per_rad (angle - zero) (docs/hardware.md): the
+    quantized angles give whole multiples of the step, the nearest ones."""
+    sv = robot.servo
+    step = 0.5
+    angles = RNG.uniform(0.2, 1.5, size=(50, 3))
+    q = hp.quantize(sv, angles, step)
+    for j, c in enumerate(sv.calibration):
+        us = c.neutral_us + c.direction * c.us_per_rad * (q[:, j] - c.zero_angle)
+        np.testing.assert_allclose(us / step, np.round(us / step), atol=1e-6)
+        exact = c.neutral_us + c.direction * c.us_per_rad * (angles[:, j] - c.zero_angle)
+        assert np.all(np.abs(us - exact) <= step / 2 + 1e-9)
+
+
+def _firmware_pulses(segments):
+    """The firmware's integer recurrence (docs/plan-format.md: D0 Q16 with its
+    rounding bias, D1..D6 in Q(16 + shift)) written out for one joint."""
+    out = []
+    for seg in segments:
+        d = list(seg.d)
+        for _ in range(seg.frames):
+            out.append(d[0] >> 16)
+            d[0] += d[1] >> seg.shift
+            for k in range(1, 6):
+                d[k] += d[k + 1]
+    return out
+
+
+def test_the_table_sends_exactly_the_planned_pulses(shuffle_plan, tmp_path):
+    """Packed at 50 Hz, every frame's pulse is the optimizer's target rounded to a
+    whole tick (so within 0.5 tick of it), and the table fits the EEPROM's
+    halves (2040 bytes)."""
+    plan, sol, sv = shuffle_plan
+    path = tmp_path / "plan.json"
+    write_plan(plan, path)
+    pf = read_plan(path)
+    assert pf.method == "hoprest"
+    table, report = pack_plan(pf, PackOptions(frame_rate=sv.frame_rate))
+    assert report.table_bytes <= 2040
+    lay = sol.layout
+    nP, nF = lay.n_push, lay.n_flight
+    n_rest = round(plan.rest / sv.frame)
+    planned = {"launch": sol.targets[:nP], "flight": sol.targets[nP:nP + nF],
+               "stance": np.vstack([sol.targets[nP + nF:], np.tile(sol.u_rest, (n_rest, 1)),
+                                    sol.targets[:nP]])}
+    for phase, name in zip(table.phases, ("launch", "flight", "stance")):
+        assert phase.frames == len(planned[name])
+        for j, c in enumerate(sv.calibration):
+            ticks = 2 * (c.neutral_us + c.direction * c.us_per_rad
+                         * (planned[name][:, j] - c.zero_angle))
+            assert _firmware_pulses(phase.segments[j]) == np.round(ticks).astype(int).tolist()
+
+
+def test_the_plan_checks_its_predicted_motion(shuffle_plan):
+    """The prediction starts at the impact and takes off at the lift-off node; a
+    margin the motion does not keep fails its check, naming it."""
+    plan, sol, sv = shuffle_plan
+    pr = plan.prediction
+    st = pr.phase == "stance"
+    assert pr.t[0] == 0.0 and np.all(np.diff(pr.t) > 0)
+    last = np.nonzero(st)[0][-1]
+    # The prediction integrates the targets moved to whole ticks (up to 0.65 mrad
+    # off) in 0.5 ms steps from each node; the nodes come from the optimizer's
+    # own targets: after the lift-off frame they agree to well under a mrad,
+    # and the normal force at the take-off is near 0 (kp x 0.65 mrad = 0.04 N m
+    # of torque error moves it by a few percent of the weight at most).
+    np.testing.assert_allclose(pr.theta[last], sol.x_push[-1, :3], atol=1e-3)
+    assert abs(pr.grf[last, 1]) < 0.05 * plan.robot.total_mass * plan.robot.gravity
+    names = {c.name for c in plan.checks}
+    assert {"drive_stance_knee", "stance_normal_force", "cop_toe", "cop_heel",
+            "stance_friction", "clearance_sole", "landing_beyond_obstacle"} <= names
+    tight = hp.plan_checks(plan.robot, dataclasses.replace(plan.margins, cop=0.029), pr,
+                           hp.chk.Obstacle(0.01, 0.01, plan.near_edge_x),
+                           sol.values["hop"])
+    assert not {c.name: c for c in tight}["cop_heel"].ok

@@ -408,7 +408,8 @@ def _cmd_sil(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    """The plan in MuJoCo under ideal servos (replay.py); exit 0 if N hops clear and land."""
+    """The plan in MuJoCo: a hop-to-rest plan through the servo model (servo_replay.py),
+    a steady-cycle plan under ideal servos (replay.py); exit 0 if N hops count."""
     import json
 
     from hopbot.planfile import read_plan
@@ -416,6 +417,11 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from hopbot.sim.replay import ReplayOptions, replay
 
     data = read_plan(args.plan)
+    if data.method == "hoprest":
+        from hopbot.sim import servo_replay
+        rep = servo_replay.replay(data, servo_replay.ReplayOptions(hops=args.hops))
+        _print_servo_replay(data, rep)
+        return EXIT_OK if rep.good_hops == args.hops else EXIT_VIOLATIONS
     out = _output_dir(args.output) if args.output else None
     result = replay(data, ReplayOptions(hops=args.hops, ankle=args.ankle))
     print(sil.summary(result))
@@ -483,6 +489,18 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
     print(f"peak drive {sol.peak_use:.3f} of the line at the {peak.joint}, {peak.phase}, "
           f"t = {peak.time:.3f} s (push-off {pu[0]:.2f}, flight {pu[1]:.2f}, "
           f"landing {pu[2]:.2f}); hop {sol.values['hop'] * 1e3:.1f} mm")
+    from hopbot.planfile import plan_file, write_plan
+    from hopbot.planner import hoprest_plan as hp
+    from hopbot.table import layout
+    plan = hp.make_plan(replace(robot, servo=servo), servo, sol, obstacle, margins,
+                        rest=args.rest, saturate=1.0 if args.saturate else 0.0,
+                        pulse_step_us=1e6 / layout.TIMER_HZ)
+    failed = [c for c in plan.checks if not c.ok]
+    print(f"predicted motion: {len(plan.checks) - len(failed)} of {len(plan.checks)} checks "
+          "pass" + "".join(f"\n  failed {c.describe()}" for c in failed))
+    if args.plan_out:
+        write_plan(plan, args.plan_out)
+        print(f"plan written to {args.plan_out}")
     # Riding the line (--saturate) has no margin to keep; otherwise the drive must.
     if not args.saturate and sol.peak_use > margins.use + 1e-6:
         print(f"no cycle within the margins: the servo drive needs {sol.peak_use:.2f} of the "
@@ -490,22 +508,27 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
               f"(docs/hop-to-rest.md)", file=sys.stderr)
         return EXIT_INFEASIBLE
     if args.replay:
-        from hopbot.sim.servo_replay import ReplayOptions, planned_figures, replay
-        rep = replay(robot, servo, sol, obstacle, ReplayOptions(hops=args.replay))
-        f = planned_figures(robot, servo, sol)
-        print(f"plan : lift-off {f['liftoff'] * 1e3:.1f} ms, touchdown {f['touchdown'] * 1e3:.1f} "
-              f"ms, apex {f['apex'] * 1e3:.1f} mm, landing {f['landing_x'] * 1e3:.1f} mm")
-        for i, h in enumerate(rep.hops):
-            clear = (f"clearance {h.clearance * 1e3:.1f} mm" if h.clearance >= 0 else
-                     f"hits the obstacle at {h.clearance_time * 1e3:.1f} ms")
-            print(f"hop {i + 1}: lift-off {h.liftoff * 1e3:.1f} ms, touchdown "
-                  f"{h.touchdown * 1e3:.1f} ms, apex {h.apex * 1e3:.1f} mm, landing "
-                  f"{h.landing_x * 1e3:.1f} mm, {clear}, "
-                  f"{'at rest' if h.rest_ok else 'not at rest'}")
-        print(f"{rep.good_hops} of {args.replay} hops cleared and came to rest")
+        from hopbot.sim.servo_replay import ReplayOptions, replay
+        rep = replay(plan_file(plan), ReplayOptions(hops=args.replay))
+        _print_servo_replay(plan_file(plan), rep)
         if rep.good_hops < args.replay:
             return EXIT_VIOLATIONS
     return EXIT_OK
+
+
+def _print_servo_replay(plan, rep) -> None:
+    """A hop-to-rest replay, hop by hop, against the plan's own figures."""
+    from hopbot.sim.servo_replay import planned_figures
+    f = planned_figures(plan)
+    print(f"plan : lift-off {f['liftoff'] * 1e3:.1f} ms, touchdown {f['touchdown'] * 1e3:.1f} "
+          f"ms, apex {f['apex'] * 1e3:.1f} mm, landing {f['landing_x'] * 1e3:.1f} mm")
+    for i, h in enumerate(rep.hops):
+        why = h.why(rep.options)
+        print(f"hop {i + 1}: lift-off {h.liftoff * 1e3:.1f} ms, touchdown "
+              f"{h.touchdown * 1e3:.1f} ms, apex {h.apex * 1e3:.1f} mm, landing "
+              f"{h.landing_x * 1e3:.1f} mm, clearance {h.clearance * 1e3:.1f} mm: "
+              + (f"fails ({why})" if why else "counts"))
+    print(f"{rep.good_hops} of {len(rep.hops)} hops counted in a row")
 
 
 def _cmd_robustness(args: argparse.Namespace) -> int:
@@ -904,6 +927,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--replay", type=_nonnegative_int, default=0, metavar="N",
                    help="play N hops of the solution in MuJoCo through the servo model "
                         "(default 0: none)")
+    p.add_argument("--rest", type=_positive, default=1.0, metavar="S",
+                   help="time the stand is held between landing and the next push-off "
+                        "(default 1 s)")
+    p.add_argument("--plan-out", metavar="FILE",
+                   help="write the plan file (phases, predicted motion, checks): "
+                        "`hopbot pack`, `hopbot replay` and `hopbot sil` take it")
     p.add_argument("-o", "--output", metavar="FILE", help="write the solution JSON here")
     p.set_defaults(func=_cmd_hoprest)
     p = _command(sub, "robustness", "Monte Carlo of the closed loop: masses, inertias, servo "

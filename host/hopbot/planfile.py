@@ -28,6 +28,7 @@ from hopbot.poly import Piecewise
 
 if TYPE_CHECKING:
     from hopbot.planner import Plan
+    from hopbot.planner.hoprest_plan import HopRestPlan
 
 FORMAT = "hopbot-plan"
 VERSION = 1
@@ -513,8 +514,10 @@ def plan_from_dict(data: Any) -> PlanFile:
     samples = _samples(_section(data, "samples"))
     if "checks" not in data:
         _missing("checks")
-    stand = _vec3(_section(data, "stand"), "servo", "stand.")
-    hold = _vec3(_section(data, "hold"), "servo", "hold.")
+    stand_section = _section(data, "stand")
+    stand = _vec3(stand_section, "servo", "stand.")
+    hold_section = _section(data, "hold")
+    hold = _vec3(hold_section, "servo", "hold.")
     launch = _optional(data, "launch", _launch)
     touchdown = _optional(data, "touchdown", _touchdown)
     known = set(CORE_KEYS) | {"takeoff", "touchdown", "flight", "stance", "launch", "choices"}
@@ -524,8 +527,10 @@ def plan_from_dict(data: Any) -> PlanFile:
     return PlanFile(
         format=FORMAT, version=VERSION, method=method, robot=robot, obstacle=obstacle,
         phases=phases, hold=hold, stand=stand,
-        stand_theta=launch.stand_theta if launch else _flat(stand),
-        hold_theta=touchdown.theta if touchdown else _flat(hold),
+        stand_theta=(_vec3(stand_section, "theta", "stand.") if "theta" in stand_section
+                     else launch.stand_theta if launch else _flat(stand)),
+        hold_theta=(_vec3(hold_section, "theta", "hold.") if "theta" in hold_section
+                    else touchdown.theta if touchdown else _flat(hold)),
         samples=samples, checks=_checks(data["checks"]),
         reference=_reference(robot, obstacle, phases, samples),
         takeoff=_optional(data, "takeoff", _takeoff),
@@ -671,9 +676,11 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
     }
 
 
-def plan_file(plan: Plan) -> PlanFile:
+def plan_file(plan: Plan | HopRestPlan) -> PlanFile:
     """The planner's result as the downstream side sees it (exactly what its JSON reads as)."""
-    return plan_from_dict(json.loads(json.dumps(plan_to_dict(plan), default=_default)))
+    from hopbot.planner.hoprest_plan import HopRestPlan
+    data = hoprest_to_dict(plan) if isinstance(plan, HopRestPlan) else plan_to_dict(plan)
+    return plan_from_dict(json.loads(json.dumps(data, default=_default)))
 
 
 def _default(o: Any) -> Any:
@@ -686,8 +693,58 @@ def _default(o: Any) -> Any:
     return str(o)
 
 
-def write_plan(plan: Plan | PlanFile, path: str | Path) -> dict[str, Any]:
+def write_plan(plan: Plan | PlanFile | HopRestPlan, path: str | Path) -> dict[str, Any]:
     """Write the plan JSON; returns the object written."""
-    data = plan.to_dict() if isinstance(plan, PlanFile) else plan_to_dict(plan)
+    from hopbot.planner.hoprest_plan import HopRestPlan
+    if isinstance(plan, PlanFile):
+        data = plan.to_dict()
+    elif isinstance(plan, HopRestPlan):
+        data = hoprest_to_dict(plan)
+    else:
+        data = plan_to_dict(plan)
     Path(path).write_text(json.dumps(data, default=_default))
     return data
+
+
+def _pieces(name: str, ends: str, pieces: list[tuple[float, np.ndarray]]) -> list[dict[str, Any]]:
+    return [{"name": name, "duration": float(d), "ends_on": ends, "servo_coeffs": _list(c)}
+            for d, c in pieces]
+
+
+def hoprest_to_dict(p: HopRestPlan) -> dict[str, Any]:
+    """A hop-to-rest plan (planner/hoprest_plan.py) as the plan JSON object.
+
+    Its phases are the per-frame servo targets as polynomial pieces through
+    every frame's target; its samples are the motion the optimizer's model
+    predicts (the landing from the impact, the rest, the push-off, the
+    flight); its own figures go to the ``hoprest`` section.
+    """
+    pr, sol, mg = p.prediction, p.solution, p.margins
+    return {
+        "format": FORMAT, "version": VERSION, "method": "hoprest",
+        "robot": p.robot.to_dict(),
+        "obstacle": {"height": p.obstacle.height, "length": p.obstacle.length,
+                     "near_edge_x": p.near_edge_x, "margin": mg.clearance},
+        "phases": (_pieces("launch", "time", p.pieces["launch"])
+                   + _pieces("flight", "touchdown", p.pieces["flight"])
+                   + _pieces("stance", "time", p.pieces["stance"])),
+        # The servos stand deflected under the robot's weight: the posture is not the
+        # targets' (theta is written, not derived).
+        "hold": {"servo": _list(p.stand), "theta": _list(p.stand_theta)},
+        "stand": {"servo": _list(p.stand), "theta": _list(p.stand_theta)},
+        "hoprest": {"frame_rate": p.servo.frame_rate, "rest": p.rest,
+                    "liftoff_in_frame": sol.h_lo, "touchdown_in_frame": sol.h_td,
+                    "hop_length": sol.values.get("hop"), "peak_drive": sol.peak_use,
+                    "phase_drive": sol.values.get("phase_use"),
+                    "frames": {"push": sol.layout.n_push, "flight": sol.layout.n_flight,
+                               "land": sol.layout.n_land},
+                    "margins": {k: getattr(mg, k) for k in mg.__dataclass_fields__},
+                    "solver": {"status": sol.status, "seconds": sol.solve_time,
+                               "iterations": sol.values.get("iterations")}},
+        "samples": {"t": _list(pr.t), "phase": pr.phase.tolist(),
+                    **{k: _list(getattr(pr, k)) for k in ("theta", "theta_dot", "theta_ddot",
+                                                          "servo", "foot", "cog", "torque",
+                                                          "grf")}},
+        "checks": [{"name": c.name, "ok": c.ok, "value": c.value, "limit": c.limit,
+                    "at_time": c.at_time} for c in p.checks],
+    }

@@ -49,6 +49,7 @@ class Margins:
     clearance: float = 0.005           # m, whole robot to the obstacle
     stand_cog: float = 0.010           # m, COG inside the sole at rest
     range: float = 0.02                # rad inside the joint ranges
+    pulse_us: float = 0.5              # the pulse resolution the contact limits must survive
 
 
 @dataclass(frozen=True)
@@ -149,6 +150,8 @@ class Model:
         grf = self.M * (acc + ca.vertcat(0, self.g))
         cop = tau[0] / grf[1]
         self.f_stance = ca.Function("stance", [x, u], [ca.vertcat(thd, thdd)])
+        # how the ground force answers a change of the servo torques (it is linear in them)
+        self.f_grf_gain = ca.Function("grf_gain", [x], [self.M * Jg @ ca.solve(Dt, S.T)])
         self.f_stance_out = ca.Function("stance_out", [x, u],
                                         [grf, tau, volt, mot, cop, thdd])
         # flight: x = (th, XF, YF, a, thd, XFd, YFd, ad): 12
@@ -301,13 +304,34 @@ class HopToRest:
         # drive may saturate, the drive fraction is no longer the use.
         mot_cap = float(self.saturate) if self.saturate else use
 
-        def stance_path(x, u, n_min):
+        # A target can only be sent to the nearest pulse: up to half the pulse
+        # resolution off, kp times that in torque. Where the foot must stay
+        # flat, the contact limits hold for every such torque error (its
+        # worst case through the ground force's gain); at light load they are
+        # what binds. The lift-off frame, where N falls to 0, keeps the
+        # nominal limits.
+        dtau = np.array([self.sv.kp * 0.5 * mg.pulse_us / c.us_per_rad
+                         for c in self.sv.calibration])
+
+        def stance_path(x, u, n_min, robust=True):
             grf, tau, volt, mot, cop, _ = m.f_stance_out(x, u)
             opti.subject_to(opti.bounded(-self.phase_use[0], volt, self.phase_use[0]))
             opti.subject_to(grf[1] >= n_min)
-            opti.subject_to(opti.bounded(-mu * grf[1], grf[0], mu * grf[1]))
-            opti.subject_to(tau[0] <= toe_in * grf[1])
-            opti.subject_to(tau[0] >= -heel_in * grf[1])
+            if robust and mg.pulse_us > 0:
+                gain = m.f_grf_gain(x)
+                soft_abs = lambda v: ca.sqrt(v ** 2 + 1e-8)  # noqa: E731
+                dfx = sum(soft_abs(gain[0, j]) * dtau[j] for j in range(3))
+                dn = sum(soft_abs(gain[1, j]) * dtau[j] for j in range(3))
+                n_low = grf[1] - dn
+                opti.subject_to(n_low >= n_min)
+                opti.subject_to(grf[0] + dfx <= mu * n_low)
+                opti.subject_to(-grf[0] + dfx <= mu * n_low)
+                opti.subject_to(tau[0] + dtau[0] <= toe_in * n_low)
+                opti.subject_to(tau[0] - dtau[0] >= -heel_in * n_low)
+            else:
+                opti.subject_to(opti.bounded(-mu * grf[1], grf[0], mu * grf[1]))
+                opti.subject_to(tau[0] <= toe_in * grf[1])
+                opti.subject_to(tau[0] >= -heel_in * grf[1])
             opti.subject_to(opti.bounded(-use, volt, use))
             opti.subject_to(opti.bounded(-mot_cap, mot, mot_cap))
             opti.subject_to(opti.bounded(smin, S @ x[:3], smax_))
@@ -321,9 +345,9 @@ class HopToRest:
             # their extremes at the ends of the frame, not inside it.
             dt = h / n
             for _ in range(n):
-                path(x, u)
+                path(x, u, dt)
                 x = m.rk4(f, x, u, dt)
-            path(x, u)
+            path(x, u, dt)
             return x
 
         # push-off
@@ -331,7 +355,7 @@ class HopToRest:
             h = T if k < nP - 1 else h_lo
             nmin = mg.normal * W if k < nP - 1 else 0.0
             xe = shoot(m.f_stance, XP[:, k], U[:, k], h, lay.sub_stance,
-                       lambda x, u, nmin=nmin: stance_path(x, u, nmin))
+                       lambda x, u, dt, nmin=nmin, k=k: stance_path(x, u, nmin, k < nP - 1))
             opti.subject_to(XP[:, k + 1] == xe)
         grf_lo = m.f_stance_out(XP[:, nP], U[:, nP - 1])[0]
         opti.subject_to(grf_lo[1] == 0)
@@ -347,7 +371,7 @@ class HopToRest:
         x0 = r.toe + gap
         self.obstacle_x = x0
 
-        def flight_path(x, u):
+        def flight_path(x, u, dt):
             tau, volt, mot = m.f_flight_out(x, u)
             opti.subject_to(opti.bounded(-uses[1], volt, uses[1]))
             opti.subject_to(opti.bounded(-use, volt, use))
@@ -365,13 +389,18 @@ class HopToRest:
             opti.subject_to(heel[1] >= 0)
             if self.with_obstacle:
                 k = 2000.0
-                top = ob.height + cl
+                # Checked every dt, a sole point moving at v may come v dt / 2
+                # closer between two checks: the margin grows by that sweep.
+                spin = ca.sqrt((x[6] - x[11]) ** 2 + 1e-6) * max(r.toe, r.heel)
+                sweep = 0.5 * dt * (ca.sqrt(x[9] ** 2 + x[10] ** 2) + spin)
+                cs = cl + sweep
+                top = ob.height + cs
                 for p in (toe, heel):
-                    opti.subject_to(smax([x0 - cl - p[0], p[0] - (x0 + ob.length + cl),
+                    opti.subject_to(smax([x0 - cs - p[0], p[0] - (x0 + ob.length + cs),
                                           p[1] - top], k) >= 0)
                 for cx in (x0, x0 + ob.length):
                     ys = yf + (cx - xf) * sn / c
-                    opti.subject_to(smax([heel[0] - cx - cl, cx - toe[0] - cl, ys - top], k) >= 0)
+                    opti.subject_to(smax([heel[0] - cx - cs, cx - toe[0] - cs, ys - top], k) >= 0)
 
         hs = [T - h_lo] + [T] * (nF - 1) + [h_td]
         for i, h in enumerate(hs):
@@ -399,7 +428,7 @@ class HopToRest:
             h = T - h_td if i == 0 else T
             n = max(1, lay.sub_stance // 2) if i == 0 else lay.sub_stance
             xe = shoot(m.f_stance, XL[:, i], U[:, j + i], h, n,
-                       lambda x, u: stance_path(x, u, mg.normal * W))
+                       lambda x, u, dt: stance_path(x, u, mg.normal * W))
             opti.subject_to(XL[:, i + 1] == xe)
         opti.subject_to(XL[:, nL + 1] == x_rest)
         opti.subject_to(use <= self.use_cap)

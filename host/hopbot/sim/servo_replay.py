@@ -1,14 +1,21 @@
-"""A hop-to-rest solution played in MuJoCo through the servo model.
+"""A hop-to-rest plan played in MuJoCo through the servo model (no firmware).
 
 MuJoCo shares none of the optimizer's equations: its own multibody
 dynamics, soft contacts at the heel and toe, the reflected rotor inertia as
 armature on the three servo hinges, the back-EMF as joint damping and the
 gear friction as MuJoCo's Coulomb friction loss. Each servo drives
 tau_s * clip(kp (e - clip(e, db)) / tau_s, -1, 1) on its hinge, the target
-changing once per frame, as the firmware's pulses do. Phases switch as the
-firmware switches them: the landing targets start at the first frame after
-the touchdown is seen (foot switch debounced), and after the rest the next
-push-off starts, so every hop begins from the state the last one left.
+changing once per frame to the plan file's phase value at that frame, as
+the firmware's pulses do. Phases switch as the firmware switches them:
+launch, then flight until the touchdown is seen (foot switch debounced),
+the stance (landing, rest, push-off) from the next frame, flight again, so
+every hop begins from the state the last one left.
+
+A hop counts (issue 12's judgement) when the whole robot clears the
+obstacle by ``clearance`` (2 mm), the heel lands past its far edge, the
+sole does not lose contact for more than ``contact_gap`` (10 ms) after the
+touchdown, and the robot is at rest (|v_COG| < 1 cm/s, heel and toe loaded)
+for the last ``rest_window`` (0.5 s) before the next push-off.
 """
 
 from __future__ import annotations
@@ -21,20 +28,24 @@ import numpy as np
 from hopbot.model import kinematics as kin
 from hopbot.model.robot import Robot
 from hopbot.model.servo import Servo
-from hopbot.planner.hoprest import Obstacle, Solution
+from hopbot.planfile import PlanFile, PlanFileError
+from hopbot.planner import checks as chk
 from hopbot.sim import mjmodel
 
 
 @dataclass(frozen=True)
 class ReplayOptions:
     hops: int = 5
-    rest: float = 1.0            # s of rest targets after each settle
     settle_first: float = 0.5    # s standing before the first push-off
     debounce: float = 0.002      # s the sole must touch before the switch counts
     timestep: float = 2.5e-4
     solref: tuple[float, float] = (0.005, 1.0)
     sole_mass: float = 1e-3      # MuJoCo needs a little mass and inertia on the sole
     sole_inertia: float = 1e-5
+    clearance: float = 0.002     # m, whole robot to the obstacle, for a hop to count
+    contact_gap: float = 0.010   # s of lost contact after touchdown that still counts
+    rest_window: float = 0.5     # s at rest before the next push-off
+    rest_speed: float = 0.01     # m/s of the COG that counts as at rest
 
 
 @dataclass(frozen=True)
@@ -43,27 +54,78 @@ class HopResult:
     touchdown: float
     apex: float                  # highest COG in flight over the COG at rest before it, m
     landing_x: float             # foot x at touchdown from this hop's take-off foot, m
-    clearance: float             # least distance of the sole to the obstacle box, m
+    clearance: float             # least distance of the whole robot to the obstacle box, m
     clearance_time: float        # when it was least, s from this hop's push-off start
-    rest_ok: bool                # at rest (|v_G| < 1 cm/s, heel and toe down 0.5 s) after it
+    heel_past: float             # m the landing heel is beyond the far edge (< 0: short)
+    contact_gap: float           # s: the longest loss of contact after the touchdown
+    rest_ok: bool                # at rest before the next push-off (see the module doc)
+
+    def ok(self, options: "ReplayOptions") -> bool:
+        return bool(self.clearance >= options.clearance and self.heel_past >= 0
+                    and self.contact_gap <= options.contact_gap and self.rest_ok)
+
+    def why(self, options: "ReplayOptions") -> str:
+        """What made the hop not count ('' if it counts)."""
+        out = []
+        if not math.isfinite(self.touchdown):
+            return "no touchdown"
+        if self.clearance < options.clearance:
+            out.append(f"clearance {self.clearance * 1e3:.1f} mm")
+        if self.heel_past < 0:
+            out.append(f"heel {-self.heel_past * 1e3:.1f} mm short of the far edge")
+        if self.contact_gap > options.contact_gap:
+            out.append(f"contact lost {self.contact_gap * 1e3:.1f} ms after touchdown")
+        if not self.rest_ok:
+            out.append("not at rest before the next push-off")
+        return ", ".join(out)
 
 
 @dataclass(frozen=True)
 class Replay:
     hops: tuple[HopResult, ...]
+    options: ReplayOptions
     t: np.ndarray
     cog: np.ndarray
     foot: np.ndarray
 
     @property
     def good_hops(self) -> int:
-        """Consecutive hops from the first that cleared the box and came to rest."""
+        """Consecutive hops from the first that count (see the module doc)."""
         n = 0
         for h in self.hops:
-            if h.clearance < 0.002 or not h.rest_ok:
+            if not h.ok(self.options):
                 break
             n += 1
         return n
+
+
+@dataclass(frozen=True)
+class Frames:
+    """A hop-to-rest plan as the firmware plays it: the target of every frame."""
+
+    launch: np.ndarray           # (frames, 3) servo targets, rad
+    flight: np.ndarray
+    landing: np.ndarray          # the stance's landing and rest frames
+    push: np.ndarray             # the stance's push-off frames
+    stand: np.ndarray
+    frame: float
+
+    @staticmethod
+    def of(plan: PlanFile) -> "Frames":
+        section = plan.extra.get("hoprest")
+        if plan.method != "hoprest" or section is None:
+            raise PlanFileError(f"plan method is {plan.method!r}: the servo replay plays "
+                                "hop-to-rest plans (`hopbot hoprest --plan-out`)")
+        T = 1.0 / float(section["frame_rate"])
+
+        def frames(name: str) -> np.ndarray:
+            ph = plan.phase(name)
+            n = round(ph.duration / T)
+            return np.array([ph.servo(k * T) for k in range(n)])
+        launch, stance = frames("launch"), frames("stance")
+        n_push = len(launch)
+        return Frames(launch=launch, flight=frames("flight"), landing=stance[:-n_push],
+                      push=stance[-n_push:], stand=np.array(plan.stand), frame=T)
 
 
 def servo_torques(servo: Servo, target: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -94,60 +156,37 @@ def build(robot: Robot, servo: Servo, options: ReplayOptions = ReplayOptions()):
     return model, data
 
 
-def _sole_box_distance(robot: Robot, foot: np.ndarray, phi: float, x0: float,
-                       ob: Obstacle) -> float:
-    """Least distance between the sole segment and the box [x0, x0+L] x [0, H]."""
-    c, s = math.cos(phi), math.sin(phi)
-    pts = np.linspace(-robot.heel, robot.toe, 41)
-    px = foot[0] + pts * c
-    py = foot[1] + pts * s
-    dx = np.maximum.reduce([x0 - px, np.zeros_like(px), px - (x0 + ob.length)])
-    dy = np.maximum(py - ob.height, 0.0)
-    inside = (dx == 0) & (dy == 0)
-    d = np.hypot(dx, dy)
-    return float(-1.0 if inside.any() else d.min())
-
-
-def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
-           options: ReplayOptions = ReplayOptions()) -> Replay:
-    """Play the solution's targets for ``options.hops`` hops (see the module doc)."""
+def replay(plan: PlanFile, options: ReplayOptions = ReplayOptions(),
+           servo: Servo | None = None) -> Replay:
+    """Play the plan for ``options.hops`` hops (see the module doc); ``servo``
+    replaces the robot's (a perturbed or stronger servo)."""
     import mujoco
 
-    T = servo.frame
+    robot = plan.robot
+    servo = robot.servo if servo is None else servo
+    fr = Frames.of(plan)
+    T = fr.frame
+    if abs(T - servo.frame) > 1e-12:
+        raise PlanFileError(f"the plan is for {1 / T:g} Hz frames, the servo runs at "
+                            f"{servo.frame_rate:g} Hz")
     model, data = build(robot, servo, options)
     dofs = mjmodel.servo_dofs(model)
     qadr = mjmodel.servo_qpos(model)
     floor = model.geom("floor").id
-    sole_geoms = {model.geom("heel").id, model.geom("toe").id}
-    lay = sol.layout
-    nP, nF = lay.n_push, lay.n_flight
-    push = sol.targets[:nP]
-    flight = sol.targets[nP:nP + nF]
-    land = sol.targets[nP + nF:]
-    n_rest = round(options.rest / T)
-    # the stand, foot flat at x = 0
-    th = sol.theta_rest
-    mjmodel.set_state(model, data, th, th[0], np.array([0.0, 0.0]))
+    heel_id, toe_id = model.geom("heel").id, model.geom("toe").id
+    ob = plan.obstacle
+    mjmodel.set_state(model, data, np.array(plan.stand_theta), plan.stand_theta[0],
+                      np.array([0.0, 0.0]))
     mujoco.mj_forward(model, data)
 
     def contacts() -> tuple[bool, bool]:
         heel = toe = False
         for i in range(data.ncon):
-            c = data.contact[i]
-            g = {c.geom1, c.geom2}
-            if floor in g and g & sole_geoms:
-                if model.geom("heel").id in g:
-                    heel = True
-                if model.geom("toe").id in g:
-                    toe = True
+            g = {data.contact[i].geom1, data.contact[i].geom2}
+            if floor in g:
+                heel = heel or heel_id in g
+                toe = toe or toe_id in g
         return heel, toe
-
-    def state():
-        return mjmodel.paper_state(data)
-
-    def cog_now():
-        theta, foot, _ = state()
-        return foot + kin.cog(robot, theta)
 
     ts, cogs, feet = [], [], []
     steps = steps_per_frame(servo, options)
@@ -157,85 +196,101 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
         data.qfrc_applied[:] = 0.0
         data.qfrc_applied[dofs] = servo_torques(servo, u, data.qpos[qadr])
         mujoco.mj_step(model, data)
-        theta, foot, ankle = state()
+        theta, foot, ankle = mjmodel.paper_state(data)
         ts.append(data.time)
         cogs.append(foot + kin.cog(robot, theta))
         feet.append(foot.copy())
         return theta, foot, ankle, any(contacts())
 
-    def run_frame(u: np.ndarray) -> None:
-        for _ in range(steps):
-            step(u)
+    def clearance_of(theta, foot, foot_angle, box) -> float:
+        segs = chk.body_segments(robot, theta[None], foot[None], np.array([foot_angle]))
+        return min(float(chk.segment_clearance(a, b, box)[0]) for a, b in segs.values())
 
     for _ in range(round(options.settle_first / T)):
-        run_frame(sol.u_rest)
+        for _ in range(steps):
+            step(fr.stand)
     results = []
-    x_start = state()[1][0]
-    for _ in range(options.hops):
+    x_start = feet[-1][0]
+    cog_rest = cogs[-1][1]
+    for hop in range(options.hops):
         t0 = data.time
-        cog_rest = cog_now()[1]
         lift = None
-        for u in push:
+        for u in (fr.launch if hop == 0 else fr.push):
             for _ in range(steps):
-                down = step(u)[3]
-                if lift is None and not down:
+                if not step(u)[3] and lift is None:
                     lift = data.time - t0
-        # flight: until the debounced touchdown, then the landing from the next frame
-        touch_t = None
+        # flight: until the debounced touchdown, then the stance from the next frame
+        touch_t = td_x = None
         down_since = None
-        i = 0
         clearance, clear_t = math.inf, math.nan
         apex = -math.inf
-        x0 = x_start + sol.values["obstacle_x"]
-        while touch_t is None and data.time - t0 < nP * T + 3 * nF * T:
-            u = flight[min(i, nF - 1)]
+        box = chk.Obstacle(ob.height, ob.length, x_start + ob.near_edge_x)
+        i = 0
+        while touch_t is None and i < 3 * len(fr.flight):
+            u = fr.flight[min(i, len(fr.flight) - 1)]
             for _ in range(steps):
                 theta, foot, ankle, down = step(u)
                 if lift is None and not down:
                     lift = data.time - t0
-                if lift is not None:
-                    apex = max(apex, cogs[-1][1] - cog_rest)
-                    d = _sole_box_distance(robot, foot, theta[0] - ankle, x0, obstacle)
-                    if d < clearance:
-                        clearance, clear_t = d, data.time - t0
-                if lift is not None and down:
+                if lift is None:
+                    continue
+                apex = max(apex, cogs[-1][1] - cog_rest)
+                d = clearance_of(theta, foot, theta[0] - ankle, box)
+                if d < clearance:
+                    clearance, clear_t = d, data.time - t0
+                if down:
                     down_since = data.time if down_since is None else down_since
                     if touch_t is None and data.time - down_since >= options.debounce:
-                        touch_t = down_since
-                        td_x = foot[0] - x_start
-                elif not down:
+                        touch_t, td_x = down_since, foot[0]
+                else:
                     down_since = None
             i += 1
-        if touch_t is None:
+        if touch_t is None or td_x is None:
             results.append(HopResult(lift or math.nan, math.nan, apex, math.nan, clearance,
-                                     clear_t, False))
+                                     clear_t, math.nan, math.inf, False))
             break
-        for u in land:
-            run_frame(u)
-        # rest: at rest and both ends down for the last 0.5 s of it
-        ok_frames = 0
-        need = round(0.5 / T)
-        for _ in range(n_rest):
+        # the stance: landing and rest, judged as it goes
+        gap, off_since = 0.0, None
+        at_rest_since = None
+        n_frames = len(fr.landing)
+        for k, u in enumerate(fr.landing):
+            for _ in range(steps):
+                step(u)
             heel, toe = contacts()
-            v = (cogs[-1] - cogs[-steps]) / T
-            ok_frames = ok_frames + 1 if heel and toe and np.hypot(*v) < 0.01 else 0
-            run_frame(sol.u_rest)
+            if not (heel or toe):
+                off_since = data.time if off_since is None else off_since
+                gap = max(gap, data.time - off_since)
+            else:
+                off_since = None
+            v = (cogs[-1] - cogs[-1 - steps]) / T
+            still = heel and toe and float(np.hypot(*v)) < options.rest_speed
+            at_rest_since = (data.time if at_rest_since is None else at_rest_since) \
+                if still else None
+            if k == n_frames - 1:
+                rest_ok = (at_rest_since is not None
+                           and data.time - at_rest_since >= options.rest_window - 1e-9)
+        heel_past = td_x - robot.heel - box.far_edge_x
         results.append(HopResult(liftoff=lift if lift is not None else math.nan,
-                                 touchdown=touch_t - t0, apex=apex, landing_x=td_x,
+                                 touchdown=touch_t - t0, apex=apex, landing_x=td_x - x_start,
                                  clearance=clearance, clearance_time=clear_t,
-                                 rest_ok=ok_frames >= need))
-        x_start = state()[1][0]
-    return Replay(hops=tuple(results), t=np.array(ts), cog=np.array(cogs),
+                                 heel_past=heel_past, contact_gap=gap, rest_ok=rest_ok))
+        x_start = feet[-1][0]
+        cog_rest = cogs[-1][1]
+    return Replay(hops=tuple(results), options=options, t=np.array(ts), cog=np.array(cogs),
                   foot=np.array(feet))
 
 
-def planned_figures(robot: Robot, servo: Servo, sol: Solution) -> dict[str, float]:
-    """The solution's own lift-off, touchdown (s from the push-off start), apex
-    (highest COG at the flight's shooting nodes over the rest COG, m) and
-    landing x (m), to hold the replay against."""
-    lay, T = sol.layout, servo.frame
-    rest = kin.cog(robot, sol.theta_rest)[1]
-    cog_y = [kin.cog(robot, x[:3])[1] + x[4] for x in sol.x_flight]
-    return {"liftoff": (lay.n_push - 1) * T + sol.h_lo,
-            "touchdown": (lay.n_push + lay.n_flight - 1) * T + sol.h_td,
-            "apex": max(cog_y) - rest, "landing_x": sol.values["hop"]}
+def planned_figures(plan: PlanFile) -> dict[str, float]:
+    """The plan's own lift-off and touchdown (s from the push-off start), apex (the
+    predicted flight's highest COG over the stand's, m) and landing x (m), to hold
+    the replay against."""
+    section = plan.extra["hoprest"]
+    T = 1.0 / float(section["frame_rate"])
+    frames = section["frames"]
+    s = plan.samples
+    stand = kin.cog(plan.robot, np.array(plan.stand_theta))[1]
+    return {"liftoff": (frames["push"] - 1) * T + float(section["liftoff_in_frame"]),
+            "touchdown": ((frames["push"] + frames["flight"] - 1) * T
+                          + float(section["touchdown_in_frame"])),
+            "apex": float(s.cog[s.flight, 1].max() - stand),
+            "landing_x": float(section["hop_length"])}

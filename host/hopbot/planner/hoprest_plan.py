@@ -1,0 +1,338 @@
+"""A hop-to-rest solution as a plan: its targets as the firmware's phases, the
+motion it predicts, and the checks of that motion.
+
+The firmware plays a plan as launch -> flight (ends at the foot switch) ->
+stance -> flight -> ... (docs/plan-format.md). A hop-to-rest cycle maps onto
+it without a new phase kind:
+
+- launch: the push-off frames from the stand (the first hop);
+- flight: the flight frames, ended by the touchdown;
+- stance: the landing frames, the rest (the stand held for ``rest`` s),
+  then the push-off frames again (every later hop).
+
+Each phase is the per-frame targets as polynomial pieces that pass exactly
+through every frame's target at the frame's start (the firmware evaluates
+its tables there only): sextics over runs of :data:`PIECE_FRAMES` frames,
+and one constant piece for the rest. Piece boundaries sit half a frame
+before a frame start, so no rounding of a boundary can hand a frame to the
+neighbouring piece.
+
+The prediction is the optimizer's own model (``hoprest.Model``) integrated
+from each shooting node over its frame in steps of at most ``dt``: what the
+plan says the robot will do, sampled densely enough to check the limits
+between the nodes (the NLP holds them only at its RK4 substeps).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import casadi as ca
+import numpy as np
+
+from hopbot.model import Robot, joints
+from hopbot.model import kinematics as kin
+from hopbot.model.servo import Servo
+from hopbot.planner import checks as chk
+from hopbot.planner import hoprest as hr
+
+PIECE_FRAMES = 7            # a sextic through 7 frame values is exact
+JOINT_NAMES = ("ankle", "knee", "hip")
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """One cycle as the plan predicts it: the landing from the impact, the rest,
+    the push-off, then the flight to the touchdown (read-only arrays; SI units).
+
+    ``torque`` is Gamma_s of eq 3 (minus the servo torques), ``drive`` the
+    drive fraction |kp e| / stall of each servo (its use of the DC line),
+    ``cop`` the centre of pressure from the ankle (NaN in flight).
+    """
+
+    t: np.ndarray
+    phase: np.ndarray            # "stance" | "flight"
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    theta_ddot: np.ndarray
+    servo: np.ndarray            # servo angles (the horns)
+    target: np.ndarray           # what the firmware sent for that frame
+    foot: np.ndarray             # ankle point F from the take-off foot
+    foot_angle: np.ndarray
+    cog: np.ndarray
+    torque: np.ndarray
+    grf: np.ndarray
+    drive: np.ndarray
+    cop: np.ndarray
+    takeoff_t: float             # s from the impact
+    push_t: float                # s from the impact to the push-off's first frame
+    liftoff_frame_t: float       # s from the impact to the frame in which the foot lifts
+
+
+@dataclass(frozen=True)
+class HopRestPlan:
+    """Everything a hop-to-rest plan file holds (written by ``planfile``)."""
+
+    robot: Robot
+    servo: Servo
+    obstacle: hr.Obstacle
+    near_edge_x: float
+    margins: hr.Margins
+    solution: hr.Solution
+    rest: float                  # s the stand is held between landing and push-off
+    launch: np.ndarray           # (frames, 3) servo targets per frame, rad
+    flight: np.ndarray
+    stance: np.ndarray
+    stand: np.ndarray            # the rest targets (the firmware's stand and hold)
+    stand_theta: np.ndarray
+    prediction: Prediction
+    checks: tuple[chk.Check, ...]
+    pieces: dict[str, list[tuple[float, np.ndarray]]]   # launch, flight, stance
+
+    @property
+    def ok(self) -> bool:
+        return all(c.ok for c in self.checks)
+
+
+def frame_pieces(targets: np.ndarray, frame: float, tol: np.ndarray | float = 0.0,
+                 ) -> list[tuple[float, np.ndarray]]:
+    """(duration, coefficients (3, 7) ascending in local time) pieces whose value at
+    each frame start is within ``tol`` (rad, per joint) of that frame's target.
+
+    Each piece is as long as a least-squares polynomial of degree <= 6 keeps
+    every frame of it within ``tol`` (with ``tol`` 0, seven frames: the
+    interpolating sextic); a run of equal targets is one constant piece. The
+    durations add up to ``len(targets) * frame``.
+    """
+    targets = np.asarray(targets, float)
+    tol = np.broadcast_to(np.asarray(tol, float), (3,))
+    n = len(targets)
+
+    def fit(a: int, b: int) -> np.ndarray | None:
+        """Coefficients (3, 7) in frames from a over a..b-1, or None if beyond tol."""
+        k = np.arange(b - a, dtype=float)
+        deg = min(PIECE_FRAMES - 1, b - a - 1)
+        if np.all(targets[a:b] == targets[a]):
+            c = np.zeros((3, PIECE_FRAMES))
+            c[:, 0] = targets[a]
+            return c
+        # fitted on a scaled abscissa for conditioning, then mapped back to frames
+        scale = max(1.0, float(b - a - 1))
+        V = np.vander(k / scale, deg + 1, increasing=True)
+        sol, *_ = np.linalg.lstsq(V, targets[a:b], rcond=None)
+        err = np.abs(V @ sol - targets[a:b]).max(axis=0)
+        if b - a > PIECE_FRAMES and np.any(err > tol):
+            return None
+        c = np.zeros((3, PIECE_FRAMES))
+        c[:, :deg + 1] = (sol / scale ** np.arange(deg + 1)[:, None]).T
+        return c
+
+    pieces = []
+    a = 0
+    while a < n:
+        b = min(n, a + PIECE_FRAMES)
+        best = fit(a, b)
+        while b < n and b - a < 255:
+            c = fit(a, b + 1)
+            if c is None:
+                break
+            b, best = b + 1, c
+        assert best is not None
+        start = 0.0 if a == 0 else (a - 0.5) * frame
+        stop = n * frame if b == n else (b - 0.5) * frame
+        # frames -> seconds of the piece's local time (its origin half a frame early)
+        off = a * frame - start
+        per_frame = best / frame ** np.arange(PIECE_FRAMES)
+        # shift the origin from frame a to the piece start: p(t) = q(t - off)
+        coeffs = np.zeros_like(per_frame)
+        for j in range(PIECE_FRAMES):
+            for i in range(j + 1):
+                coeffs[:, i] += per_frame[:, j] * math.comb(j, i) * (-off) ** (j - i)
+        pieces.append((stop - start, coeffs))
+        a = b
+    return pieces
+
+
+def predict(robot: Robot, servo: Servo, sol: hr.Solution, rest: float,
+            dt: float = 5e-4, saturate: float = 0.0) -> Prediction:
+    """The cycle the solution predicts (see the module doc), sampled every <= ``dt``."""
+    m = hr.Model(robot, servo, saturate)
+    T, lay = servo.frame, sol.layout
+    nP, nF, nL = lay.n_push, lay.n_flight, lay.n_land
+    U = sol.targets
+    rows: list[tuple] = []
+    t = 0.0
+    # Each interval is sampled to its end under its own target, and the next
+    # starts at the same state under a new one: the frame's two extremes of
+    # the drive's sawtooth. The end sample is put EDGE s early so that time
+    # increases strictly.
+    EDGE = 1e-7
+
+    def when(i: int, n: int, h: float) -> float:
+        return t + (h - EDGE if i == n else i * h / n)
+
+    def stance(x0, u, h, foot_x):
+        nonlocal t
+        n = max(1, math.ceil(h / dt - 1e-9))
+        x = ca.DM(x0)
+        for i in range(n + 1):
+            grf, tau, volt, _, cop, thdd = (np.array(a).ravel() for a in m.f_stance_out(x, u))
+            xv = np.array(x).ravel()
+            rows.append((when(i, n, h), "stance", xv[:3], xv[3:], thdd,
+                         joints.SERVO_FROM_THETA @ xv[:3], u, np.array([foot_x, 0.0]), 0.0,
+                         -tau, grf, np.abs(volt), cop[0]))
+            if i < n:
+                x = m.rk4(m.f_stance, x, ca.DM(u), h / n)
+        t += h
+        return np.array(x).ravel()
+
+    def flight(x0, u, h):
+        nonlocal t
+        n = max(1, math.ceil(h / dt - 1e-9))
+        x = ca.DM(x0)
+        for i in range(n + 1):
+            tau, volt, _ = (np.array(a).ravel() for a in m.f_flight_out(x, u))
+            xv = np.array(x).ravel()
+            acc = np.array(m.f_flight(x, ca.DM(u))).ravel()
+            s = np.array([xv[5], xv[1] - xv[0], xv[2] - xv[1]])
+            rows.append((when(i, n, h), "flight", xv[:3], xv[6:9], acc[6:9], s, u,
+                         xv[3:5], xv[0] - xv[5], -tau, np.zeros(2), np.abs(volt), np.nan))
+            if i < n:
+                x = m.rk4(m.f_flight, x, ca.DM(u), h / n)
+        t += h
+        return np.array(x).ravel()
+
+    # landing: from the impact (the touchdown frame's rest), then the landing frames
+    j0 = nP + nF - 1
+    for i in range(nL + 1):
+        h = T - sol.h_td if i == 0 else T
+        stance(sol.x_land[i], U[j0 + i], h, 0.0)
+    n_rest = round(rest / T)
+    for _ in range(n_rest):
+        stance(sol.x_land[nL + 1], sol.u_rest, T, 0.0)
+    push_t = t
+    for k in range(nP):
+        h = T if k < nP - 1 else sol.h_lo
+        liftoff_frame_t = t
+        stance(sol.x_push[k], U[k], h, 0.0)
+    takeoff_t = t           # the stance's last sample is the take-off instant
+    hs = [T - sol.h_lo] + [T] * (nF - 1) + [sol.h_td]
+    for i, h in enumerate(hs):
+        flight(sol.x_flight[i], U[nP - 1 + i], h)
+    cols = list(zip(*rows))
+    arr = [np.array(c, dtype=str if i == 1 else float) for i, c in enumerate(cols)]
+    for a in arr:
+        a.flags.writeable = False
+    theta, foot, fa = arr[2], arr[7], arr[8]
+    cog = foot + kin.cog(robot, theta)
+    cog.flags.writeable = False
+    return Prediction(t=arr[0], phase=arr[1], theta=theta, theta_dot=arr[3], theta_ddot=arr[4],
+                      servo=arr[5], target=arr[6], foot=foot, foot_angle=fa, cog=cog,
+                      torque=arr[9], grf=arr[10], drive=arr[11], cop=arr[12],
+                      takeoff_t=takeoff_t, push_t=push_t, liftoff_frame_t=liftoff_frame_t)
+
+
+def plan_checks(robot: Robot, margins: hr.Margins, pred: Prediction, obstacle: chk.Obstacle,
+                landing_x: float) -> tuple[chk.Check, ...]:
+    """Every limit of the plan on its predicted motion, with the margins."""
+    out: list[chk.Check] = []
+    t = pred.t
+    st = pred.phase == "stance"
+    for j, name in enumerate(JOINT_NAMES):
+        for phase, sel in (("stance", st), ("flight", ~st)):
+            d = np.where(sel, pred.drive[:, j], -np.inf)
+            i = int(np.argmax(d))
+            out.append(chk.Check(f"drive_{phase}_{name}", bool(d[i] <= margins.use + 1e-6),
+                                 float(d[i]), margins.use, float(t[i])))
+    # the normal force falls to 0 in the lift-off frame, by design
+    n = np.where(st & (t < pred.liftoff_frame_t), pred.grf[:, 1], np.inf)
+    i = int(np.argmin(n))
+    weight = robot.total_mass * robot.gravity
+    out.append(chk.Check("stance_normal_force", bool(n[i] >= margins.normal * weight - 1e-6),
+                         float(n[i]), margins.normal * weight, float(t[i])))
+    # Friction and CoP as fractions where the foot is loaded; in the lift-off
+    # frame, where N falls to 0 by design, in force form (N, and N m about the ankle).
+    loaded = st & (t < pred.liftoff_frame_t)
+    lim = margins.friction * robot.friction
+    ratio = np.where(loaded, np.abs(pred.grf[:, 0]) / np.maximum(pred.grf[:, 1], 1e-12), 0.0)
+    i = int(np.argmax(ratio))
+    out.append(chk.Check("stance_friction", bool(ratio[i] <= lim + 1e-6), float(ratio[i]), lim,
+                         float(t[i])))
+    cop = np.where(loaded, pred.cop, np.nan)
+    toe_in, heel_in = robot.toe - margins.cop, robot.heel - margins.cop
+    for name, sign, limit in (("cop_toe", 1.0, toe_in), ("cop_heel", -1.0, heel_in)):
+        i = int(np.nanargmax(sign * cop))
+        value = float(sign * cop[i])
+        out.append(chk.Check(name, bool(value <= limit + 1e-6), value, limit, float(t[i])))
+    lift = st & (t >= pred.liftoff_frame_t)
+    n, fx, tau = pred.grf[lift, 1], pred.grf[lift, 0], -pred.torque[lift, 0]
+    excess = np.maximum.reduce([np.abs(fx) - lim * n, tau - toe_in * n, -tau - heel_in * n,
+                                -n])
+    i = int(np.argmax(excess))
+    out.append(chk.Check("liftoff_contact", bool(excess[i] <= 1e-6), float(excess[i]), 0.0,
+                         float(t[lift][i])))
+    lo, hi = robot.range_min + margins.range, robot.range_max - margins.range
+    for j, name in enumerate(JOINT_NAMES):
+        s = pred.servo[:, j]
+        i, k = int(np.argmin(s)), int(np.argmax(s))
+        out.append(chk.Check(f"range_{name}_min", bool(s[i] >= lo[j] - 1e-6), float(s[i]),
+                             float(lo[j]), float(t[i])))
+        out.append(chk.Check(f"range_{name}_max", bool(s[k] <= hi[j] + 1e-6), float(s[k]),
+                             float(hi[j]), float(t[k])))
+    fl = ~st
+    out += chk.clearance_checks(robot, t[fl], pred.theta[fl], pred.foot[fl],
+                                pred.foot_angle[fl], obstacle, margins.clearance)
+    out += chk.footing_checks(robot, obstacle, landing_x, margins.clearance)
+    return tuple(out)
+
+
+def quantize(servo: Servo, angles: np.ndarray, step_us: float) -> np.ndarray:
+    """Servo angles moved to the nearest pulse the firmware can send (a whole
+    number of ``step_us`` through each joint's calibration)."""
+    out = np.array(angles, float)
+    for j, c in enumerate(servo.calibration):
+        us = c.neutral_us + c.direction * c.us_per_rad * (out[..., j] - c.zero_angle)
+        us = np.round(us / step_us) * step_us
+        out[..., j] = c.zero_angle + (us - c.neutral_us) / (c.direction * c.us_per_rad)
+    return out
+
+
+def make_plan(robot: Robot, servo: Servo, sol: hr.Solution, obstacle: hr.Obstacle,
+              margins: hr.Margins = hr.Margins(), rest: float = 1.0,
+              saturate: float = 0.0, pulse_step_us: float | None = None) -> HopRestPlan:
+    """The plan of a solution: its phases, prediction and checks.
+
+    With ``pulse_step_us`` (the firmware's timer tick) every target is first
+    moved to the nearest pulse the firmware can send, and the pieces keep
+    within 0.4 of that step of it, so that the table, which rounds the
+    pieces to whole ticks, sends exactly those pulses (within 0.5 tick of
+    the optimizer's targets). Without it the pieces pass exactly through
+    the targets, seven frames a piece.
+    """
+    if not sol.ok:
+        raise ValueError("the optimizer found no cycle: there is no plan to write")
+    lay = sol.layout
+    nP, nF = lay.n_push, lay.n_flight
+    U = sol.targets
+    if pulse_step_us is not None:
+        U = quantize(servo, U, pulse_step_us)
+        sol = replace(sol, targets=U, u_rest=quantize(servo, sol.u_rest, pulse_step_us))
+    n_rest = round(rest / servo.frame)
+    launch = U[:nP]
+    flight = U[nP:nP + nF]
+    stance = np.vstack([U[nP + nF:], np.tile(sol.u_rest, (n_rest, 1)), U[:nP]])
+    pred = predict(robot, servo, sol, rest, saturate=saturate)
+    near = float(sol.values["obstacle_x"])
+    box = chk.Obstacle(obstacle.height, obstacle.length, near)
+    landing_x = float(sol.values["hop"])
+    checks = plan_checks(robot, margins, pred, box, landing_x)
+    tol = np.zeros(3) if pulse_step_us is None else np.array(
+        [0.4 * pulse_step_us / c.us_per_rad for c in servo.calibration])
+    pieces = {name: frame_pieces(tg, servo.frame, tol)
+              for name, tg in (("launch", launch), ("flight", flight), ("stance", stance))}
+    return HopRestPlan(robot=robot, servo=servo, obstacle=obstacle, near_edge_x=near,
+                       margins=margins, solution=sol, rest=rest, launch=launch, flight=flight,
+                       stance=stance, stand=np.asarray(sol.u_rest, float),
+                       stand_theta=np.asarray(sol.theta_rest, float), prediction=pred,
+                       checks=checks, pieces=pieces)
