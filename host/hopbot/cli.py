@@ -468,10 +468,12 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
     if args.rotor_inertia is not None:
         base = replace(base, rotor_inertia=args.rotor_inertia)
     servo, layout = hr.case_servo(case, base)
-    margins = replace(hr.Margins(), use=args.drive)
+    margins = replace(hr.Margins(), use=args.drive, cop=args.cop_margin,
+                      friction=args.friction_use, normal=args.normal_force,
+                      clearance=args.clearance)
     obstacle = hr.Obstacle(height=args.obstacle_height, length=args.obstacle_length)
     stages = hr.solve_staged(robot, obstacle, servo, margins, layout,
-                             saturate=args.saturate)
+                             saturate=args.saturate, objective=args.objective)
     sol = stages[-1]
     for st in stages:
         print(f"{st.values['stage']}: {st.status}, peak drive {st.peak_use:.3f} of the line, "
@@ -484,6 +486,10 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
     if not sol.ok:
         print(f"no cycle found: IPOPT ended with {sol.status}", file=sys.stderr)
         return EXIT_INFEASIBLE
+    if args.objective == "height":
+        obstacle = replace(obstacle, height=sol.values["height"])
+        print(f"highest {obstacle.length * 1e3:g} mm-long obstacle within {margins.use:g} of "
+              f"the line: {obstacle.height * 1e3:.1f} mm")
     peak = hr.peak_of(robot, servo, sol)
     pu = sol.values["phase_use"]
     print(f"peak drive {sol.peak_use:.3f} of the line at the {peak.joint}, {peak.phase}, "
@@ -921,6 +927,19 @@ def build_parser() -> argparse.ArgumentParser:
                         "rotor_inertia)")
     p.add_argument("--drive", type=_positive, default=0.85, metavar="FRACTION",
                    help="largest servo drive allowed, a fraction of the DC line (default 0.85)")
+    p.add_argument("--cop-margin", type=_nonnegative, default=0.008, metavar="M",
+                   help="centre of pressure kept this far inside each end of the sole "
+                        "(default 0.008 m)")
+    p.add_argument("--friction-use", type=_positive, default=0.8, metavar="FRACTION",
+                   help="largest share of the friction coefficient used (default 0.8)")
+    p.add_argument("--normal-force", type=_nonnegative, default=0.10, metavar="FRACTION",
+                   help="least normal force in stance, a fraction of the weight "
+                        "(default 0.10; the lift-off frame excepted)")
+    p.add_argument("--clearance", type=_nonnegative, default=0.005, metavar="M",
+                   help="whole robot to the obstacle (default 0.005 m)")
+    p.add_argument("--objective", choices=("use", "height"), default="use",
+                   help="least peak servo drive (default), or the highest obstacle of "
+                        "--obstacle-length the servos clear within --drive")
     p.add_argument("--saturate", action="store_true",
                    help="let the drive saturate on the line (no margin): the least a "
                         "servo that clips can do")

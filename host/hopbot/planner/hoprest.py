@@ -63,6 +63,7 @@ class Layout:
     sub_flight: int = 4
 
 
+OBJECTIVES = ("use", "height")     # least peak servo drive | highest obstacle within the cap
 # Without a band on the body angle the optimizer folds the body flat (notes).
 BODY_BAND = (0.9, 2.2)
 FRICTION_SPEED = 0.1
@@ -254,11 +255,16 @@ class HopToRest:
     def __init__(self, robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | None = None,
                  margins: Margins = Margins(), layout: Layout = Layout(),
                  use_cap: float | None = None, with_obstacle: bool = True,
-                 saturate: float = 0.0, guess: "GuessShape | None" = None):
+                 saturate: float = 0.0, guess: "GuessShape | None" = None,
+                 objective: str = "use"):
         guess = GuessShape() if guess is None else guess
         servo = Servo.of(robot) if servo is None else servo
         self.robot, self.ob, self.sv, self.mg, self.lay = robot, obstacle, servo, margins, layout
         self.saturate = saturate
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)}, "
+                             f"got {objective!r}")
+        self.objective = objective
         self.m = Model(robot, servo, saturate)
         self.use_cap = margins.use if use_cap is None else use_cap
         self.with_obstacle = with_obstacle
@@ -365,6 +371,12 @@ class HopToRest:
         x0f = ca.vertcat(xlo[:3], 0, 0, xlo[0], xlo[3:], 0, 0, xlo[3])
         opti.subject_to(XF[:, 0] == x0f)
         ob, cl = self.ob, mg.clearance
+        if self.objective == "height":
+            height = opti.variable()
+            opti.subject_to(height >= 0)
+            opti.set_initial(height, ob.height)
+        else:
+            height = ob.height
         self.x_td = XF[:, nF + 1]
         hop = self.x_td[3]
         gap = (hop - r.heel - r.toe - ob.length) / 2
@@ -394,7 +406,7 @@ class HopToRest:
                 spin = ca.sqrt((x[6] - x[11]) ** 2 + 1e-6) * max(r.toe, r.heel)
                 sweep = 0.5 * dt * (ca.sqrt(x[9] ** 2 + x[10] ** 2) + spin)
                 cs = cl + sweep
-                top = ob.height + cs
+                top = height + cs
                 for p in (toe, heel):
                     opti.subject_to(smax([x0 - cs - p[0], p[0] - (x0 + ob.length + cs),
                                           p[1] - top], k) >= 0)
@@ -436,7 +448,12 @@ class HopToRest:
         ddU = U[:, 2:] - 2 * U[:, 1:-1] + U[:, :-2]
         self.reg = ca.sumsqr(dU) * 1e-2 + ca.sumsqr(ddU) * 1e-2
         self.uses = uses
-        opti.minimize(use + self.reg + 0.1 * ca.sum1(uses))
+        if self.objective == "height":
+            # the highest obstacle of this length the servos clear within use_cap
+            opti.minimize(-100.0 * height + self.reg)
+        else:
+            opti.minimize(use + self.reg + 0.1 * ca.sum1(uses))
+        self.height = height
         self.nU = nU
 
     # ----------------------------------------------------------------- guess
@@ -584,7 +601,10 @@ class HopToRest:
                         values={"hop": float(val(self.x_td[3])),
                                 "obstacle_x": float(val(self.obstacle_x)),
                                 "iterations": stats.get("iter_count"),
-                                "phase_use": np.array(val(self.uses)).ravel().tolist()})
+                                "phase_use": np.array(val(self.uses)).ravel().tolist(),
+                                "height": (float(val(self.height))
+                                           if self.objective == "height"
+                                           else self.ob.height)})
 
 
 SATURATION_PATH = (3.0, 2.0, 1.6, 1.4, 1.25, 1.1, 1.0)
@@ -593,8 +613,10 @@ SATURATION_PATH = (3.0, 2.0, 1.6, 1.4, 1.25, 1.1, 1.0)
 def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | None = None,
                  margins: Margins = Margins(), layout: Layout = Layout(),
                  use_cap: float = 3.0, verbose: bool = False,
-                 saturate: bool = False) -> list[Solution]:
-    """Least peak servo drive, in warm-started stages (one Solution each).
+                 saturate: bool = False, objective: str = "use") -> list[Solution]:
+    """Least peak servo drive, in warm-started stages (one Solution each); with
+    ``objective="height"`` a last stage raises the obstacle as far as the
+    servos clear it within ``margins.use`` (the servos' drive then binds).
 
     1. no obstacle, servo without deadband and gear friction (smooth);
     2. the obstacle added;
@@ -618,6 +640,13 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         out.append(replace(sol, values={**sol.values, "stage": _stage_name(with_ob, lev, sv)}))
         if not sol.ok:
             break
+    if objective == "height" and out[-1].ok:
+        sv, _, lev = stages[-1]
+        nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=margins.use,
+                        saturate=lev, objective="height")
+        sol = nlp.solve(out[-1], verbose=verbose)
+        out.append(replace(sol, values={**sol.values, "stage": "highest obstacle within "
+                                        f"{margins.use:g} of the line"}))
     return out
 
 
