@@ -9,12 +9,12 @@ import pytest
 
 from hopbot.cli import EXIT_INPUT, main
 from hopbot.model import RobotConfigError, default_robot_text, load_robot, robot_from_dict
-from hopbot.model.servo import ServoBank
+from hopbot.model.servo import ServoBank, drive_torque, motor_torque, target_for
 
 # Every [servo] key at a value unlike its default, so that a key that is not read,
 # or not written, shows.
 EVERY_KEY = {"stall_torque": 5.0, "no_load_speed": 7.5, "limit": "line", "damping": 0.9,
-             "rotor_inertia": 0.02, "friction": 0.35, "kp": 45.0, "kd": 0.5,
+             "rotor_inertia": 0.02, "friction": 0.35, "kp": 45.0,
              "deadband_us": 6.0, "frame_rate": 100.0, "kind": "digital"}
 
 
@@ -54,9 +54,9 @@ def test_defaults_and_the_old_speed_key(robot):
     old = robot_from_dict(data)
     assert old.servo == robot.servo
     assert old.servo.damping == pytest.approx(0.4725, abs=1e-4)
-    assert (old.servo.rotor_inertia, old.servo.friction, old.servo.kp, old.servo.kd,
+    assert (old.servo.rotor_inertia, old.servo.friction, old.servo.kp,
             old.servo.deadband_us, old.servo.frame_rate, old.servo.kind, old.servo.limit) == (
-        1e-2, 0.2, 60.0, 0.3, 4.0, 50.0, "analog", "box")
+        1e-2, 0.2, 60.0, 4.0, 50.0, "analog", "box")
     data["servo"]["no_load_speed"] = 8.72
     with pytest.raises(RobotConfigError, match=r"servo\.max_speed.*servo\.no_load_speed"):
         robot_from_dict(data)
@@ -67,7 +67,7 @@ def test_defaults_and_the_old_speed_key(robot):
     ("friction", -0.1, r"'servo\.friction' = -0\.1 is not physical"),
     ("damping", -0.5, r"'servo\.damping' = -0\.5 is not physical"),
     ("kp", 0.0, r"'servo\.kp' = 0\.0 is not physical: must be > 0"),
-    ("kd", -0.3, r"'servo\.kd' = -0\.3 is not physical"),
+    ("kd", 0.3, r"'servo\.kd' is no longer a servo value: .*back-EMF, 'servo\.damping'"),
     ("deadband_us", -4.0, r"'servo\.deadband_us' = -4\.0 is not physical"),
     ("frame_rate", 0.0, r"'servo\.frame_rate' = 0\.0 is not physical: must be > 0"),
     ("frame_rate", "fast", r"'servo\.frame_rate' must be a number"),
@@ -114,12 +114,56 @@ def test_use_box_and_line_by_hand(robot):
     np.testing.assert_allclose(sv.use(speed, torque), sv.use(speed, torque, "box"))
     line = dataclasses.replace(sv, limit="line")
     np.testing.assert_allclose(line.use(speed, torque), [0.75, 0.5, 1.0, 0.5, 0.75])
-    # line bounds at half the no-load speed: 4 (1 - 0.5) = 2 with the motion, 4 against
-    lo, hi = line.torque_bounds(np.array([4.0, -4.0]))
-    np.testing.assert_allclose(hi, [2.0, 4.0])
-    np.testing.assert_allclose(lo, [-4.0, -2.0])
-    lo, hi = sv.torque_bounds(np.array([4.0, -4.0]))
-    np.testing.assert_allclose([lo, hi], [[-4.0, -4.0], [4.0, 4.0]])
+
+
+# --- the one law (model/servo.py) by hand: the S777, kp 60 N m/rad, stall 4.12 N m,
+# deadband 4 us / 381.97 us/rad = 0.010472 rad, back-EMF 4.12 / 8.72 = 0.47248 N m s/rad
+
+DB = 4.0 / 381.97
+
+
+def test_the_drive_below_saturation_saturated_and_inside_the_deadband(robot):
+    sv = robot.servo
+    angle = np.array([0.3, -1.0, 2.0])
+    # e = 0.05, -0.03: kp (e -+ db); e = 0.005 inside the deadband: nothing
+    np.testing.assert_allclose(drive_torque(sv, angle + [0.05, -0.03, 0.005], angle),
+                               [60 * (0.05 - DB), 60 * (-0.03 + DB), 0.0], rtol=1e-12)
+    # e = +-0.2 asks 60 * 0.19 = 11.4 N m, e = 0.078 just 4.05: the supply clips at stall
+    np.testing.assert_allclose(drive_torque(sv, angle + [0.2, -0.2, 0.078], angle),
+                               [4.12, -4.12, 60 * (0.078 - DB)], rtol=1e-12)
+    # the edge of the deadband: continuous, no step
+    assert drive_torque(sv, angle + DB * (1 + 1e-9), angle) == pytest.approx(0.0, abs=1e-7)
+
+
+def test_full_drive_is_the_dc_line(robot):
+    """drive = stall: the motor gives stall (1 - w / no-load), 0 at the no-load speed;
+    against the motion (braking) the back-EMF adds to the drive."""
+    sv = robot.servo
+    assert sv.damping == pytest.approx(4.12 / 8.72)
+    w = np.array([0.0, 4.36, 8.72, -4.36])
+    np.testing.assert_allclose(motor_torque(sv, np.full(4, 4.12), w),
+                               4.12 * (1 - w / 8.72), rtol=1e-12)
+    np.testing.assert_allclose(motor_torque(sv, np.full(4, 4.12), w), [4.12, 2.06, 0.0, 6.18],
+                               atol=1e-12)
+    # the law's full drive is exactly use() == 1 on the line while it motors
+    tau = motor_torque(sv, 4.12, w[:3])
+    np.testing.assert_allclose(sv.use(w[:3], tau, "line")[1:], 1.0, rtol=1e-12)
+
+
+def test_target_for_inverts_the_law(robot):
+    """tau 1 N m at 2 rad/s and 10 rad/s^2: the drive carries the load, the rotor
+    (0.01 * 10), the back-EMF (0.47248 * 2) and the friction (0.2): y = 2.24495 N m,
+    e = y / 60 + db = 0.047888 rad; the law at that target gives tau back."""
+    sv = robot.servo
+    angle, tau, w, a = np.full(3, 0.4), np.array([1.0, -1.0, 0.0]), np.array([2.0, 2.0, 0.0]), \
+        np.array([10.0, 10.0, 0.0])
+    target = target_for(sv, angle, tau, w, a)
+    y = 1.0 + 0.01 * 10 + 4.12 / 8.72 * 2 + 0.2
+    assert target[0] - angle[0] == pytest.approx(y / 60 + DB, rel=1e-12)
+    assert target[0] - angle[0] == pytest.approx(0.047888, abs=1e-6)
+    back = (motor_torque(sv, drive_torque(sv, target, angle), w)
+            - sv.friction * np.sign(w) - sv.rotor_inertia * a)
+    np.testing.assert_allclose(back, tau, atol=1e-12)
 
 
 @pytest.mark.parametrize("kind,limp", [("analog", True), ("digital", False)])
@@ -130,20 +174,23 @@ def test_an_analog_servo_goes_limp_when_the_pulses_stop(robot, kind, limp):
     sv = dataclasses.replace(robot.servo, kind=kind, deadband_us=0.0)
     bank = ServoBank(sv)
     state = bank.start(np.zeros(3))
-    far = np.full(3, 1.0)                 # 1 rad from the setpoint: saturated at stall
+    far = np.full(3, -1.0)                # 1 rad below the target: saturated at stall
     for _ in range(100):                  # 100 ms before any pulse
         state = bank.step(state, 1e-3)
-    np.testing.assert_allclose(bank.torque(state, state.setpoint - far, np.zeros(3)), 4.12)
+    drive, on = bank.drive(state, far)
+    np.testing.assert_allclose(drive, 4.12)
+    assert on.all()
     state = bank.receive(state, np.array([1500.0, np.nan, 1500.0]))
     assert state.idle.tolist() == [0.0, -np.inf, 0.0]
     for _ in range(25):
         state = bank.step(state, 1e-3)
-    np.testing.assert_allclose(bank.torque(state, state.setpoint - far, np.zeros(3)), 4.12)
+    np.testing.assert_allclose(bank.drive(state, state.target - 1.0)[0], 4.12)
     for _ in range(10):                   # 35 ms since the pulse
         state = bank.step(state, 1e-3)
-    tau = bank.torque(state, state.setpoint - far, np.zeros(3))
+    drive, on = bank.drive(state, state.target - 1.0)
     # the knee never had a pulse: held either way
-    np.testing.assert_allclose(tau, [0.0, 4.12, 0.0] if limp else 4.12)
+    np.testing.assert_allclose(drive, [0.0, 4.12, 0.0] if limp else 4.12)
+    assert on.tolist() == ([False, True, False] if limp else [True, True, True])
 
 
 @pytest.fixture(scope="module")
@@ -189,15 +236,12 @@ def test_the_simulators_read_the_toml(changed, plan_files):
     from hopbot.table.pack import pack_plan
 
     sv = changed.servo
-    np.testing.assert_allclose(servo_replay.servo_torques(sv, np.full(3, 1.0), np.zeros(3)),
-                               5.0)
-    model, _ = servo_replay.build(changed, sv)
+    np.testing.assert_allclose(drive_torque(sv, np.full(3, 1.0), np.zeros(3)), 5.0)
+    model, _, drive = servo_replay.build(changed, sv)
     for d in mjmodel.servo_dofs(model):
         assert model.dof_armature[d] == 0.02
         assert model.dof_damping[d] == pytest.approx(5.0 / 8.72)
-    bank = ServoBank(sv)
-    held = bank.start(np.zeros(3))
-    np.testing.assert_allclose(bank.torque(held, -np.ones(3), np.zeros(3)), 5.0)
+    assert drive.bank.servo is sv
     # the packer's frame is the servo's: 2 MHz timer / 100 Hz = 20000 ticks
     plan = dataclasses.replace(plan_files["optimal"], robot=changed)
     _, report = pack_plan(plan)

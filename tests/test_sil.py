@@ -18,8 +18,8 @@ from matplotlib.patches import Rectangle
 from hopbot.cli import main
 from hopbot.model import dynamics as dyn
 from hopbot.model import load_robot
-from hopbot.model.servo import ServoBank, pulse_to_angle
-from hopbot.sim import figures, sil, simulate
+from hopbot.model.servo import drive_torque, pulse_to_angle
+from hopbot.sim import figures, servo_replay, sil, simulate
 from hopbot.sim import mjmodel as mm
 from hopbot.sim.replay import ReplayOptions, replay
 from hopbot.sim.robustness import Spread, monte_carlo
@@ -49,6 +49,22 @@ def default_loop(loop_fw, plan_files):
 @pytest.fixture(scope="session")
 def compensated_loop(loop_fw, plan_files):
     return sil.run_sil(compensate(plan_files["optimal"]), loop_fw, sil.SilOptions(hops=HOPS))
+
+
+def _double(servo):
+    """Twice the S777 in torque, speed and gain (the back-EMF stall / no-load is the
+    same): the default plan's push-off then needs 0.86 of its line, not 1.71."""
+    return dataclasses.replace(servo, stall_torque=2 * servo.stall_torque,
+                               no_load_speed=2 * servo.no_load_speed, kp=2 * servo.kp)
+
+
+@pytest.fixture(scope="session")
+def double_loops(loop_fw, plan_files):
+    """The first hop, open loop and compensated, with the servo of ``_double``."""
+    plan = plan_files["optimal"]
+    opts = sil.SilOptions(hops=1, after=0.3, servo=_double(plan.robot.servo))
+    return (sil.run_sil(plan, loop_fw, opts),
+            sil.run_sil(compensate(plan, opts.servo), loop_fw, opts))
 
 
 # --- the MuJoCo model ------------------------------------------------------------------
@@ -108,27 +124,30 @@ def test_firmware_sources_are_found_by_option_or_environment(tmp_path):
 
 
 def test_standing_robot_is_static(robot, plan_files):
-    """The plan's standing posture on the sole, servos holding it: no fall, no flight."""
+    """The plan's standing posture on the sole, the servos' law holding it (rotor inertia,
+    back-EMF and friction on the hinges) for the firmware's 1 s idle: no fall, no
+    flight, and the sway of the robot on its servos (period ~0.4 s) decays, so the
+    explicit drive at the 0.25 ms step adds no energy."""
     import mujoco
 
     plan = plan_files["optimal"]
-    model, data = mm.build(robot)
-    stand = np.asarray(plan.stand)
-    mm.set_state(model, data, np.asarray(plan.stand_theta), stand[0], np.zeros(2))
-    bank = ServoBank(robot.servo)
-    state = bank.start(stand)
-    qi, vi = mm.servo_qpos(model), mm.servo_dofs(model)
-    contact = []
-    for _ in range(int(0.5 / model.opt.timestep)):
-        state = bank.step(state, model.opt.timestep)
-        data.ctrl[:] = bank.torque(state, data.qpos[qi], data.qvel[vi])
+    model, data, stand, drive = sil.loop_model(robot, plan, sil.SilOptions())
+    state = drive.bank.start(stand)
+    contact, speed = [], []
+    for _ in range(int(1.0 / model.opt.timestep)):
+        drive.apply(data, state)
         mujoco.mj_step(model, data)
+        state = drive.bank.step(state, model.opt.timestep)
         contact.append(data.ncon > 0)
+        speed.append(np.abs(data.qvel).max())
     theta, foot, _ = mm.paper_state(data)
     settle = int(0.02 / model.opt.timestep)     # the soft contact settles from zero depth
     assert all(contact[settle:])
     assert abs(foot[1]) < 1e-3
     assert np.abs(theta - plan.stand_theta).max() < 0.1
+    # measured: 0.37 rad/s peak in the first 0.25 s, 0.10 in the last
+    quarter = len(speed) // 4
+    assert max(speed[-quarter:]) < 0.5 * max(speed[:quarter])
 
 
 def test_joints_are_found_by_name(robot):
@@ -139,42 +158,72 @@ def test_joints_are_found_by_name(robot):
     np.testing.assert_array_equal(mm.servo_dofs(model), [5, 3, 4])
 
 
-# --- the servo model ----------------------------------------------------------------
+# --- the servo model: the one law (model/servo.py; by hand in tests/test_servo.py) -------
 
-def test_servo_slew_deadband_and_stall(robot):
-    p = dataclasses.replace(robot.servo, deadband_us=4.0)
-    bank = ServoBank(p)
-    state = bank.start(np.zeros(3))
-    state = bank.receive(state, [1500.0 + 381.97 * 2.0] * 3)   # far away
-    dt = 1e-3
-    for _ in range(50):
-        state = bank.step(state, dt)
-    # 50 ms at 8.72 rad/s from the start angles 0, towards targets > 2 rad away
-    assert np.allclose(np.abs(state.setpoint), 8.72 * 0.05, rtol=1e-9)
-    assert np.allclose(np.abs(state.rate), 8.72)
-    assert np.all(np.sign(state.setpoint) == np.sign(state.target))
-    held = bank.start(np.array([0.5, 0.5, 0.5]))
-    inside = p.deadbands * 0.9
-    tau = bank.torque(held, held.setpoint - inside, np.zeros(3))
-    assert np.all(tau == 0.0)
-    tau = bank.torque(held, held.setpoint - 1.0, np.zeros(3))
-    assert np.allclose(tau, p.stall_torque)
-    small = bank.torque(held, held.setpoint - (p.deadbands + 0.01), np.zeros(3))
-    assert np.allclose(small, p.kp * 0.01)
+def test_the_loops_hinges_carry_the_drive_train(robot, plan_files):
+    """sil's MuJoCo model has the servo's rotor inertia as armature (replacing the ideal
+    replay's 1e-4 kg m^2 on the ankle), the back-EMF as damping and the gear friction
+    as friction loss on the ankle, knee and hip, and nowhere else."""
+    sv = dataclasses.replace(robot.servo, rotor_inertia=0.02, friction=0.3)
+    model, data, _, _ = sil.loop_model(robot, plan_files["optimal"], sil.SilOptions(servo=sv))
+    dofs = mm.servo_dofs(model)
+    others = np.setdiff1d(np.arange(model.nv), dofs)
+    np.testing.assert_array_equal(model.dof_armature[dofs], 0.02)
+    np.testing.assert_allclose(model.dof_damping[dofs], 4.12 / 8.72)
+    np.testing.assert_array_equal(model.dof_frictionloss[dofs], 0.3)
+    for field in (model.dof_armature, model.dof_damping, model.dof_frictionloss):
+        assert not field[others].any()
+    # the ankle's inertia is the sole's plus the rotor's
+    assert mm.mass_matrix(model, data)[5, 5] == pytest.approx(
+        mm.ModelOptions().sole_inertia + 0.02, rel=1e-9)
 
 
-def test_servo_motor_line_limits_the_torque_with_speed(robot):
-    p = dataclasses.replace(robot.servo, limit="line", deadband_us=0.0)
-    bank = ServoBank(p)
-    held = bank.start(np.zeros(3))
-    w = p.no_load_speed * np.array([0.5, -0.5, 1.2])
-    # Far below the setpoint, so the PD asks for far more than stall.
-    push = bank.torque(held, held.setpoint - 5.0, w)
-    np.testing.assert_allclose(push, 4.12 * np.array([0.5, 1.0, -0.2]))
-    pull = bank.torque(held, held.setpoint + 5.0, w)
-    np.testing.assert_allclose(pull, -4.12 * np.array([1.0, 0.5, 1.0]))
-    box = ServoBank(dataclasses.replace(robot.servo, limit="box", deadband_us=0.0))
-    np.testing.assert_allclose(box.torque(held, held.setpoint - 5.0, w), 4.12)
+def test_sil_and_servo_replay_apply_the_same_hinge_torque(robot, plan_files):
+    """One code path: for the same state and targets both simulators put the same drive
+    on the hinges and MuJoCo the same back-EMF damping and friction on top of it."""
+    import mujoco
+
+    sil_model, sil_data, _, sil_drive = sil.loop_model(robot, plan_files["optimal"],
+                                                       sil.SilOptions())
+    rep_model, rep_data, rep_drive = servo_replay.build(robot, robot.servo)
+    theta, ankle = np.array([1.2, 2.3, 1.4]), 0.9
+    target = np.array([0.95, 1.05, -0.95])          # (ankle, knee, hip) servo angles
+    rate = np.array([0.5, -2.0, 3.0])
+    drives = []
+    for model, data, drive in ((sil_model, sil_data, sil_drive),
+                               (rep_model, rep_data, rep_drive)):
+        mm.set_state(model, data, theta, ankle, np.array([0.0, 0.3]), theta_dot=rate)
+        state = drive.bank.command(drive.bank.start(target), target)
+        drives.append(drive.apply(data, state))
+        mujoco.mj_forward(model, data)
+        dofs = mm.servo_dofs(model)
+        drives.append(data.qfrc_actuator[dofs] + data.qfrc_passive[dofs])
+    np.testing.assert_array_equal(drives[0], drives[2])
+    np.testing.assert_allclose(drives[1], drives[3], rtol=1e-12)
+    angles = sil_data.qpos[mm.servo_qpos(sil_model)]
+    np.testing.assert_allclose(drives[0], drive_torque(robot.servo, target, angles))
+    speed = sil_data.qvel[mm.servo_dofs(sil_model)]
+    np.testing.assert_allclose(drives[1], drives[0] - robot.servo.damping * speed, rtol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["analog", "digital"])
+def test_an_analog_servo_in_the_loop_goes_limp(robot, plan_files, kind):
+    """When the pulses stop, the loop's analog servos neither drive nor brake (their
+    motors float: no back-EMF damping); digital ones hold their last target."""
+    sv = dataclasses.replace(robot.servo, kind=kind)
+    model, data, stand, drive = sil.loop_model(robot, plan_files["optimal"],
+                                               sil.SilOptions(servo=sv))
+    state = drive.bank.command(drive.bank.start(stand), stand + 0.2)
+    dofs, ctrl = mm.servo_dofs(model), mm.servo_actuators(model)
+    assert np.abs(drive.apply(data, state)).min() > 1.0
+    state = drive.bank.step(state, 0.035)               # 1.75 frames without a pulse
+    drive.apply(data, state)
+    if kind == "analog":
+        assert not data.ctrl[ctrl].any() and not model.dof_damping[dofs].any()
+    else:
+        assert np.abs(data.ctrl[ctrl]).min() > 1.0
+        np.testing.assert_allclose(model.dof_damping[dofs], sv.damping)
+    assert (model.dof_frictionloss[dofs] == sv.friction).all()   # the gears stay
 
 
 def test_pulse_to_angle_inverts_the_packed_calibration(plan_files):
@@ -224,35 +273,53 @@ def test_lockstep_pulses_bit_exact(loop_fw, plan_files):
 
 # --- the loop ---------------------------------------------------------------------------
 
-def test_loop_runs_faster_than_real_time_and_launches(default_loop, plan_dicts):
+def test_loop_runs_faster_than_real_time_and_the_s777_cannot_push_off(default_loop,
+                                                                       plan_files):
+    """The firmware plays launch and flight; the default plan's push-off needs 1.71 of
+    the S777's line (docs/closed-loop.md 5), which the law enforces through the back-EMF:
+    at the planned lift-off the knee is still far behind the plan and the foot is down,
+    and the robot leaves late if at all."""
     r = default_loop
     assert r.realtime_factor > 1.0
     assert (r.series.phase == L.KIND_LAUNCH).any() and (r.series.phase == L.KIND_FLIGHT).any()
-    first = r.hops[0]
-    # The launch leaves the ground for a real flight within 0.1 s of the plan.
+    ref, launch = plan_files["optimal"].reference, plan_files["optimal"].phase("launch")
+    t0 = sil.launch_time(r)
+    i = int(np.searchsorted(r.series.t, t0 + ref.launch_time))
+    # knee (servo 1): measured 0.58 rad behind (1.69 against the plan's 1.11 rad)
+    assert r.series.servo[i, 1] - launch.servo(ref.launch_time)[1] > 0.3
+    assert r.series.contact[i]
+    assert all(h.liftoff_time - t0 > ref.launch_time + 0.1 for h in r.hops)
+
+
+def test_a_servo_with_line_margin_launches_as_planned(double_loops):
+    """Twice the S777 (the push-off at 0.86 of its line): the launch leaves the ground
+    for a real flight within 0.1 s of the plan (measured +49 ms, flight +30 ms)."""
+    first = double_loops[0].hops[0]
     assert first.flight_time > 0.1
     assert abs(first.errors()["liftoff_time"]) < 0.1
 
 
-@pytest.mark.xfail(strict=True, reason="issue 5 blocked (docs/closed-loop.md 1, 3c): the knee "
-                   "stalls in the push-off and every landing's attitude error makes the "
-                   "position-held ankle throw the robot off its toe")
+@pytest.mark.xfail(strict=True, reason="issue 5 blocked (docs/closed-loop.md 1, 3c): the "
+                   "S777's line cannot carry the push-off (the knee falls behind), and every "
+                   "landing's attitude error makes the position-held ankle throw the robot "
+                   "off its toe")
 def test_default_plan_clears_three_hops_in_the_loop(default_loop):
     assert default_loop.consecutive_ok() >= HOPS, sil.summary(default_loop)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 5 blocked (docs/closed-loop.md 2, 3c): the "
-                   "feedforward fixes the first flight's timing and apex, but its sole grazes "
-                   "the obstacle and the landing rebounds as under ideal servos")
+@pytest.mark.xfail(strict=True, reason="issue 5 blocked (docs/closed-loop.md 2, 5): no "
+                   "feedforward gives the S777 more than its line: the robot still leaves "
+                   "late and falls")
 def test_compensated_plan_clears_three_hops_in_the_loop(compensated_loop):
     assert compensated_loop.consecutive_ok() >= HOPS, sil.summary(compensated_loop)
 
 
-def test_feedforward_brings_the_first_hop_closer_to_the_plan(default_loop, compensated_loop):
-    before, after = default_loop.hops[0].errors(), compensated_loop.hops[0].errors()
-    for key in ("liftoff_time", "flight_time", "apex_rise"):
-        assert abs(after[key]) < abs(before[key]), (key, before[key], after[key])
-    assert abs(after["apex_rise"]) < 0.005 and abs(after["flight_time"]) < 0.02
+def test_feedforward_brings_the_lift_off_closer_to_the_plan(double_loops):
+    """With line margin (``_double``) the law inverted (servocomp) supplies the torque
+    before the error has built up: the robot leaves closer to the planned lift-off
+    (measured +49 -> +16 ms)."""
+    before, after = (r.hops[0].errors()["liftoff_time"] for r in double_loops)
+    assert abs(after) < abs(before)
 
 
 def test_tuning_in_the_loop_does_not_get_worse(loop_fw, plan_files):
@@ -272,6 +339,10 @@ def test_robustness_small_run(loop_fw, plan_files):
         assert all(abs(m - 1) <= s.mass for m in t["mass_scale"])
         assert all(abs(i - 1) <= s.inertia for i in t["inertia_scale"])
         assert abs(t["servo_speed"] - 1) <= s.speed and 0 <= t["switch_delay"] <= s.max_delay
+        assert abs(t["servo_gain"] - 1) <= s.gain
+        assert s.deadband_us[0] <= t["deadband_us"] <= s.deadband_us[1]
+        assert s.rotor_inertia[0] <= t["rotor_inertia"] <= s.rotor_inertia[1]
+        assert s.friction[0] <= t["friction"] <= s.friction[1]
         assert t["requested"] == 1 and t["ok_hops"] in (0, 1)
     assert 0.0 <= res.share <= 1.0
     assert res.share == sum(t["ok_hops"] for t in res.trials) / 4

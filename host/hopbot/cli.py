@@ -377,12 +377,10 @@ def _sil_plan(args: argparse.Namespace, data: PlanFile, fw=None) -> PlanFile | N
 
 
 def _sil_options(args: argparse.Namespace, data: PlanFile):
-    """SilOptions of the command line: hops, and the servo with the motor line if asked."""
+    """SilOptions of the command line: hops, and the plan robot's servo."""
     from hopbot.sim.sil import SilOptions
 
-    servo = data.robot.servo
-    return SilOptions(hops=args.hops,
-                      servo=replace(servo, limit="line") if args.motor_line else servo)
+    return SilOptions(hops=args.hops, servo=data.robot.servo)
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:
@@ -530,7 +528,9 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
             on_trial=lambda t: bar.step(
                 f"trial {t['index']}: {t['ok_hops']}/{t['requested']} hops"))
     for t in res.trials:
-        print(f"  trial {t['index']}: speed x{t['servo_speed']:.3f}, delay "
+        print(f"  trial {t['index']}: gain x{t['servo_gain']:.2f}, deadband "
+              f"{t['deadband_us']:.1f} us, speed x{t['servo_speed']:.3f}, rotor "
+              f"{t['rotor_inertia']:.1e} kg m^2, friction {t['friction']:.2f} N m, delay "
               f"{t['switch_delay'] * 1000:.2f} ms: {t['ok_hops']}/{t['requested']} hops clear "
               f"and land{' (fell)' if t['fell'] else ''}")
     if res.interrupted:
@@ -570,9 +570,6 @@ def _add_sil_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tune", type=_nonnegative_int, default=0, metavar="EVALS",
                    help="tune the launch/flight compensation in the loop first "
                         "(Nelder-Mead, EVALS loop runs; ~0.4 s each)")
-    p.add_argument("--motor-line", action="store_true",
-                   help="servo torque limited by the DC motor's torque-speed line "
-                        "(default: the plan robot's [servo] limit)")
     p.add_argument("--firmware", default=None, metavar="DIR",
                    help="firmware source directory (default: $HOPBOT_FIRMWARE, else "
                         "./firmware when run from the checkout)")
@@ -907,7 +904,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", metavar="FILE", help="write the solution JSON here")
     p.set_defaults(func=_cmd_hoprest)
     p = _command(sub, "robustness", "Monte Carlo of the closed loop: masses, inertias, servo "
-                 "speed and switch delay perturbed")
+                 "gain, deadband, speed, rotor inertia, friction and switch delay perturbed")
     _add_sil_args(p)
     p.add_argument("--trials", type=_positive_int, default=20, metavar="N",
                    help="perturbed closed-loop runs (default 20)")

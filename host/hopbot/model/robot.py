@@ -184,6 +184,12 @@ def _choice(data: dict[str, Any], key: str, path: str, choices: tuple[str, ...])
 def _servo(data: dict[str, Any], calibration: tuple[ServoCalibration, ...]) -> Servo:
     """The [servo] table: the rating is required, the drive train defaults to the S777's."""
     table, path = _table(data, "servo", ""), "servo."
+    if "kd" in table:
+        # The closed loop's servo had a derivative gain before the one law
+        # (docs/design.md, "Servo"): say why it is gone rather than "unknown".
+        raise RobotConfigError("'servo.kd' is no longer a servo value: an analog servo's "
+                               "damping is its motor's back-EMF, 'servo.damping' "
+                               "(docs/design.md, \"Servo\"); remove the key")
     _reject_unknown(table, {*SERVO_KEYS, "max_speed"}, path)
     speed_key = "no_load_speed"
     if "max_speed" in table:
@@ -194,7 +200,7 @@ def _servo(data: dict[str, Any], calibration: tuple[ServoCalibration, ...]) -> S
     given: dict[str, Any] = {}
     # Every drive-train value is a magnitude; (key, whether 0 itself is refused).
     for key, lo_open in (("damping", False), ("rotor_inertia", False), ("friction", False),
-                         ("kp", True), ("kd", False), ("deadband_us", False),
+                         ("kp", True), ("deadband_us", False),
                          ("frame_rate", True)):
         if key in table:
             given[key] = _number(table, key, path, lo=0.0, lo_open=lo_open)

@@ -1,4 +1,4 @@
-"""The servo: one concept for every planner check and every simulator.
+"""The servo: one concept and one law for every planner check and every simulator.
 
 :class:`Servo` is the robot's servo type (every joint the same), read from
 the robot TOML's ``[servo]`` table and the per-joint ``[calibration]``
@@ -8,28 +8,37 @@ none, a robot description must give them.
 
 - :meth:`Servo.use` is the one measure of how much of its rating a servo
   uses (the planner's checks and the paper method's stance time).
-- :class:`ServoBank` is the closed loop's servo (``sim/sil.py``): per joint
-  the latest pulse width the servo received is turned into a target angle
-  by the calibration; the servo slews its internal setpoint towards the
-  target at no more than the no-load speed and drives the horn with a
-  saturated PD law,
+- The law, the drive train of an analog servo, is the one every simulator
+  runs and the hop-to-rest optimizer (``planner/hoprest.py``) plans
+  through (in its smooth symbolic form). Per joint, with e = target - angle
+  (the target is the last pulse's angle, so it changes once per frame):
 
-      tau = clip(kp * e + kd * (setpoint' - omega), lo(omega), hi(omega)),
-      e = setpoint - angle,
+      drive = clip(kp (e - clip(e, -db, db)), -stall, stall)   drive_torque
+      motor = drive - b w                                      motor_torque
+      hinge = motor - F sign(w) - J w'  (on the joint)
 
-  with no proportional action inside the deadband (|e| < deadband) and the
-  bounds of :meth:`Servo.torque_bounds` (the box, or the DC motor's line).
-  A new pulse only counts once it has ended (the servo measures its width),
-  i.e. ``pulse width`` after the frame start.
-- The hop-to-rest optimizer (``planner/hoprest.py``) and its MuJoCo replay
-  (``sim/servo_replay.py``) take the drive train from the same object: the
-  back-EMF damping, reflected rotor inertia and gear friction, the gain,
-  the deadband (:attr:`Servo.deadband`) and the frame (:attr:`Servo.frame`).
+  The amplifier's output is proportional to the error outside the deadband
+  db and saturates at the supply (drive = +-stall); the motor's back-EMF
+  b = stall / no-load makes full drive exactly the DC motor's line
+  stall (1 - w / no-load), so the no-load speed limits the speed through
+  the physics, not through a slew of the setpoint. F is the gear's Coulomb
+  friction and J the rotor's inertia reflected to the horn. A simulator
+  applies the drive as a hinge torque and gives b, F and J to its physics
+  (``sim/mjmodel.py``: ``put_drive_train``, ``actuate``).
+- :func:`target_for` inverts the law: the target that makes a wanted hinge
+  torque at a joint's speed and acceleration (``sim/servocomp.py``).
+- :class:`ServoBank` holds the three servos' targets as the closed loop
+  (``sim/sil.py``) and the optimizer's replay (``sim/servo_replay.py``)
+  feed them: a pulse width becomes a target angle by the calibration once
+  the pulse has ended (the servo measures its width), i.e. ``pulse width``
+  after the frame start.
 
 Analog or digital: an analog servo drives its motor only in a short window
-after each pulse, so when the pulses stop it goes limp; a digital one holds
-its last target. :class:`ServoBank` models the analog servo as limp (no
-torque) once no pulse has ended for more than :data:`ANALOG_LIMP_FRAMES`
+after each pulse, so when the pulses stop it goes limp: its H-bridge is off,
+the motor's terminals float, and neither drive nor back-EMF braking is left
+(the gears' friction and the rotor's inertia stay); a digital one holds its
+last target. :meth:`ServoBank.driven` says which servos drive: an analog one
+stops once no pulse has ended for more than :data:`ANALOG_LIMP_FRAMES`
 frame periods (1 / ``frame_rate``). The clock starts with the first pulse:
 before it the robot is held on the bench (``sim/sil.py``).
 """
@@ -37,6 +46,7 @@ before it the robot is held on the bench (``sim/sil.py``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -74,14 +84,13 @@ class Servo:
     """
 
     stall_torque: float                 # N m
-    no_load_speed: float                # rad/s, the setpoint slew limit of the closed loop
+    no_load_speed: float                # rad/s, at full drive and no load
     calibration: tuple[ServoCalibration, ...]   # per joint: ankle, knee, hip
     limit: str = "box"                  # "box" | "line": the planner's limit form
     damping: float | None = None        # back-EMF, N m s/rad; None: stall / no-load
     rotor_inertia: float = 1e-2         # reflected to the horn, kg m^2
     friction: float = 0.2               # gear Coulomb friction, N m
     kp: float = 60.0                    # N m/rad: stall torque at ~0.07 rad (4 deg) error
-    kd: float = 0.3                     # N m s/rad, on the error rate (closed loop)
     deadband_us: float = 4.0            # pulse-width change the servo ignores, us
     frame_rate: float = 50.0            # Hz, pulses per second
     kind: str = "analog"                # "analog" (limp without pulses) | "digital"
@@ -100,14 +109,17 @@ class Servo:
         """Frame period, s."""
         return 1.0 / self.frame_rate
 
-    @property
+    @cached_property
     def deadbands(self) -> np.ndarray:
-        """The deadband per joint in rad (through each joint's us_per_rad)."""
-        return np.array([self.deadband_us / c.us_per_rad for c in self.calibration])
+        """The deadband per joint in rad (through each joint's us_per_rad); read-only."""
+        db = np.array([self.deadband_us / c.us_per_rad for c in self.calibration])
+        db.flags.writeable = False
+        return db
 
     @property
     def deadband(self) -> float:
-        """The widest joint's deadband, rad: one value for a model of one servo per joint."""
+        """The widest joint's deadband, rad: the one value of the optimizer's smooth law
+        (planner/hoprest.py); the simulators take each joint's (:attr:`deadbands`)."""
         return float(self.deadbands.max())
 
     def use(self, speed: np.ndarray, torque: np.ndarray, form: str | None = None) -> np.ndarray:
@@ -118,7 +130,8 @@ class Servo:
         box: max(|tau| / stall, |w| / no-load), torque and speed limited apart.
         line: while the motor delivers power (tau w > 0) the DC motor's line,
         |tau| / stall + |w| / no-load; braking (tau w <= 0) the box.
-        Use <= 1 exactly where ``torque_bounds`` hold and |w| <= no-load.
+        The line's use <= 1 is where the law's full drive (:func:`motor_torque` at
+        +-stall) still makes tau at w.
         """
         tau, w = np.asarray(torque, float), np.asarray(speed, float)
         t, s = np.abs(tau) / self.stall_torque, np.abs(w) / self.no_load_speed
@@ -127,21 +140,6 @@ class Servo:
             return box
         return np.where(tau * w > 0, t + s, box)
 
-    def torque_bounds(self, speed: np.ndarray,
-                      form: str | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Least and largest torque (N m) the servo can put on its joint at ``speed``.
-
-        box: +-stall. line: stall * min(1, 1 -+ w / no-load), so no torque is
-        left in the direction of motion at the no-load speed (and full stall
-        against it).
-        """
-        w = np.asarray(speed, float) / self.no_load_speed
-        ones = np.ones_like(w)
-        if (form or self.limit) == "box":
-            return -self.stall_torque * ones, self.stall_torque * ones
-        return (-self.stall_torque * np.minimum(1.0, 1.0 + w),
-                self.stall_torque * np.minimum(1.0, 1.0 - w))
-
 
 def pulse_to_angle(cal: ServoCalibration, pulse_us: np.ndarray | float) -> np.ndarray:
     """Servo angle (rad) commanded by a pulse width (us): the calibration inverted."""
@@ -149,53 +147,89 @@ def pulse_to_angle(cal: ServoCalibration, pulse_us: np.ndarray | float) -> np.nd
         cal.direction * cal.us_per_rad)
 
 
+def drive_torque(servo: Servo, target: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """The amplifier's drive per joint (N m): kp (e - clip(e, -db, db)) with e = target -
+    angle and each joint's deadband db, clipped at +-stall (the supply saturates).
+
+    This is the torque the motor makes at rest; the back-EMF (:func:`motor_torque`),
+    the gear friction and the rotor's inertia act on top of it.
+    """
+    e = np.asarray(target, float) - np.asarray(angle, float)
+    db = servo.deadbands
+    # e - clip(e, -db, db), and the clip at stall, in the cheaper form (every physics step)
+    drive = servo.kp * (np.maximum(e - db, 0.0) + np.minimum(e + db, 0.0))
+    return np.minimum(np.maximum(drive, -servo.stall_torque), servo.stall_torque)
+
+
+def motor_torque(servo: Servo, drive: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """The motor's torque on the horn (N m) at horn speed ``speed`` (rad/s): the drive less
+    the back-EMF damping, drive - b w. At full drive (+-stall) and the default b this is
+    the DC motor's line, stall (1 - w / no-load)."""
+    return np.asarray(drive, float) - servo.damping * np.asarray(speed, float)
+
+
+def target_for(servo: Servo, angle: np.ndarray, torque: np.ndarray, speed: np.ndarray,
+               accel: np.ndarray) -> np.ndarray:
+    """The target that makes the servo put ``torque`` (N m) on its joint at ``angle``,
+    ``speed`` and ``accel`` (rad, rad/s, rad/s^2): the law inverted below saturation.
+
+    The drive must carry the load, accelerate the rotor and overcome the back-EMF and
+    the gear friction, y = tau + J w' + b w + F sign(w); then e = y / kp + db sign(y).
+    A torque beyond the line asks a target the drive clips: the servo gives what it has.
+    """
+    w = np.asarray(speed, float)
+    y = (np.asarray(torque, float) + servo.rotor_inertia * np.asarray(accel, float)
+         + servo.damping * w + servo.friction * np.sign(w))
+    return np.asarray(angle, float) + y / servo.kp + np.sign(y) * servo.deadbands
+
+
 @dataclass(frozen=True)
 class ServoState:
-    """Three servos: the target of the last pulse and the slewed setpoint (rad)."""
+    """Three servos: the target of the last pulse (rad) and the time since it ended."""
 
     target: np.ndarray
-    setpoint: np.ndarray
-    rate: np.ndarray          # setpoint rate of the last step, rad/s
     idle: np.ndarray          # s since the last pulse ended; -inf before the first
 
 
 @dataclass(frozen=True)
 class ServoBank:
-    """The three joint servos (ankle, knee, hip) of one robot, as the closed loop runs them."""
+    """The three joint servos (ankle, knee, hip) of one robot, as the simulators feed them."""
 
     servo: Servo
 
     def start(self, angles: np.ndarray) -> ServoState:
         """Holding ``angles``, no pulse seen yet (held on the bench)."""
         a = np.asarray(angles, float).copy()
-        return ServoState(target=a, setpoint=a.copy(), rate=np.zeros_like(a),
-                          idle=np.full_like(a, -np.inf))
+        return ServoState(target=a, idle=np.full_like(a, -np.inf))
 
     def receive(self, state: ServoState, pulse_us: np.ndarray) -> ServoState:
         """Pulses (us) that ended now, per joint; NaN: none for that joint."""
         p = np.asarray(pulse_us, float)
         got = ~np.isnan(p)
-        target = np.array([float(pulse_to_angle(c, u)) if g else t for c, u, g, t
-                           in zip(self.servo.calibration, p, got, state.target)])
-        return ServoState(target=target, setpoint=state.setpoint, rate=state.rate,
+        angles = np.array([float(pulse_to_angle(c, u)) if g else np.nan
+                           for c, u, g in zip(self.servo.calibration, p, got)])
+        return self.command(state, angles)
+
+    def command(self, state: ServoState, angles: np.ndarray) -> ServoState:
+        """Target angles (rad) that arrived now, per joint; NaN: none for that joint."""
+        a = np.asarray(angles, float)
+        got = ~np.isnan(a)
+        return ServoState(target=np.where(got, a, state.target),
                           idle=np.where(got, 0.0, state.idle))
 
     def step(self, state: ServoState, dt: float) -> ServoState:
-        """Slew the setpoints towards the targets for dt."""
-        limit = self.servo.no_load_speed * dt
-        step = np.clip(state.target - state.setpoint, -limit, limit)
-        return ServoState(target=state.target, setpoint=state.setpoint + step,
-                          rate=step / dt, idle=state.idle + dt)
+        """dt (s) later: the pulses age."""
+        return ServoState(target=state.target, idle=state.idle + dt)
 
-    def torque(self, state: ServoState, angle: np.ndarray, omega: np.ndarray) -> np.ndarray:
-        """Horn torques (N m) at the joint angles and rates."""
-        s = self.servo
-        e = state.setpoint - np.asarray(angle, float)
-        db = s.deadbands
-        e = np.where(np.abs(e) < db, 0.0, e - np.sign(e) * db)
-        omega = np.asarray(omega, float)
-        lo, hi = s.torque_bounds(omega)
-        tau = np.clip(s.kp * e + s.kd * (state.rate - omega), lo, hi)
-        if s.kind == "analog":
-            tau = np.where(state.idle > ANALOG_LIMP_FRAMES * s.frame, 0.0, tau)
-        return tau
+    def driven(self, state: ServoState) -> np.ndarray:
+        """Which servos drive their motor: all but an analog one without a pulse for
+        more than ANALOG_LIMP_FRAMES frames (limp: no drive and no back-EMF)."""
+        if self.servo.kind == "analog":
+            return ~(state.idle > ANALOG_LIMP_FRAMES * self.servo.frame)
+        return np.ones(state.idle.shape, bool)
+
+    def drive(self, state: ServoState, angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(drive (N m), driven) of each servo at the joint angles: :func:`drive_torque`
+        where the servo drives, 0 where it is limp (:meth:`driven`)."""
+        on = self.driven(state)
+        return np.where(on, drive_torque(self.servo, state.target, angle), 0.0), on

@@ -22,11 +22,13 @@ it adds only to the translational mass (docs/closed-loop.md).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from hopbot.model import joints
 from hopbot.model.robot import Robot
+from hopbot.model.servo import Servo, ServoBank, ServoState
 
 # q_mujoco = (x, z, theta1, q1, q2[, ankle]) ; q_hopbot = (theta1..3, X_F, Y_F): theta from
 # (theta1, q1, q2) is the joint map with the foot flat (joints.THETA_FROM_SERVO).
@@ -47,6 +49,51 @@ def servo_dofs(model) -> np.ndarray:
     return np.array([model.joint(name).dofadr[0] for name in SERVO_JOINTS])
 
 
+def servo_actuators(model) -> np.ndarray:
+    """ctrl indices of the ankle, knee and hip motors, by actuator name."""
+    return np.array([model.actuator(name).id for name in SERVO_JOINTS])
+
+
+def put_drive_train(model, servo: Servo) -> None:
+    """The servo's drive train on the three servo hinges (model/servo.py, the law):
+    the reflected rotor inertia as armature, the back-EMF as joint damping (MuJoCo
+    integrates it implicitly) and the gear friction as friction loss."""
+    for d in servo_dofs(model):
+        model.dof_armature[d] = servo.rotor_inertia
+        model.dof_damping[d] = servo.damping
+        model.dof_frictionloss[d] = servo.friction
+
+
+@dataclass(frozen=True)
+class ServoDrive:
+    """The three servos on one MuJoCo model: the law (model/servo.py) applied each step.
+
+    ``ServoDrive.on(model, servo)`` puts the drive train on the hinges; ``apply``
+    sets each motor's drive at the hinge angles as its control and the back-EMF
+    damping on the servos that drive (a limp analog servo's motor floats: none).
+    Every simulator with servos (sim/sil.py, sim/servo_replay.py) steps through it.
+    """
+
+    model: Any
+    bank: ServoBank
+    qpos: np.ndarray
+    dofs: np.ndarray
+    ctrl: np.ndarray
+
+    @classmethod
+    def on(cls, model, servo: Servo) -> ServoDrive:
+        put_drive_train(model, servo)
+        return cls(model, ServoBank(servo), servo_qpos(model), servo_dofs(model),
+                   servo_actuators(model))
+
+    def apply(self, data, state: ServoState) -> np.ndarray:
+        """The controls of the next step; returns the drive (N m) per servo."""
+        drive, on = self.bank.drive(state, data.qpos[self.qpos])
+        data.ctrl[self.ctrl] = drive
+        self.model.dof_damping[self.dofs] = np.where(on, self.bank.servo.damping, 0.0)
+        return drive
+
+
 @dataclass(frozen=True)
 class ModelOptions:
     """Choices of the MuJoCo model that the robot TOML does not hold."""
@@ -60,8 +107,9 @@ class ModelOptions:
     solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
     link_radius: float = 0.01       # m, visual capsules (no collision)
     joint_damping: float = 0.0      # N m s/rad, passive, on the servo hinges
-    # kg m^2 on the ankle hinge: keeps the explicit servo loop stable on the nearly
-    # massless sole; not the servo's rotor inertia (sil models none, servo_replay sets it)
+    # kg m^2 on the ankle hinge: keeps the ideal replay's stiff explicit PD
+    # (sim/replay.py) stable on the nearly massless sole. A model with servos
+    # gets the servo's rotor inertia on every servo hinge instead (put_drive_train).
     ankle_armature: float = 1e-4
 
 

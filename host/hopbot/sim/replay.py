@@ -78,7 +78,7 @@ def _ankle_torque(plan: PlanFile, dt: float) -> dict[str, tuple[np.ndarray, np.n
     out = {}
     for name in ("launch", "stance"):
         t = np.arange(0.0, plan.phase(name).duration + dt, dt)
-        out[name] = (t, ref.at(name, t)[1][:, 0])
+        out[name] = (t, ref.at(name, t)[3][:, 0])
     return out
 
 

@@ -1,9 +1,16 @@
 """Monte Carlo of the closed loop: the robot, servos and switch are not the plan's.
 
-Each trial draws, independently and uniformly: every segment mass and
-inertia within +-``mass_spread`` (the plan keeps the nominal values), the
-servo speed within +-``speed_spread`` and a foot-switch delay in
-[0, ``max_delay``]. Trials run in separate processes (each has its own
+Each trial draws, independently: every segment mass and inertia within
++-``mass`` / +-``inertia`` (the plan keeps the nominal values), and for the
+servos (all three the same type, so one draw for all; issue 13's ranges)
+the position gain within +-``gain``, the deadband in ``deadband_us``, the
+speed within +-``speed``, the reflected rotor inertia in ``rotor_inertia``
+(log-uniform: the estimate spans a decade around its ~1e-2 kg m^2 centre)
+and the gear friction in ``friction``; a foot-switch delay in
+[0, ``max_delay``]. All uniform but the rotor inertia. The servo is the
+plan robot's with these values (``dataclasses.replace``): the speed scales
+the no-load speed and, through the back-EMF damping stall / no-load, the
+speed the law reaches at full drive. Trials run in separate processes (each has its own
 simavr and MuJoCo instance). Ctrl-C (KeyboardInterrupt) in the parent
 stops the run: the trials already finished are kept
 (``Robustness.interrupted``), the ones not started are cancelled.
@@ -19,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from hopbot.model.servo import Servo
 from hopbot.planfile import PlanFile
 from hopbot.sim.sil import FirmwareFiles, SilOptions, run_sil
 
@@ -27,7 +35,11 @@ from hopbot.sim.sil import FirmwareFiles, SilOptions, run_sil
 class Spread:
     mass: float = 0.10
     inertia: float = 0.10
+    gain: float = 0.30
+    deadband_us: tuple[float, float] = (2.0, 6.0)           # us
     speed: float = 0.20
+    rotor_inertia: tuple[float, float] = (3e-3, 3e-2)       # kg m^2
+    friction: tuple[float, float] = (0.1, 0.4)              # N m
     max_delay: float = 0.005     # s
 
 
@@ -36,7 +48,11 @@ class Trial:
     index: int
     mass_scale: tuple[float, float, float]
     inertia_scale: tuple[float, float, float]
-    servo_speed: float
+    servo_gain: float            # x the servo's kp
+    deadband_us: float
+    servo_speed: float           # x the servo's no-load speed
+    rotor_inertia: float         # kg m^2
+    friction: float              # N m
     switch_delay: float
 
 
@@ -49,15 +65,27 @@ def draw_trials(n: int, seed: int = 0, spread: Spread = Spread()) -> list[Trial]
             mass_scale=tuple(float(v) for v in rng.uniform(1 - spread.mass, 1 + spread.mass, 3)),
             inertia_scale=tuple(float(v) for v in
                                 rng.uniform(1 - spread.inertia, 1 + spread.inertia, 3)),
+            servo_gain=float(rng.uniform(1 - spread.gain, 1 + spread.gain)),
+            deadband_us=float(rng.uniform(*spread.deadband_us)),
             servo_speed=float(rng.uniform(1 - spread.speed, 1 + spread.speed)),
+            rotor_inertia=float(np.exp(rng.uniform(*np.log(spread.rotor_inertia)))),
+            friction=float(rng.uniform(*spread.friction)),
             switch_delay=float(rng.uniform(0.0, spread.max_delay))))
     return out  # type: ignore[return-value]
 
 
+def trial_servo(servo: Servo, trial: Trial) -> Servo:
+    """The servo of one trial: ``servo`` with the drawn gain, deadband, speed, rotor
+    inertia and friction (the back-EMF damping follows the speed, stall / no-load)."""
+    return replace(servo, kp=servo.kp * trial.servo_gain, deadband_us=trial.deadband_us,
+                   no_load_speed=servo.no_load_speed * trial.servo_speed,
+                   damping=servo.damping / trial.servo_speed,
+                   rotor_inertia=trial.rotor_inertia, friction=trial.friction)
+
+
 def run_trial(plan: PlanFile, fw: FirmwareFiles, trial: Trial, hops: int,
               base: SilOptions = SilOptions()) -> dict[str, Any]:
-    servo = base.servo or plan.robot.servo
-    servo = replace(servo, no_load_speed=servo.no_load_speed * trial.servo_speed)
+    servo = trial_servo(base.servo or plan.robot.servo, trial)
     opts = replace(base, hops=hops, servo=servo, mass_scale=trial.mass_scale,
                    inertia_scale=trial.inertia_scale, switch_delay=trial.switch_delay)
     r = run_sil(plan, fw, opts)

@@ -1,11 +1,12 @@
 """A hop-to-rest solution played in MuJoCo through the servo model.
 
 MuJoCo shares none of the optimizer's equations: its own multibody
-dynamics, soft contacts at the heel and toe, the reflected rotor inertia as
-armature on the three servo hinges, the back-EMF as joint damping and the
-gear friction as MuJoCo's Coulomb friction loss. Each servo drives
-tau_s * clip(kp (e - clip(e, db)) / tau_s, -1, 1) on its hinge, the target
-changing once per frame, as the firmware's pulses do. Phases switch as the
+dynamics, soft contacts at the heel and toe, and the servos' one law
+(model/servo.py) as the closed loop runs it (``mjmodel.ServoDrive``): the
+drive clip(kp (e - clip(e, db)), +-stall) on each hinge, the reflected rotor
+inertia as armature, the back-EMF as joint damping and the gear friction as
+MuJoCo's Coulomb friction loss, the target changing once per frame, as the
+firmware's pulses do. Phases switch as the
 firmware switches them: the landing targets start at the first frame after
 the touchdown is seen (foot switch debounced), and after the rest the next
 push-off starts, so every hop begins from the state the last one left.
@@ -66,32 +67,18 @@ class Replay:
         return n
 
 
-def servo_torques(servo: Servo, target: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """The drive each servo applies on its hinge: kp (e - clip(e, db)) clipped at the
-    stall torque (the back-EMF and the gear friction are MuJoCo's, see ``build``)."""
-    e = np.asarray(target, float) - np.asarray(angle, float)
-    e = e - np.clip(e, -servo.deadband, servo.deadband)
-    return np.clip(servo.kp * e, -servo.stall_torque, servo.stall_torque)
-
-
 def steps_per_frame(servo: Servo, options: ReplayOptions) -> int:
     """Physics steps per frame: a whole number, so targets change on the frame grid."""
     return max(1, round(servo.frame / options.timestep))
 
 
 def build(robot: Robot, servo: Servo, options: ReplayOptions = ReplayOptions()):
-    """MuJoCo model and data with the servo's drive train on the three hinges:
-    rotor inertia as armature, back-EMF as damping, gear friction as friction loss."""
+    """MuJoCo model, data and the servos on its hinges (``mjmodel.ServoDrive``)."""
     mo = replace(mjmodel.ModelOptions(), timestep=servo.frame / steps_per_frame(servo, options),
                  solref=options.solref,
-                 sole_mass=options.sole_mass, sole_inertia=options.sole_inertia,
-                 ankle_armature=servo.rotor_inertia)
+                 sole_mass=options.sole_mass, sole_inertia=options.sole_inertia)
     model, data = mjmodel.build(robot, mo)
-    for d in mjmodel.servo_dofs(model):
-        model.dof_armature[d] = servo.rotor_inertia
-        model.dof_damping[d] = servo.damping
-        model.dof_frictionloss[d] = servo.friction
-    return model, data
+    return model, data, mjmodel.ServoDrive.on(model, servo)
 
 
 def _sole_box_distance(robot: Robot, foot: np.ndarray, phi: float, x0: float,
@@ -114,9 +101,7 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
     import mujoco
 
     T = servo.frame
-    model, data = build(robot, servo, options)
-    dofs = mjmodel.servo_dofs(model)
-    qadr = mjmodel.servo_qpos(model)
+    model, data, drive = build(robot, servo, options)
     floor = model.geom("floor").id
     sole_geoms = {model.geom("heel").id, model.geom("toe").id}
     lay = sol.layout
@@ -152,11 +137,16 @@ def replay(robot: Robot, servo: Servo, sol: Solution, obstacle: Obstacle,
     ts, cogs, feet = [], [], []
     steps = steps_per_frame(servo, options)
 
+    # The optimizer's targets are angles, one set per frame: never a pulse missing.
+    servos = drive.bank.start(sol.u_rest)
+
     def step(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, bool]:
         """One physics step under targets u, recorded: (theta, foot, ankle, sole down)."""
-        data.qfrc_applied[:] = 0.0
-        data.qfrc_applied[dofs] = servo_torques(servo, u, data.qpos[qadr])
+        nonlocal servos
+        servos = drive.bank.command(servos, u)
+        drive.apply(data, servos)
         mujoco.mj_step(model, data)
+        servos = drive.bank.step(servos, model.opt.timestep)
         theta, foot, ankle = state()
         ts.append(data.time)
         cogs.append(foot + kin.cog(robot, theta))

@@ -1,24 +1,26 @@
 """Servo-aware commands: a plan rewritten so a position servo delivers it.
 
 An open-loop plan commands the servo angle it wants the joint to have. A
-hobby servo (servo.py) makes torque only from its position error, sees a
-new command only every frame (50 Hz), once the pulse has ended, and slews
-its setpoint towards it. The plan's torques then come late and short, and
-at the planner's limits (peak servo use ~0.97 for the default hop) the
-joints fall behind (docs/closed-loop.md). This module rewrites a plan's
-``phases`` (and its stand and hold postures) so that each commanded angle is
+hobby servo (model/servo.py, the one law) makes torque only from its
+position error, sees a new command only every frame (50 Hz), once the pulse
+has ended, loses torque to its back-EMF as it turns and to its gears'
+friction, and must accelerate its rotor. The plan's torques then come late
+and short, and at the planner's limits (peak servo use ~0.97 for the default
+hop) the joints fall behind (docs/closed-loop.md). This module rewrites a
+plan's ``phases`` (and its stand and hold postures) so that each commanded
+angle is the law inverted (``servo.target_for``),
 
-    c(t) = s(t + lead) + (tau(t + lead) / kp + sign(tau) * deadband)
+    c(t) = s + (tau + J s'' + b s' + F sign(s')) / kp + sign(.) deadband
 
-with s the planned servo angle, tau = -Gamma the planned servo torque on
-its joint (the paper's Gamma acts as B_s Gamma, so the servos' own joint
-torques are -Gamma), kp and deadband the servo's, and ``lead`` the delay the
-frame sampling and the pulse measurement add (about half a frame plus a
-pulse). The torque comes from the plan itself: in stance and launch from
-eq 3 with the foot pinned (dynamics.stance_torques), in flight from the
-plan's samples. Near a phase end the shifted time runs into the next phase
-(launch -> flight -> stance -> flight). Each polynomial piece is refitted
-as a sextic by least squares, so the packer and the firmware are unchanged.
+at t + lead, with s the planned servo angle, tau = -Gamma the planned servo
+torque on its joint (the paper's Gamma acts as B_s Gamma, so the servos' own
+joint torques are -Gamma), and ``lead`` the delay the frame sampling and the
+pulse measurement add (about half a frame plus a pulse). The torque comes
+from the plan itself: in stance and launch from eq 3 with the foot pinned
+(dynamics.stance_torques), in flight from the plan's samples. Near a phase
+end the shifted time runs into the next phase (launch -> flight -> stance
+-> flight). Each polynomial piece is refitted as a sextic by least squares,
+so the packer and the firmware are unchanged.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ import numpy as np
 
 from hopbot.model import dynamics as dyn
 from hopbot.model import joints
-from hopbot.model.servo import Servo
+from hopbot.model.servo import Servo, target_for
 from hopbot.planfile import PlanFile
 from hopbot.poly import Piecewise
 
@@ -72,26 +74,27 @@ class Reference:
         th, thd, thdd = (v @ joints.THETA_FROM_SERVO.T for v in (sv, sd, sdd))
         return -dyn.stance_torques(self.robot, th, thd, thdd)
 
-    def at(self, name: str, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(servo angle, servo torque) at local times tau of phase ``name`` (n, 3) each."""
+    def at(self, name: str, tau: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(servo angle, rate, acceleration, servo torque) at local times tau of phase
+        ``name``, (n, 3) each."""
         tau = np.asarray(tau, float)
-        angle = np.zeros((len(tau), 3))
-        torque = np.zeros((len(tau), 3))
+        out = tuple(np.zeros((len(tau), 3)) for _ in range(4))
         ph = self.phases[name]
         inside = tau <= ph.end
         if inside.any():
-            angle[inside] = ph(tau[inside])
+            for k, v in enumerate(ph.states(tau[inside])):
+                out[k][inside] = v
             if name == "flight":
                 for j in range(3):
-                    torque[inside, j] = np.interp(tau[inside], self.flight_t,
+                    out[3][inside, j] = np.interp(tau[inside], self.flight_t,
                                                   self.flight_tau[:, j])
             else:
-                torque[inside] = self._pinned_torque(ph, tau[inside])
+                out[3][inside] = self._pinned_torque(ph, tau[inside])
         if (~inside).any():
             nxt = "stance" if name == "flight" else "flight"
-            a, q = self.at(nxt, tau[~inside] - ph.end)
-            angle[~inside], torque[~inside] = a, q
-        return angle, torque
+            for k, v in enumerate(self.at(nxt, tau[~inside] - ph.end)):
+                out[k][~inside] = v
+        return out
 
 
 def compensate(plan: PlanFile, servo: Servo | None = None,
@@ -104,32 +107,33 @@ def compensate(plan: PlanFile, servo: Servo | None = None,
     robot = plan.robot
     servo = servo or robot.servo
     ref = Reference(plan)
-    db = servo.deadbands
 
-    def command(angle: np.ndarray, torque: np.ndarray, phase: str = "stance") -> np.ndarray:
+    def command(angle: np.ndarray, rate: np.ndarray, accel: np.ndarray, torque: np.ndarray,
+                phase: str = "stance") -> np.ndarray:
         if not comp.torque:
             return angle
-        ff = comp.scale_of(phase) * (torque / servo.kp + np.sign(torque) * db)
-        return angle + ff
+        ff = target_for(servo, angle, torque, rate, accel) - angle
+        return angle + comp.scale_of(phase) * ff
 
     phases = []
     for ph in plan.phases:
         new = []
         for start, d in zip(ph.servo.starts, ph.servo.durations):
             x = 0.5 * float(d) * (1 - np.cos(np.linspace(0.0, np.pi, FIT_NODES)))
-            a, q = ref.at(ph.name, start + x + comp.lead_of(ph.name))
-            c = command(a, q, ph.name)
+            c = command(*ref.at(ph.name, start + x + comp.lead_of(ph.name)), ph.name)
             v = x[:, None] ** np.arange(7)
             coef, *_ = np.linalg.lstsq(v, c, rcond=None)      # (7, 3)
             new.append(coef.T)
         phases.append(replace(ph, servo=Piecewise(np.array(new), ph.servo.durations)))
     static = -dyn.stance_torques(robot, np.asarray(plan.stand_theta), np.zeros(3), np.zeros(3))
-    stand = command(np.asarray(plan.stand)[None], static[None], "launch")[0]
+    rest = np.zeros((1, 3))
+    stand = command(np.asarray(plan.stand)[None], rest, rest, static[None], "launch")[0]
     hold_static = -dyn.stance_torques(robot, np.asarray(plan.hold_theta), np.zeros(3),
                                       np.zeros(3))
-    hold = command(np.asarray(plan.hold)[None], hold_static[None])[0]
+    hold = command(np.asarray(plan.hold)[None], rest, rest, hold_static[None])[0]
     record = {"lead": comp.lead, "torque": comp.torque, "torque_scale": comp.torque_scale,
-              "kp": servo.kp, "deadband_us": servo.deadband_us,
+              "kp": servo.kp, "deadband_us": servo.deadband_us, "damping": servo.damping,
+              "friction": servo.friction, "rotor_inertia": servo.rotor_inertia,
               "phase_scale": dict(comp.phase_scale), "phase_lead": dict(comp.phase_lead)}
     return replace(plan, phases=tuple(phases), stand=_vec3(stand), hold=_vec3(hold),
                    extra=MappingProxyType({**plan.extra, "servo_compensation": record}))

@@ -10,7 +10,9 @@ over the firmware's flash table area and the firmware runs in simavr
 2. the firmware runs to the end of the step; each frame start latches
    OCR1A/B/C (the hardware double buffer);
 3. each servo takes a latched pulse once it has ended (frame start + pulse
-   width), slews its setpoint and applies its torque (servo.py);
+   width) as its target and drives its hinge by the one servo law
+   (model/servo.py; rotor inertia, back-EMF and gear friction are MuJoCo's,
+   ``mjmodel.ServoDrive``);
 4. MuJoCo steps.
 
 Time 0 is the AVR's reset. Before the first pulse the servos hold the
@@ -38,7 +40,7 @@ import numpy as np
 from hopbot.model import joints
 from hopbot.model import kinematics as kin
 from hopbot.model.robot import Robot
-from hopbot.model.servo import Servo, ServoBank
+from hopbot.model.servo import Servo
 from hopbot.planfile import PlanFile, Reference
 from hopbot.planner import checks as chk
 from hopbot.sim import mjmodel as mm
@@ -254,8 +256,8 @@ class SilSeries:
     t: np.ndarray
     theta: np.ndarray         # (n, 3) absolute angles
     servo: np.ndarray         # (n, 3) ankle, knee, hip
-    setpoint: np.ndarray      # (n, 3) the servos' slewed setpoints
-    torque: np.ndarray        # (n, 3)
+    setpoint: np.ndarray      # (n, 3) the servos' targets: the last pulses' angles
+    torque: np.ndarray        # (n, 3) the servos' drive (before back-EMF and friction)
     foot: np.ndarray          # (n, 2) ankle F
     foot_angle: np.ndarray    # (n,)
     cog: np.ndarray           # (n, 2)
@@ -311,19 +313,26 @@ def standing_model(robot: Robot, plan: PlanFile, options: mm.ModelOptions):
     return model, data, stand
 
 
+def loop_model(robot: Robot, plan: PlanFile, options: SilOptions):
+    """The loop's MuJoCo model and data standing in the plan's posture, that posture's
+    servo angles, and the servos on its hinges (``options.servo``, else the plan
+    robot's; their drive train replaces the model's ankle armature)."""
+    model, data, stand = standing_model(robot, plan, options.model)
+    return model, data, stand, mm.ServoDrive.on(model, options.servo or plan.robot.servo)
+
+
 def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(),
             table: bytes | None = None) -> SilResult:
     """Run the packed plan on the firmware in the loop; ``table`` overrides the packing."""
     import mujoco
 
-    plan_robot = plan.robot
-    robot = plan_robot.scaled(options.mass_scale, options.inertia_scale)   # the "real" robot
+    robot = plan.robot.scaled(options.mass_scale, options.inertia_scale)   # the "real" robot
     obstacle = plan.obstacle.box
     planned = plan.reference
     data_table = table if table is not None else table_for(plan, options)
     pack = options.pack or PackOptions(hops=options.hops)
-    bank = ServoBank(options.servo or plan_robot.servo)
-    model, data, stand = standing_model(robot, plan, options.model)
+    model, data, stand, drive = loop_model(robot, plan, options)
+    bank = drive.bank
     dt = model.opt.timestep
     servo_state = bank.start(stand)
 
@@ -341,7 +350,6 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
     switch_state = True
     contact_prev = True
     fell = False
-    qi, vi = mm.servo_qpos(model), mm.servo_dofs(model)
     wall0 = time.perf_counter()
     with Avr(fw, data_table) as avr:
         avr.set_switch(True)
@@ -376,11 +384,10 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
                 for _, j, u in due:
                     pulse_us[j] = u
                 servo_state = bank.receive(servo_state, pulse_us)
-            servo_state = bank.step(servo_state, dt)
-            tau = bank.torque(servo_state, data.qpos[qi], data.qvel[vi])
-            data.ctrl[0], data.ctrl[1], data.ctrl[2] = tau[0], tau[1], tau[2]
+            tau = drive.apply(data, servo_state)
             # 4. physics
             mujoco.mj_step(model, data)
+            servo_state = bank.step(servo_state, dt)
             contact = data.ncon > 0
             if contact != contact_prev:
                 switch_queue.append((t + dt + options.switch_delay, contact))
@@ -392,7 +399,7 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
                 rec["theta"].append(theta)
                 foot_angle = float(joints.foot_angle(theta, (ankle,)))
                 rec["servo"].append(joints.servo_angles(theta, foot_angle))
-                rec["setpoint"].append(servo_state.setpoint.copy())
+                rec["setpoint"].append(servo_state.target.copy())
                 rec["torque"].append(tau.copy())
                 rec["foot"].append(foot)
                 rec["foot_angle"].append(foot_angle)
