@@ -119,7 +119,8 @@ class _FakeResult:
     def __init__(self, ok_trials, trials, hops):
         self.hops = hops
         self.trials = tuple(
-            {"index": i, "servo_speed": 1.0, "switch_delay": 0.0, "requested": hops,
+            {"index": i, "servo_gain": 1.0, "deadband_us": 4.0, "servo_speed": 1.0,
+             "rotor_inertia": 1e-2, "friction": 0.2, "switch_delay": 0.0, "requested": hops,
              "ok_hops": hops if i < ok_trials else 0, "fell": i >= ok_trials}
             for i in range(trials))
         self.share = ok_trials / trials
