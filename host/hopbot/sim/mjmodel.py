@@ -17,6 +17,10 @@ each end: those two spheres are the only geoms that touch the ground. The
 paper's foot is a massless point; MuJoCo needs a little mass on a body that
 has its own joint, so the sole gets ``sole_mass`` at the ankle point, where
 it adds only to the translational mass (docs/closed-loop.md).
+
+The servos: ``ServoDrive.on(model, servo)`` puts the servo's drive train on
+the three servo hinges and applies the one servo law (model/servo.py) each
+step; every simulator with servos goes through it.
 """
 
 from __future__ import annotations
