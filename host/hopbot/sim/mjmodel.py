@@ -68,7 +68,7 @@ def put_drive_train(model, servo: Servo) -> None:
         model.dof_frictionloss[d] = servo.friction
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ServoDrive:
     """The three servos on one MuJoCo model: the law (model/servo.py) applied each step.
 
@@ -86,6 +86,7 @@ class ServoDrive:
 
     @classmethod
     def on(cls, model, servo: Servo) -> ServoDrive:
+        """The servos of ``servo``'s type on ``model``'s hinges, drive train included."""
         put_drive_train(model, servo)
         return cls(model, ServoBank(servo), servo_qpos(model), servo_dofs(model),
                    servo_actuators(model))
@@ -110,7 +111,9 @@ class ModelOptions:
     solref: tuple[float, float] = (0.002, 1.0)   # contact time constant, damping ratio
     solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
     link_radius: float = 0.01       # m, visual capsules (no collision)
-    joint_damping: float = 0.0      # N m s/rad, passive, on the servo hinges
+    # N m s/rad, passive, on the servo hinges; a model with servos has their
+    # back-EMF there instead (ServoDrive)
+    joint_damping: float = 0.0
     # kg m^2 on the ankle hinge: keeps the ideal replay's stiff explicit PD
     # (sim/replay.py) stable on the nearly massless sole. A model with servos
     # gets the servo's rotor inertia on every servo hinge instead (put_drive_train).
