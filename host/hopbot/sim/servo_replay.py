@@ -6,8 +6,8 @@ dynamics, soft contacts at the heel and toe, and the servos' one law
 drive clip(kp (e - clip(e, db)), +-stall) on each hinge, the reflected rotor
 inertia as armature, the back-EMF as joint damping and the gear friction as
 MuJoCo's Coulomb friction loss, the target changing once per frame to the
-plan file's phase value at that frame, as the firmware's pulses do. Phases switch as the firmware switches them:
-launch, then flight until the touchdown is seen (foot switch debounced),
+plan file's phase value at that frame, as the firmware's pulses do. Phases
+switch as the firmware switches them: launch, then flight until the touchdown is seen (foot switch debounced),
 the stance (landing, rest, push-off) from the next frame, flight again, so
 every hop begins from the state the last one left.
 
