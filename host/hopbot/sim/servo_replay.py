@@ -7,9 +7,10 @@ drive clip(kp (e - clip(e, db)), +-stall) on each hinge, the reflected rotor
 inertia as armature, the back-EMF as joint damping and the gear friction as
 MuJoCo's Coulomb friction loss, the target changing once per frame to the
 plan file's phase value at that frame, as the firmware's pulses do. Phases
-switch as the firmware switches them: launch, then flight until the touchdown is seen (foot switch debounced),
-the stance (landing, rest, push-off) from the next frame, flight again, so
-every hop begins from the state the last one left.
+switch as the firmware switches them: launch, then flight until the
+touchdown is seen (foot switch debounced), the stance (landing, rest,
+push-off) from the next frame, flight again, so every hop begins from the
+state the last one left.
 
 A hop counts (issue 12's judgement) when the whole robot clears the
 obstacle by ``clearance`` (2 mm), the heel lands past its far edge, the
