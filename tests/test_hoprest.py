@@ -342,3 +342,18 @@ def test_the_plan_checks_its_predicted_motion(shuffle_plan):
                            hp.chk.Obstacle(0.01, 0.01, plan.near_edge_x),
                            sol.values["hop"])
     assert not {c.name: c for c in tight}["cop_heel"].ok
+
+
+def test_cli_replays_and_packs_a_hop_to_rest_plan(shuffle_plan, tmp_path, capsys):
+    """`hopbot replay` plays a hop-to-rest plan through the servo model and says why a
+    hop does not count; `hopbot pack` packs it. This first-stage plan ignores the
+    obstacle and asks ~1.9 of the S777's line, so the S777 does not carry it over."""
+    from hopbot.cli import EXIT_OK, EXIT_VIOLATIONS, main
+    plan, _, _ = shuffle_plan
+    path = tmp_path / "plan.json"
+    write_plan(plan, path)
+    assert main(["replay", str(path), "--hops", "1"]) == EXIT_VIOLATIONS
+    out = capsys.readouterr().out
+    assert "plan : lift-off" in out and "hop 1:" in out and "fails (" in out
+    assert main(["pack", str(path), "-o", str(tmp_path / "t.hbt")]) == EXIT_OK
+    assert (tmp_path / "t.hbt").stat().st_size <= 2040

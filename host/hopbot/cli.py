@@ -772,7 +772,8 @@ EXIT_CODES: dict[str, tuple[tuple[int, str], ...]] = {
             (EXIT_INPUT, _BAD_INPUT[1] + ", or the firmware cannot be built"),
             (EXIT_INTERRUPTED, "interrupted (Ctrl-C) during --tune: the best compensation "
                                "so far is printed")),
-    "replay": ((EXIT_OK, "the requested hops clear and land"),
+    "replay": ((EXIT_OK, "the requested hops clear and land (a hop-to-rest plan: every hop "
+                         "counts, through the servo model)"),
                (EXIT_VIOLATIONS, "they do not"), _BAD_INPUT),
     "hoprest": ((EXIT_OK, "a cycle within --drive (and, with --replay, every hop made)"),
                 (EXIT_VIOLATIONS, "--replay N hops fail in MuJoCo"), _BAD_INPUT,
@@ -895,8 +896,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", metavar="DIR", help="figures, GIF, JSON and CSV here")
     p.add_argument("--no-gif", action="store_true", help="skip the stick-figure GIF")
     p.set_defaults(func=_cmd_sil)
-    p = _command(sub, "replay", "play a plan in MuJoCo under ideal servos, no firmware")
-    p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
+    p = _command(sub, "replay", "play a plan in MuJoCo, no firmware: a hop-to-rest plan "
+                 "through the robot's servo model, a steady-cycle plan under ideal servos")
+    p.add_argument("plan", help="plan JSON written by `hopbot plan -o` or `hopbot hoprest "
+                   "--plan-out`")
     p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
                    help="hops after the launch (default 3)")
     p.add_argument("--ankle", choices=("position", "torque"), default="position",
