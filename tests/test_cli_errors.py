@@ -243,6 +243,8 @@ BAD_ARGUMENTS = [
     (["robustness", "PLAN", "--workers", "0"], "--workers"),
     (["robustness", "PLAN", "--require", "1.5"], "--require"),
     (["robustness", "PLAN", "--require", "-0.1"], "--require"),
+    (["plan", "--takeoff", "1.01,1.74,1.57"], "--takeoff"),
+    (["plan", "--method", "paper", "--takeoff", "1.01,1.74"], "--takeoff"),
     (["hoprest", "--obstacle-height", "0"], "--obstacle-height"),
     (["hoprest", "--frame-rate", "-50"], "--frame-rate"),
     (["hoprest", "--drive", "0"], "--drive"),

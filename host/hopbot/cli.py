@@ -119,6 +119,9 @@ def _add_plan_args(p: argparse.ArgumentParser) -> None:
                         "centred between take-off toe and landing heel)")
     p.add_argument("--touchdown", type=_triple, default=None, metavar="T1,T2,T3",
                    help="touchdown posture, absolute angles in rad (default 1.35,2.15,1.40)")
+    p.add_argument("--takeoff", type=_triple, default=None, metavar="T1,T2,T3",
+                   help="paper method only: this take-off posture (absolute angles, rad) "
+                        "instead of eq 13's, e.g. the paper's 1.01,1.74,1.5708")
     p.add_argument("--method", choices=("optimal", "paper"), default="optimal",
                    help="optimal: the SLSQP hop cycle within every limit (default); paper: "
                         "the paper's method as published")
@@ -141,8 +144,11 @@ def _options(args: argparse.Namespace) -> PlanOptions:
     from hopbot.planner.planner import PAPER_TOUCHDOWN, PlanOptions
     from hopbot.planner.posture import Interpretation
 
+    if args.takeoff is not None and args.method != "paper":
+        raise ValueError("--takeoff needs --method paper: the optimal method chooses its "
+                         "own take-off posture")
     return PlanOptions(method=args.method, touchdown=args.touchdown or PAPER_TOUCHDOWN,
-                       margin=args.margin,
+                       takeoff=args.takeoff, margin=args.margin,
                        obstacle_distance=args.obstacle_distance,
                        interpretation=Interpretation(args.end_effector, args.weight),
                        servo_limit=args.servo_limit)

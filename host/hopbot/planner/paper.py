@@ -25,7 +25,7 @@ from hopbot.planner.plan import (
     stand_posture,
     takeoff_state,
 )
-from hopbot.planner.posture import Posture, PostureError, optimize_takeoff
+from hopbot.planner.posture import Posture, PostureError, inertia_matching, optimize_takeoff
 from hopbot.planner.stance import plan_stance, post_impact_state, zero_ankle_residual
 
 STANCE_TIME_RANGE = (0.04, 0.60)
@@ -103,13 +103,33 @@ def _stance_time(robot: Robot, start, end) -> tuple[float, str]:
     return float(best.x), "eq 36 has no root: least peak servo use"
 
 
+def given_takeoff(robot: Robot, theta: tuple[float, float, float],
+                  opts: PlanOptions) -> Posture:
+    """A take-off posture as given, with its inertia matching along its own jumping angle."""
+    th = np.asarray(theta, float)
+    jump = float(kin.jumping_angle(robot, th))
+    p = np.array([np.cos(jump), np.sin(jump)])
+    return Posture(theta=tuple(float(v) for v in th),
+                   inertia_matching=float(inertia_matching(robot, th, p, opts.interpretation)),
+                   jumping_angle=jump, interpretation=opts.interpretation)
+
+
 def plan_paper(robot: Robot, height: float, length: float, options: PlanOptions) -> Plan:
-    """The paper's hop over a ``height`` x ``length`` obstacle (checked, not repaired)."""
+    """The paper's hop over a ``height`` x ``length`` obstacle (checked, not repaired).
+
+    With ``options.takeoff`` the take-off posture is the given one, not eq 13's;
+    the flight time still comes from the COG rise (eq 17), and the landing is
+    where the posture's jumping angle carries the COG, not the nearest one.
+    """
     td = np.asarray(options.touchdown, float)
     rise = height + options.margin
-    landing = _landing_min(robot, length, options)
     try:
-        takeoff, t_f = _takeoff_for_landing(robot, td, rise, landing, options)
+        if options.takeoff is not None:
+            takeoff = given_takeoff(robot, options.takeoff, options)
+            t_f = _flight_time(robot, np.array(takeoff.theta), td, rise)
+        else:
+            landing = _landing_min(robot, length, options)
+            takeoff, t_f = _takeoff_for_landing(robot, td, rise, landing, options)
     except (FlightError, np.linalg.LinAlgError) as exc:
         raise PlanError(str(exc)) from exc
     return _plan(robot, height, length, options, takeoff, t_f)

@@ -22,6 +22,8 @@ from hopbot.planner.posture import Interpretation, Posture
 from hopbot.planner.stance import Stance
 
 PAPER_TOUCHDOWN = (1.35, 2.15, 1.40)
+# The paper's take-off posture (its Fig 7 optimum), for the paper's own scenario.
+PAPER_TAKEOFF = (1.01, 1.74, float(np.pi / 2))
 
 
 class PlanError(ValueError):
@@ -40,6 +42,9 @@ class PlanError(ValueError):
 class PlanOptions:
     method: str = "optimal"
     touchdown: tuple[float, float, float] = PAPER_TOUCHDOWN
+    # paper: a given take-off posture (absolute angles, rad) instead of eq 13's; its
+    # jumping angle then fixes the landing (the paper's own scenario, docs/reproduction.md)
+    takeoff: tuple[float, float, float] | None = None
     takeoff_band: float = 0.10     # eq 13: theta3 within this of pi/2
     body_band: float = 0.50        # optimal: theta3 at take-off within this of pi/2
     touchdown_band: float = 0.50
@@ -58,6 +63,9 @@ class PlanOptions:
             raise ValueError(f"method must be 'optimal' or 'paper', got {self.method!r}")
         if self.servo_limit not in ("box", "line"):
             raise ValueError(f"servo limit must be 'box' or 'line', got {self.servo_limit!r}")
+        if self.takeoff is not None and self.method != "paper":
+            raise ValueError("a given take-off posture needs the paper method (the optimal "
+                             "method chooses its own)")
         if self.margin < 0:
             raise ValueError(f"clearance margin must be >= 0, got {self.margin}")
         if self.stance_segments < 1 or self.launch_segments < 1:
