@@ -4,7 +4,7 @@ PY      := .venv/bin/python
 HOPBOT  := .venv/bin/hopbot
 STAMP   := .venv/.installed
 
-.PHONY: demo test test-all docs docs-hoprest lock venv clean firmware-deps firmware default-table bench bench-link fuzz
+.PHONY: demo test test-all docs docs-all docs-hoprest lock venv clean firmware-deps firmware default-table bench bench-link fuzz
 
 LOCK    := host/requirements.lock
 
@@ -78,13 +78,20 @@ bench-link: $(STAMP) firmware-deps
 fuzz: firmware-deps
 	$(MAKE) -C firmware fuzz FUZZ_SECONDS=$(or $(FUZZ_SECONDS),600)
 
-# The figures in docs/ from the default plan (tests/test_docs_current.py
-# fails when their numbers are stale).
+# The figures in docs/ from the default plan, and every number of README.md
+# and docs/*.md that the code computes in seconds (host/hopbot/docsgen.py);
+# tests/test_docs_current.py (make test) fails when either is stale.
 docs: $(STAMP)
 	mkdir -p out
 	$(HOPBOT) plan -o out/plan.json; status=$$?; \
 	  if [ $$status -gt 1 ]; then exit $$status; fi
 	$(HOPBOT) report out/plan.json -o docs/figures
+	$(PY) -m hopbot.docsgen --write
+
+# Also the numbers of the minutes-long searches (hopbot limits, the
+# torque-speed line; tens of minutes on 2 cores); make test-all checks them.
+docs-all: docs
+	$(PY) -m hopbot.docsgen --write --slow
 
 # The hop-to-rest study table of docs/hop-to-rest.md (IPOPT, several minutes).
 docs-hoprest: $(STAMP)

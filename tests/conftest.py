@@ -25,6 +25,14 @@ def planned(robot):
 
 
 @pytest.fixture(scope="session")
+def paper_scenario(robot):
+    """The paper's own take-off and touchdown through hopbot's paper method (0.5 s)."""
+    from hopbot.planner.plan import PAPER_TAKEOFF
+
+    return plan_hop(robot, 0.01, 0.01, PlanOptions(method="paper", takeoff=PAPER_TAKEOFF))
+
+
+@pytest.fixture(scope="session")
 def plan_dicts(planned):
     """The same plans as their JSON objects (docs/plan-format.md)."""
     return {m: planfile.plan_to_dict(p) for m, p in planned.items()}

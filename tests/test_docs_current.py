@@ -5,15 +5,24 @@ report`); its report.json (every number the figures show) and index.md
 (captions and key numbers) must be what this code writes today. The PNGs
 themselves are not compared byte for byte: their pixels depend on
 matplotlib's rendering, not on hopbot.
+
+The numbers of README.md and docs/*.md that the code computes are written
+between markers by host/hopbot/docsgen.py: the cheap ones by `make docs`
+(checked here, from the session's plans, a few seconds), the minutes-long
+searches by `make docs-all` (checked by the slow test, `make test-all`).
 """
 
 import json
 from pathlib import Path
 
+import pytest
+
+from hopbot import docsgen
 from hopbot.cli import EXIT_OK, main
 from hopbot.planfile import plan_file
 
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "figures"
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs" / "figures"
 
 
 def test_docs_figures_numbers_are_current(planned, tmp_path):
@@ -24,3 +33,58 @@ def test_docs_figures_numbers_are_current(planned, tmp_path):
     for name in ("report.json", "index.md"):
         fresh, committed = (out / name).read_text(), (DOCS / name).read_text()
         assert fresh == committed, f"docs/figures/{name} is stale: run make docs"
+
+
+@pytest.fixture(scope="module")
+def cheap(robot, planned, paper_scenario):
+    plans = docsgen.Plans(planned["optimal"], planned["paper"], paper_scenario)
+    return docsgen.cheap_values(robot, plans)
+
+
+def _assert_current(values: dict[str, str], skip: frozenset[str], command: str) -> None:
+    for path, fresh in docsgen.generated(ROOT, values, skip).items():
+        committed = path.read_text()
+        assert fresh == committed, (f"{path.relative_to(ROOT)}: "
+                                    f"{', '.join(docsgen.stale(committed, values))} "
+                                    f"stale: run {command}")
+
+
+def test_docs_numbers_are_current(cheap):
+    _assert_current(cheap, docsgen.SLOW_NAMES, "make docs")
+
+
+def test_every_generated_number_is_in_a_doc(cheap):
+    """No value computed for nothing: each one has its marker in a doc."""
+    used = set().union(*(docsgen.names_in((ROOT / d).read_text()) for d in docsgen.DOCS))
+    names = set(cheap) | docsgen.SLOW_NAMES
+    assert names <= used, names - used
+
+
+@pytest.mark.slow
+def test_docs_slow_numbers_are_current(robot, cheap):
+    slow = docsgen.slow_values(robot)
+    assert set(slow) == docsgen.SLOW_NAMES
+    _assert_current(cheap | slow, frozenset(), "make docs-all")
+
+
+DOC = """a <!--v:x-->1.0<!--/v--> b <!--v:y-->7<!--/v-->
+<!-- generated: t -->
+| old |
+<!-- end: t -->
+"""
+
+
+def test_fill_rewrites_values_and_blocks_and_keeps_skipped_ones():
+    out = docsgen.fill(DOC, {"x": "2.5", "t": "| new |\n"}, skip=frozenset({"y"}))
+    assert out == DOC.replace("1.0", "2.5").replace("| old |", "| new |")
+    assert docsgen.stale(DOC, {"x": "2.5", "y": "7", "t": "| old |\n"}) == ["x"]
+    assert docsgen.stale(DOC, {"x": "1.0", "y": "7", "t": "| new |\n"}) == ["t"]
+
+
+@pytest.mark.parametrize("doc, problem", [
+    ("<!--v:nobody-->1<!--/v-->", "nobody"),
+    ("<!-- generated: t -->\n| x |\n<!-- end: u -->\n", "without its"),
+])
+def test_fill_refuses_markers_it_cannot_write(doc, problem):
+    with pytest.raises(docsgen.DocsError, match=problem):
+        docsgen.fill(doc, {"t": "", "u": ""})

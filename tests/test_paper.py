@@ -15,7 +15,7 @@ import pytest
 
 from hopbot.cli import EXIT_INPUT, EXIT_VIOLATIONS, main
 from hopbot.model import kinematics as kin
-from hopbot.planner import PlanOptions, plan_hop
+from hopbot.planner import PlanOptions
 from hopbot.planner.flight import SAMPLE_DT
 from hopbot.planner.plan import PAPER_TAKEOFF
 
@@ -23,9 +23,12 @@ HEIGHT, LENGTH, MARGIN = 0.01, 0.01, 0.005
 
 
 @pytest.fixture(scope="module")
-def scenario(robot):
-    return plan_hop(robot, HEIGHT, LENGTH,
-                    PlanOptions(method="paper", takeoff=PAPER_TAKEOFF, margin=MARGIN))
+def scenario(paper_scenario):
+    """conftest's: 0.01 x 0.01 m, the default 5 mm margin."""
+    opts = paper_scenario.options
+    assert (paper_scenario.obstacle.height, paper_scenario.obstacle.length, opts.margin) == (
+        HEIGHT, LENGTH, MARGIN)
+    return paper_scenario
 
 
 def test_the_flight_leaves_from_the_given_posture(scenario, planned):

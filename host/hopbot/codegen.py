@@ -14,8 +14,12 @@ from pathlib import Path
 
 
 def generator_main(module: str, generated: Callable[[Path], dict[Path, str]],
-                   error: type[Exception], argv: list[str] | None = None) -> int:
-    """--write the generated files or --check them; exit 1 when stale, 2 on bad input."""
+                   error: type[Exception], argv: list[str] | None = None,
+                   command: str | None = None) -> int:
+    """--write the generated files or --check them; exit 1 when stale, 2 on bad input.
+
+    ``command`` is what a stale file's message says to run (default: this --write).
+    """
     parser = argparse.ArgumentParser(prog=f"python -m {module}")
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument("--write", action="store_true")
@@ -36,5 +40,6 @@ def generator_main(module: str, generated: Callable[[Path], dict[Path, str]],
         elif not path.exists() or path.read_text() != text:
             stale.append(path)
     for path in stale:
-        print(f"{path} is stale: run python -m {module} --write", file=sys.stderr)
+        print(f"{path} is stale: run {command or f'python -m {module} --write'}",
+              file=sys.stderr)
     return 1 if stale else 0
