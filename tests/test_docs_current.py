@@ -62,7 +62,7 @@ def test_every_generated_number_is_in_a_doc(cheap):
 
 @pytest.mark.slow
 def test_docs_slow_numbers_are_current(robot, cheap):
-    slow = docsgen.slow_values(robot)
+    slow = docsgen.slow_values(ROOT, robot)
     assert set(slow) == docsgen.SLOW_NAMES
     _assert_current(cheap | slow, frozenset(), "make docs-all")
 

@@ -39,6 +39,7 @@ if TYPE_CHECKING:
     from hopbot.planner.limits import Limit
     from hopbot.planner.plan import Plan, PlanOptions
     from hopbot.planner.stance import Stance
+    from hopbot.sim.sil import SilResult
 
 DOCS = ("README.md", "docs/reproduction.md", "docs/closed-loop.md", "docs/benchmarks.md")
 CHEAP_COMMAND = "make docs"
@@ -133,14 +134,15 @@ class LinePeak:
 
 
 def line_peak(robot: Robot, phase: Stance | Flight) -> LinePeak:
-    """The sample of most line use (the use as checks.motor_line_use defines it)."""
-    tau, w = -phase.torque, phase.servo_dot      # the servo's torque on its joint
-    box = np.maximum(np.abs(tau) / robot.stall_torque, np.abs(w) / robot.max_speed)
-    line = np.abs(tau) / robot.stall_torque + np.abs(w) / robot.max_speed
-    use = np.where(tau * w > 0, line, box)
-    i, j = np.unravel_index(np.argmax(use), use.shape)
-    return LinePeak(JOINTS[j], float(use[i, j]), float(abs(tau[i, j])), float(abs(w[i, j])),
-                    float((tau * w).max()))
+    """The sample of most line use, as checks.line_checks finds it."""
+    from hopbot.planner.checks import line_checks
+
+    worst = line_checks(robot, phase.t, phase.servo_dot, phase.torque)
+    j = int(np.argmax([c.value for c in worst]))
+    i = int(np.flatnonzero(phase.t == worst[j].at_time)[0])
+    return LinePeak(JOINTS[j], worst[j].value, float(abs(phase.torque[i, j])),
+                    float(abs(phase.servo_dot[i, j])),
+                    float((-phase.torque * phase.servo_dot).max()))
 
 
 def joint_power(phase: Stance | Flight, joint: int) -> float:
@@ -150,12 +152,29 @@ def joint_power(phase: Stance | Flight, joint: int) -> float:
 
 def matching_peak(plan: Plan) -> tuple[float, float, float]:
     """Fig 7 of a plan: theta1 of the inertia-matching peak, its A_IM (N), the jumping
-    angle (rad) it is swept at (the take-off posture's)."""
+    angle (rad) it is swept at (the take-off posture's).
+
+    Fig 7's grid puts the peak within half a step (2.7 mrad); the peak is
+    refined between the grid's neighbours so that three decimals are true.
+    """
+    from scipy.optimize import minimize_scalar
+
     from hopbot.planfile import plan_file
+    from hopbot.planner.posture import sweep
     from hopbot.report import inertia_matching_curve
 
     curve = inertia_matching_curve(plan_file(plan), plan.robot)
-    return curve.peak_theta1, float(np.nanmax(curve.inertia_matching)), curve.jumping_angle
+    step = float(curve.theta1[1] - curve.theta1[0])
+    theta3 = np.array([curve.theta3])
+
+    def minus(theta1: float) -> float:
+        a = sweep(plan.robot, curve.jumping_angle, np.array([theta1]), theta3,
+                  plan.takeoff.interpretation)[1]
+        return -float(np.nan_to_num(a[0, 0], nan=0.0))
+
+    best = minimize_scalar(minus, bounds=(curve.peak_theta1 - step, curve.peak_theta1 + step),
+                           method="bounded", options={"xatol": 1e-6})
+    return float(best.x), -float(best.fun), curve.jumping_angle
 
 
 def rise(plan: Plan) -> float:
@@ -189,7 +208,7 @@ def plan_table(plans: Plans) -> str:
         k = ", ".join(f"{v:.3f}" for v in ch["correction_K"])
         miss = max(abs(v) for v in ch["correction_residual"])
         return (f"K = ({k}), {'solved' if ch['correction_converged'] else 'not solved'} "
-                f"(residual {miss * 1000:.3g} mm)")
+                f"(residual {miss * 1000:.1f} mm)")
 
     def torques(p: Plan) -> str:
         return ", ".join(f"{v:.2f} ({ph})" for v, ph in peak_torques(p))
@@ -376,7 +395,10 @@ def default_plans(robot: Robot) -> Plans:
 # --- the slow tier ----------------------------------------------------------------------
 
 SLOW_NAMES = frozenset({"limits-box", "limits.height", "limits.upper", "limits-line",
-                        "plan-line", "plan-wide"})
+                        "plan-line", "plan-wide", "loop-open", "loop-compensated",
+                        "loop-tuned", "loop-motor-line", "loop-replay", "loop.comp.foot_apex",
+                        "loop.comp.clearance", "loop.comp.long", "loop.tuned.clearance"})
+TUNE_RUNS = 150      # the loop runs of `hopbot sil --tune` that docs/closed-loop.md quotes
 
 
 def _attempts_table(limit: Limit) -> str:
@@ -406,8 +428,101 @@ def _failure(robot: Robot, height: float, options: PlanOptions) -> str:
             f"{np.pi / 2 - body:.2f} rad from the horizontal at touchdown")
 
 
-def slow_values(robot: Robot) -> dict[str, str]:
-    """The numbers of searches that take minutes each (``make docs-all``)."""
+def loop_table(result: SilResult, command: str) -> str:
+    """The first hop (the launch's) of a closed-loop or replay run against its plan."""
+    from hopbot.sim.sil import launch_time
+
+    head = f"`{command}`:\n\n"
+    if not result.hops:
+        return head + "no flight: the robot does not leave the ground as a hop\n\n"
+    h, e = result.hops[0], result.hops[0].errors()
+    p = h.planned
+    push = h.liftoff_time - launch_time(result)
+    seg = min(h.clearance, key=h.clearance.__getitem__).replace("_", " ")
+    rows = ["| hop 0 (launch) | run | plan | error |", "| --- | --- | --- | --- |",
+            _row("push (launch start to lift-off)", f"{push * 1000:.1f} ms",
+                 f"{p.launch_time * 1000:.1f} ms", f"{(push - p.launch_time) * 1000:+.1f} ms"),
+            _row("flight", f"{h.flight_time * 1000:.1f} ms", f"{p.flight_time * 1000:.1f} ms",
+                 f"{e['flight_time'] * 1000:+.1f} ms"),
+            _row("COG apex rise", f"{h.apex_rise * 1000:.1f} mm", f"{p.apex_rise * 1000:.1f} mm",
+                 f"{e['apex_rise'] * 1000:+.1f} mm"),
+            _row("foot apex", f"{h.foot_apex * 1000:.1f} mm", f"{p.foot_apex * 1000:.1f} mm",
+                 f"{e['foot_apex'] * 1000:+.1f} mm"),
+            _row("min clearance", f"{h.min_clearance * 1000:.1f} mm ({seg})",
+                 f"{p.min_clearance * 1000:.1f} mm", f"{e['min_clearance'] * 1000:+.1f} mm"),
+            _row("landing x (from the take-off foot)", f"{h.landing_x:.3f} m",
+                 f"{p.landing_x:.3f} m", f"{e['landing_x'] * 1000:+.1f} mm")]
+    fell = "; the robot falls" if result.fell else ""
+    return (head + "\n".join(rows) + f"\n\n{result.consecutive_ok()} of {result.requested} "
+            f"consecutive hops clear and land{fell}.\n\n")
+
+
+def variants_table(results: dict[str, SilResult]) -> str:
+    """The first hop of several loop runs, one row each (the motor line's variants)."""
+    from hopbot.sim.sil import launch_time
+
+    rows = ["| run | lift-off after the launch start | flight | COG apex rise | min clearance "
+            "| landing x | hops that clear and land |",
+            "| --- | --- | --- | --- | --- | --- | --- |"]
+    for command, res in results.items():
+        if not res.hops:
+            rows.append(_row(f"`{command}`", "no flight", "", "", "", "",
+                             f"0 of {res.requested}"))
+            continue
+        h = res.hops[0]
+        rows.append(_row(f"`{command}`", f"{(h.liftoff_time - launch_time(res)) * 1000:.1f} ms",
+                         f"{h.flight_time * 1000:.1f} ms", f"{h.apex_rise * 1000:.1f} mm",
+                         f"{h.min_clearance * 1000:.1f} mm", f"{h.landing_x:.3f} m",
+                         f"{res.consecutive_ok()} of {res.requested}"
+                         + (", falls" if res.fell else "")))
+    return "\n".join(rows) + "\n\n"
+
+
+def loop_values(root: Path, robot: Robot) -> dict[str, str]:
+    """The default plan in the closed loop (firmware in simavr, MuJoCo) and replayed."""
+    from hopbot.model.servo import ServoParams
+    from hopbot.planfile import plan_file
+    from hopbot.planner.planner import PlanOptions, plan_hop
+    from hopbot.sim import sil
+    from hopbot.sim.replay import ReplayOptions, replay
+    from hopbot.sim.servocomp import Compensation, compensate, tune_first_hop
+
+    plan = plan_file(plan_hop(robot, 0.01, 0.01, PlanOptions()))
+    fw = sil.build_firmware(source_dir=root / "firmware")
+    # As `hopbot sil` builds them: the robot's servo, with its motor line or without;
+    # --compensate from the servo's defaults, --tune in the loop with that servo.
+    servo = ServoParams.of(robot)
+    comp = compensate(plan, comp=Compensation())
+    box, line = (sil.SilOptions(hops=3, servo=replace(servo, motor_line=m)) for m in (False, True))
+
+    def tuned(opts: sil.SilOptions):
+        return compensate(plan, comp=tune_first_hop(plan, fw, evaluations=TUNE_RUNS,
+                                                    params=opts.servo).compensation)
+
+    base = "hopbot sil /tmp/plan.json --hops 3"
+    runs = {"loop-open": (base, sil.run_sil(plan, fw, box)),
+            "loop-compensated": (f"{base} --compensate", sil.run_sil(comp, fw, box)),
+            "loop-tuned": (f"{base} --tune {TUNE_RUNS}", sil.run_sil(tuned(box), fw, box))}
+    cmd = _footer(SLOW_COMMAND)
+    v = {name: loop_table(res, command) + cmd for name, (command, res) in runs.items()}
+    v["loop-replay"] = loop_table(replay(plan, ReplayOptions(hops=1)),
+                                  "hopbot replay /tmp/plan.json --hops 1") + cmd
+    v["loop-motor-line"] = variants_table({
+        f"{base} --motor-line": sil.run_sil(plan, fw, line),
+        f"{base} --motor-line --compensate": sil.run_sil(comp, fw, line),
+        f"{base} --motor-line --tune {TUNE_RUNS}": sil.run_sil(tuned(line), fw, line)}) + cmd
+    # Figures of the prose around the tables.
+    hop = runs["loop-compensated"][1].hops[0]
+    e = hop.errors()
+    v["loop.comp.foot_apex"] = f"{-e['foot_apex'] * 1000:.1f}"
+    v["loop.comp.clearance"] = f"{-hop.min_clearance * 1000:.1f}"
+    v["loop.comp.long"] = f"{e['landing_x'] * 1000:.0f}"
+    v["loop.tuned.clearance"] = f"{runs['loop-tuned'][1].hops[0].min_clearance * 1000:.1f}"
+    return v
+
+
+def slow_values(root: Path, robot: Robot) -> dict[str, str]:
+    """The numbers of searches and runs that take minutes each (``make docs-all``)."""
     from hopbot.planner.limits import highest_obstacle
     from hopbot.planner.planner import PlanOptions
 
@@ -424,7 +539,7 @@ def slow_values(robot: Robot) -> dict[str, str]:
     wide = replace(PlanOptions(), touchdown_band=1.0, body_band=0.8, warm_start=False)
     v["plan-wide"] = ("\n".join(f"- {h * 1000:.0f} mm: " + _failure(robot, h, wide)
                                 for h in (0.02, 0.03)) + "\n\n" + cmd)
-    return v
+    return v | loop_values(root, robot)
 
 
 # --- writing and checking ---------------------------------------------------------------
@@ -481,7 +596,7 @@ def main(argv: list[str] | None = None) -> int:
         values = cheap_values(robot, default_plans(robot))
         if not slow:
             return generated(root, values, SLOW_NAMES)
-        return generated(root, values | slow_values(robot))
+        return generated(root, values | slow_values(root, robot))
 
     return generator_main("hopbot.docsgen", files, DocsError, args,
                           command=SLOW_COMMAND if slow else CHEAP_COMMAND)
