@@ -34,12 +34,13 @@ from hopbot.codegen import generator_main
 from hopbot.model.robot import JOINTS, Robot
 
 if TYPE_CHECKING:
+    from hopbot.planfile import PlanFile
     from hopbot.planner.checks import Check
     from hopbot.planner.flight import Flight
     from hopbot.planner.limits import Limit
     from hopbot.planner.plan import Plan, PlanOptions
     from hopbot.planner.stance import Stance
-    from hopbot.sim.sil import SilResult
+    from hopbot.sim.sil import FirmwareFiles, SilOptions, SilResult
 
 DOCS = ("README.md", "docs/reproduction.md", "docs/closed-loop.md", "docs/benchmarks.md")
 CHEAP_COMMAND = "make docs"
@@ -313,6 +314,7 @@ def cheap_values(robot: Robot, plans: Plans) -> dict[str, str]:
     v["paper.hip_speed_ratio"] = f"{hip_speed / robot.max_speed:.1f}"
     v["scenario.momentum"] = f"{s.flight.momentum:.3f}"
     v["scenario.hip_speed"] = f"{peak_speeds(s)[2][0]:.1f}"
+    v["scenario.flight"] = f"{s.flight.duration:.3f}"
     v["paper.stance"] = f"{p.stance.duration:.3f}"
     v["paper.knee_stance"] = f"{np.abs(p.stance.torque[:, 1]).max():.2f}"
     v["paper.ankle_launch"] = f"{np.abs(p.launch.torque[:, 0]).max():.2f}"
@@ -397,7 +399,8 @@ def default_plans(robot: Robot) -> Plans:
 SLOW_NAMES = frozenset({"limits-box", "limits.height", "limits.upper", "limits-line",
                         "plan-line", "plan-wide", "loop-open", "loop-compensated",
                         "loop-tuned", "loop-motor-line", "loop-replay", "loop.comp.foot_apex",
-                        "loop.comp.clearance", "loop.comp.long", "loop.tuned.clearance"})
+                        "loop.comp.clearance", "loop.comp.long", "loop.tuned.clearance",
+                        "loop-robustness"})
 TUNE_RUNS = 150      # the loop runs of `hopbot sil --tune` that docs/closed-loop.md quotes
 
 
@@ -478,6 +481,27 @@ def variants_table(results: dict[str, SilResult]) -> str:
     return "\n".join(rows) + "\n\n"
 
 
+MONTE_CARLO = (20, 3, 0)   # trials, hops, seed of docs/closed-loop.md's finding 4
+
+
+def robustness_table(plans: dict[str, PlanFile], fw: FirmwareFiles, base: SilOptions) -> str:
+    """Finding 4: the Monte Carlo of each variant (robustness.monte_carlo, as the CLI)."""
+    from hopbot.sim.robustness import monte_carlo
+
+    trials, hops, seed = MONTE_CARLO
+    rows = ["| commands | hops that clear and land | first hops that do (their servo speed) "
+            "| trials with all hops |", "| --- | --- | --- | --- |"]
+    for name, data in plans.items():
+        res = monte_carlo(data, fw, trials, hops=hops, seed=seed, base=base)
+        first = [t["servo_speed"] for t in res.trials if t["cleared"] and t["cleared"][0]
+                 and t["landed"][0]]
+        speeds = f" (x{min(first):.2f}-{max(first):.2f})" if first else ""
+        rows.append(_row(name, f"{res.share * 100:.1f} % of {trials * hops}",
+                         f"{len(first)}{speeds}", f"{res.all_ok_share * 100:.0f} %"))
+    return (f"`hopbot robustness /tmp/plan.json --trials {trials} --hops {hops} --seed {seed} "
+            f"[--compensate | --tune {TUNE_RUNS}]`:\n\n" + "\n".join(rows) + "\n\n")
+
+
 def loop_values(root: Path, robot: Robot) -> dict[str, str]:
     """The default plan in the closed loop (firmware in simavr, MuJoCo) and replayed."""
     from hopbot.model.servo import ServoParams
@@ -500,9 +524,10 @@ def loop_values(root: Path, robot: Robot) -> dict[str, str]:
                                                     params=opts.servo).compensation)
 
     base = "hopbot sil /tmp/plan.json --hops 3"
+    tuned_box = tuned(box)
     runs = {"loop-open": (base, sil.run_sil(plan, fw, box)),
             "loop-compensated": (f"{base} --compensate", sil.run_sil(comp, fw, box)),
-            "loop-tuned": (f"{base} --tune {TUNE_RUNS}", sil.run_sil(tuned(box), fw, box))}
+            "loop-tuned": (f"{base} --tune {TUNE_RUNS}", sil.run_sil(tuned_box, fw, box))}
     cmd = _footer(SLOW_COMMAND)
     v = {name: loop_table(res, command) + cmd for name, (command, res) in runs.items()}
     v["loop-replay"] = loop_table(replay(plan, ReplayOptions(hops=1)),
@@ -511,6 +536,9 @@ def loop_values(root: Path, robot: Robot) -> dict[str, str]:
         f"{base} --motor-line": sil.run_sil(plan, fw, line),
         f"{base} --motor-line --compensate": sil.run_sil(comp, fw, line),
         f"{base} --motor-line --tune {TUNE_RUNS}": sil.run_sil(tuned(line), fw, line)}) + cmd
+    v["loop-robustness"] = robustness_table(
+        {"open loop": plan, "`--compensate`": comp, f"`--tune {TUNE_RUNS}`": tuned_box},
+        fw, box) + cmd
     # Figures of the prose around the tables.
     hop = runs["loop-compensated"][1].hops[0]
     e = hop.errors()
