@@ -342,11 +342,6 @@ def cheap_values(robot: Robot, plans: Plans) -> dict[str, str]:
     v["default.knee_speed"] = f"{speed[1][0]:.2f}"
     v["default.hip_speed"] = f"{speed[2][0]:.2f}"
     v["default.clearance_mm"] = f"{worst_clearance(d).value * 1000:.1f}"
-    v["default.launch_ms"] = f"{d.launch.duration * 1000:.1f}"
-    v["default.flight_ms"] = f"{d.flight.duration * 1000:.1f}"
-    v["default.rise_mm1"] = f"{rise(d) * 1000:.1f}"
-    v["default.foot_apex_mm"] = f"{d.flight.foot[:, 1].max() * 1000:.1f}"
-    v["default.landing_x"] = f"{d.flight.landing_x:.3f}"
     v["default.momentum"] = f"{d.flight.momentum:.3f}"
     weight = robot.total_mass * robot.gravity
     grf0 = float(d.stance.grf[0, 1])
