@@ -553,8 +553,8 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
     line = highest_obstacle(robot, options=PlanOptions(servo_limit="line"))
     cmd = _footer(SLOW_COMMAND)
     v = {"limits-box": "`hopbot limits`:\n\n" + _attempts_table(box) + "\n\n" + cmd,
-         "limits.height": f"{box.height * 1000:.1f}" if box.height else "none",
-         "limits.upper": f"{box.upper * 1000:.1f}" if box.upper else "none",
+         "limits.height": f"{box.height * 1000:.2f}" if box.height else "none",
+         "limits.upper": f"{box.upper * 1000:.2f}" if box.upper else "none",
          "limits-line": "`hopbot limits --servo-limit line`:\n\n" + _attempts_table(line)
                         + "\n\n" + cmd,
          "plan-line": "`hopbot plan --servo-limit line`: "
