@@ -404,7 +404,8 @@ class HopToRest:
                 # Checked every dt, a sole point moving at v may come v dt / 2
                 # closer between two checks: the margin grows by that sweep.
                 spin = ca.sqrt((x[6] - x[11]) ** 2 + 1e-6) * max(r.toe, r.heel)
-                sweep = 0.5 * dt * (ca.sqrt(x[9] ** 2 + x[10] ** 2) + spin)
+                # (smoothed at 0: the foot starts the flight at rest)
+                sweep = 0.5 * dt * (ca.sqrt(x[9] ** 2 + x[10] ** 2 + 1e-6) + spin)
                 cs = cl + sweep
                 top = height + cs
                 for p in (toe, heel):
@@ -608,6 +609,7 @@ class HopToRest:
 
 
 SATURATION_PATH = (3.0, 2.0, 1.6, 1.4, 1.25, 1.1, 1.0)
+DEADBAND_PATH = (0.5, 1.0)      # fractions of the servo's deadband, stage by stage
 
 
 def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | None = None,
@@ -622,7 +624,7 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
     2. the obstacle added;
     with ``saturate``: the drive's clip brought down from 3x the line to
     the line itself (SATURATION_PATH), each level from the last;
-    3. the whole servo model.
+    3. the whole servo model, its deadband in two steps (DEADBAND_PATH).
     A cold start of the whole problem stalls (the notes' experience, and
     ours), and so does a cold start with the clip at the line.
     """
@@ -631,7 +633,10 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
     stages: list[tuple[Servo, bool, float]] = [(plain, False, 0.0), (plain, True, 0.0)]
     if saturate:
         stages += [(plain, True, lev) for lev in SATURATION_PATH]
-    stages.append((servo, True, 1.0 if saturate else 0.0))
+    # the deadband comes in by halves: switched on at once, the start is so far from
+    # feasible that the KKT system's factorisation runs out of memory (330 Hz frames)
+    stages += [(replace(servo, deadband_us=servo.deadband_us * f), True,
+                1.0 if saturate else 0.0) for f in DEADBAND_PATH]
     out: list[Solution] = []
     for sv, with_ob, lev in stages:
         nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap,
