@@ -233,10 +233,17 @@ def predict(robot: Robot, servo: Servo, sol: hr.Solution, rest: float,
                       takeoff_t=takeoff_t, push_t=push_t, liftoff_frame_t=liftoff_frame_t)
 
 
+def pulse_torque_error(servo: Servo, margins: hr.Margins) -> np.ndarray:
+    """The torque error of half a pulse step per servo (N m): kp times the angle."""
+    return np.array([servo.kp * 0.5 * margins.pulse_us / c.us_per_rad
+                     for c in servo.calibration])
+
+
 def plan_checks(robot: Robot, margins: hr.Margins, pred: Prediction, obstacle: chk.Obstacle,
                 landing_x: float) -> tuple[chk.Check, ...]:
     """Every limit of the plan on its predicted motion, with the margins."""
     out: list[chk.Check] = []
+    servo = robot.servo
     t = pred.t
     st = pred.phase == "stance"
     for j, name in enumerate(JOINT_NAMES):
@@ -265,10 +272,19 @@ def plan_checks(robot: Robot, margins: hr.Margins, pred: Prediction, obstacle: c
         i = int(np.nanargmax(sign * cop))
         value = float(sign * cop[i])
         out.append(chk.Check(name, bool(value <= limit + 1e-6), value, limit, float(t[i])))
+    # In the lift-off frame the optimizer holds the nominal limits (N falls to 0,
+    # no margin survives), so the pulse's half tick of torque error is all that
+    # may remain: the ankle's, as moment (N m), and the ground force's worst
+    # response to all three, as force (N).
     lift = st & (t >= pred.liftoff_frame_t)
     n, fx, tau = pred.grf[lift, 1], pred.grf[lift, 0], -pred.torque[lift, 0]
-    excess = np.maximum.reduce([np.abs(fx) - lim * n, tau - toe_in * n, -tau - heel_in * n,
-                                -n])
+    dtau = pulse_torque_error(servo, margins)
+    gain = hr.Model(robot, servo).f_grf_gain
+    dgrf = np.array([np.abs(np.array(gain(np.r_[th, thd]))) @ dtau
+                     for th, thd in zip(pred.theta[lift], pred.theta_dot[lift])])
+    excess = np.maximum.reduce([np.abs(fx) - lim * n - dgrf[:, 0],
+                                tau - toe_in * n - dtau[0], -tau - heel_in * n - dtau[0],
+                                -n - dgrf[:, 1]])
     i = int(np.argmax(excess))
     out.append(chk.Check("liftoff_contact", bool(excess[i] <= 1e-6), float(excess[i]), 0.0,
                          float(t[lift][i])))
