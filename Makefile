@@ -4,7 +4,7 @@ PY      := .venv/bin/python
 HOPBOT  := .venv/bin/hopbot
 STAMP   := .venv/.installed
 
-.PHONY: demo test test-all docs docs-all docs-hoprest lock venv clean firmware-deps firmware default-table bench bench-link fuzz
+.PHONY: demo test test-all docs docs-all docs-loop docs-hoprest lock venv clean firmware-deps firmware default-table bench bench-link fuzz
 
 LOCK    := host/requirements.lock
 
@@ -92,6 +92,12 @@ docs: $(STAMP)
 # torque-speed line; tens of minutes on 2 cores); make test-all checks them.
 docs-all: docs
 	$(PY) -m hopbot.docsgen --write --slow
+
+# Only the closed-loop runs of docs/closed-loop.md (loop, replay, Monte Carlo;
+# ~15 min): what changes with the simulators' servo law. The limits searches
+# (~54 min) keep their committed values: they are the planner's alone.
+docs-loop: docs
+	$(PY) -m hopbot.docsgen --write --slow loop
 
 # The hop-to-rest study table of docs/hop-to-rest.md (IPOPT, several minutes).
 docs-hoprest: $(STAMP)

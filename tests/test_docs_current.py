@@ -9,7 +9,8 @@ matplotlib's rendering, not on hopbot.
 The numbers of README.md and docs/*.md that the code computes are written
 between markers by host/hopbot/docsgen.py: the cheap ones by `make docs`
 (checked here, from the session's plans, a few seconds), the minutes-long
-searches by `make docs-all` (checked by the slow test, `make test-all`).
+searches and the closed-loop runs by `make docs-all` (the runs alone: `make
+docs-loop`; checked by the slow test, `make test-all`).
 """
 
 import json
@@ -65,6 +66,16 @@ def test_docs_slow_numbers_are_current(robot, cheap):
     slow = docsgen.slow_values(ROOT, robot)
     assert set(slow) == docsgen.SLOW_NAMES
     _assert_current(cheap | slow, frozenset(), "make docs-all")
+
+
+def test_the_loop_tier_recomputes_the_loop_names_only():
+    """``--slow loop`` (make docs-loop): the closed-loop runs, not the limits searches."""
+    assert docsgen.parse_tier(["--write"]) == (None, ["--write"])
+    assert docsgen.parse_tier(["--write", "--slow"]) == ("all", ["--write"])
+    assert docsgen.parse_tier(["--slow", "loop", "--check"]) == ("loop", ["--check"])
+    assert not docsgen.LOOP_NAMES & docsgen.SEARCH_NAMES
+    assert docsgen.SLOW_NAMES == docsgen.LOOP_NAMES | docsgen.SEARCH_NAMES
+    assert all(n.startswith("loop") for n in docsgen.LOOP_NAMES)
 
 
 DOC = """a <!--v:x-->1.0<!--/v--> b <!--v:y-->7<!--/v-->

@@ -14,9 +14,13 @@ plans, the paper's own scenario, manipulability, the packed table, a
 simulation) are written by ``make docs`` (``python -m hopbot.docsgen
 --write``) and checked by ``make test`` (tests/test_docs_current.py). The
 slow ones (``hopbot limits`` sweeps and the SLSQP searches of the torque-
-speed line, tens of minutes) are written by ``make docs-all`` (``--slow``)
-and checked by the test-all suite. Timings are not generated: they carry
-their machine and date (docs/benchmarks.md).
+speed line, ~54 min on 2 cores, and the closed-loop runs, ~15 min) are
+written by ``make docs-all`` (``--slow``) and checked by the test-all suite.
+``--slow loop`` (``make docs-loop``) recomputes only the closed-loop runs
+(LOOP_NAMES: firmware in simavr, MuJoCo, the one servo law) and keeps the
+committed values of the searches, which do not depend on the simulators'
+servo law. Timings are not generated: they carry their machine and date
+(docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from hopbot.codegen import generator_main
 from hopbot.model.robot import JOINTS, Robot
 
 if TYPE_CHECKING:
+    from hopbot.model.servo import Servo
     from hopbot.planfile import PlanFile
     from hopbot.planner.checks import Check
     from hopbot.planner.flight import Flight
@@ -45,6 +50,7 @@ if TYPE_CHECKING:
 DOCS = ("README.md", "docs/reproduction.md", "docs/closed-loop.md", "docs/benchmarks.md")
 CHEAP_COMMAND = "make docs"
 SLOW_COMMAND = "make docs-all"
+LOOP_COMMAND = "make docs-loop"
 
 _INLINE = re.compile(r"<!--v:([\w.-]+)-->(.*?)<!--/v-->", re.S)
 _BLOCK = re.compile(r"(<!-- generated: ([\w.-]+) -->\n)(.*?)(<!-- end: \2 -->)", re.S)
@@ -86,9 +92,9 @@ def _row(name: str, *cells: str) -> str:
 
 
 def _footer(command: str) -> str:
-    return (f"_Written by `{command}` (`python -m hopbot.docsgen --write"
-            f"{' --slow' if command == SLOW_COMMAND else ''}`) from the code; "
-            "do not edit by hand._\n")
+    flag = {SLOW_COMMAND: " --slow", LOOP_COMMAND: " --slow loop"}.get(command, "")
+    return (f"_Written by `{command}` (`python -m hopbot.docsgen --write{flag}`) from the "
+            "code; do not edit by hand._\n")
 
 
 # --- what a plan says -------------------------------------------------------------
@@ -198,6 +204,7 @@ def _failed_names(plan: Plan) -> str:
 def plan_table(plans: Plans) -> str:
     """The paper, its scenario through hopbot's paper method, paper mode, default."""
     cols = (plans.scenario, plans.paper, plans.default)
+    servo = plans.default.robot.servo
 
     def each(fn: Callable[[Plan], str]) -> list[str]:
         return [fn(p) for p in cols]
@@ -250,10 +257,10 @@ def plan_table(plans: Plans) -> str:
              *each(lambda p: f"{p.stance.grf[:, 1].max():.1f}")),
         _row("angular momentum about the COG in flight (kg m^2/s)", PAPER["momentum"],
              *each(lambda p: f"{p.flight.momentum:.4f}")),
-        _row(f"peak torque ankle, knee, hip (N m; stall {plans.default.robot.stall_torque:.2f})",
+        _row(f"peak torque ankle, knee, hip (N m; stall {servo.stall_torque:.2f})",
              PAPER["torque"], *each(torques)),
         _row(f"peak servo speed ankle, knee, hip (rad/s; rated "
-             f"{plans.default.robot.max_speed:.2f})", PAPER["speed"], *each(speeds)),
+             f"{servo.no_load_speed:.2f})", PAPER["speed"], *each(speeds)),
         _row("torque-speed line use ankle, knee, hip (1 = the line)", PAPER["line"],
              *each(lines)),
         _row("foot-lift correction (eqs 25-28): K knee, hip", PAPER["correction"],
@@ -269,12 +276,12 @@ def plan_table(plans: Plans) -> str:
 
 def line_table(plan: Plan) -> str:
     """Finding 5 of docs/closed-loop.md: each phase's most line use, and its power."""
-    r = plan.robot
+    s = plan.robot.servo
     rows = ["| phase | most line use | at | torque (N m) | speed (rad/s) | line allows (N m) "
             "| largest servo output (W) |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for name, ph in _phases(plan):
-        pk = line_peak(r, ph)
-        allows = r.stall_torque * max(0.0, 1 - pk.speed / r.max_speed)
+        pk = line_peak(plan.robot, ph)
+        allows = s.stall_torque * max(0.0, 1 - pk.speed / s.no_load_speed)
         rows.append(_row(name, f"{pk.use:.2f}", pk.joint, f"{pk.torque:.2f}", f"{pk.speed:.2f}",
                          f"{allows:.2f}", f"{pk.power:.1f}"))
     return "\n".join(rows) + "\n\n" + _footer(CHEAP_COMMAND)
@@ -311,7 +318,7 @@ def cheap_values(robot: Robot, plans: Plans) -> dict[str, str]:
     v["paper.iterations"] = f"{fl.iterations}"
     hip_speed = peak_speeds(p)[2][0]
     v["paper.hip_speed"] = f"{hip_speed:.1f}"
-    v["paper.hip_speed_ratio"] = f"{hip_speed / robot.max_speed:.1f}"
+    v["paper.hip_speed_ratio"] = f"{hip_speed / robot.servo.no_load_speed:.1f}"
     v["scenario.momentum"] = f"{s.flight.momentum:.3f}"
     v["scenario.hip_speed"] = f"{peak_speeds(s)[2][0]:.1f}"
     v["scenario.flight"] = f"{s.flight.duration:.3f}"
@@ -360,7 +367,24 @@ def cheap_values(robot: Robot, plans: Plans) -> dict[str, str]:
     v["default.line_use"] = ", ".join(f"{n} {u:.2f}" for n, u in zip(JOINTS, use))
     pushes = [line_peak(robot, ph).use for ph in (d.launch, d.stance)]
     v["default.push_excess"] = f"{(min(pushes) - 1) * 100:.0f}-{(max(pushes) - 1) * 100:.0f}"
-    v["servo.line_power"] = f"{robot.stall_torque * robot.max_speed / 4:.1f}"
+    v["default.knee_line_use"] = f"{use[1]:.2f}"
+    lp = line_peak(robot, d.launch)
+    sv = robot.servo
+    v["default.launch_peak_torque"] = f"{lp.torque:.2f}"
+    v["default.launch_peak_speed"] = f"{lp.speed:.1f}"
+    v["default.launch_peak_allows"] = (
+        f"{sv.stall_torque * max(0.0, 1 - lp.speed / sv.no_load_speed):.2f}")
+    # Finding 4: the fastest servo the Monte Carlo draws, and its line use in the launch.
+    from hopbot.planner.checks import motor_line_use
+    from hopbot.sim.robustness import Spread, draw_trials
+
+    trials, _, seed = MONTE_CARLO
+    fast = max(t.servo_speed for t in draw_trials(trials, seed, Spread()))
+    fast_robot = replace(robot, servo=replace(sv, no_load_speed=sv.no_load_speed * fast))
+    v["mc.fastest"] = f"{fast:.2f}"
+    v["mc.fastest_use"] = (
+        f"{motor_line_use(fast_robot, d.launch.servo_dot, d.launch.torque).max():.2f}")
+    v["servo.line_power"] = f"{robot.servo.stall_torque * robot.servo.no_load_speed / 4:.1f}"
     v["default.knee_power_launch"] = f"{joint_power(d.launch, 1):.1f}"
     v["default.knee_power_stance"] = f"{joint_power(d.stance, 1):.1f}"
     v["default.hip_power_stance"] = f"{joint_power(d.stance, 2):.1f}"
@@ -391,11 +415,16 @@ def default_plans(robot: Robot) -> Plans:
 
 # --- the slow tier ----------------------------------------------------------------------
 
-SLOW_NAMES = frozenset({"limits-box", "limits.height", "limits.upper", "limits-line",
-                        "plan-line", "plan-wide", "loop-open", "loop-compensated",
-                        "loop-tuned", "loop-motor-line", "loop-replay", "loop.comp.foot_apex",
-                        "loop.comp.clearance", "loop.comp.long", "loop.tuned.clearance",
-                        "loop-robustness"})
+# The closed-loop runs (``--slow loop``): they follow the simulators' servo law.
+LOOP_NAMES = frozenset({"loop-open", "loop-compensated", "loop-tuned", "loop-replay",
+                        "loop-robustness", "loop.open.late", "loop.open.apex", "loop.open.knee",
+                        "loop.open.knee_plan", "loop.comp.late", "loop.tuned.late",
+                        "loop.tuned.cost_start", "loop.tuned.cost", "loop.double.use",
+                        "loop.double.late", "loop.double.flight", "loop.double.comp_late"})
+# The planner's searches (``hopbot limits``, the line as a limit): the planner's law only.
+SEARCH_NAMES = frozenset({"limits-box", "limits.height", "limits.upper", "limits-line",
+                          "plan-line", "plan-wide"})
+SLOW_NAMES = SEARCH_NAMES | LOOP_NAMES
 TUNE_RUNS = 150      # the loop runs of `hopbot sil --tune` that docs/closed-loop.md quotes
 
 
@@ -455,27 +484,6 @@ def loop_table(result: SilResult, command: str) -> str:
             f"consecutive hops clear and land{fell}.\n\n")
 
 
-def variants_table(results: dict[str, SilResult]) -> str:
-    """The first hop of several loop runs, one row each (the motor line's variants)."""
-    from hopbot.sim.sil import launch_time
-
-    rows = ["| run | lift-off after the launch start | flight | COG apex rise | min clearance "
-            "| landing x | hops that clear and land |",
-            "| --- | --- | --- | --- | --- | --- | --- |"]
-    for command, res in results.items():
-        if not res.hops:
-            rows.append(_row(f"`{command}`", "no flight", "", "", "", "",
-                             f"0 of {res.requested}"))
-            continue
-        h = res.hops[0]
-        rows.append(_row(f"`{command}`", f"{(h.liftoff_time - launch_time(res)) * 1000:.1f} ms",
-                         f"{h.flight_time * 1000:.1f} ms", f"{h.apex_rise * 1000:.1f} mm",
-                         f"{h.min_clearance * 1000:.1f} mm", f"{h.landing_x:.3f} m",
-                         f"{res.consecutive_ok()} of {res.requested}"
-                         + (", falls" if res.fell else "")))
-    return "\n".join(rows) + "\n\n"
-
-
 MONTE_CARLO = (20, 3, 0)   # trials, hops, seed of docs/closed-loop.md's finding 4
 
 
@@ -497,60 +505,92 @@ def robustness_table(plans: dict[str, PlanFile], fw: FirmwareFiles, base: SilOpt
             f"[--compensate | --tune {TUNE_RUNS}]`:\n\n" + "\n".join(rows) + "\n\n")
 
 
+def _double(servo: Servo) -> Servo:
+    """Twice the S777 in torque, speed and gain (tests/test_sil.py ``_double``): the
+    servo with line margin of docs/closed-loop.md findings 2 and 5."""
+    return replace(servo, stall_torque=2 * servo.stall_torque,
+                   no_load_speed=2 * servo.no_load_speed, kp=2 * servo.kp)
+
+
 def loop_values(root: Path, robot: Robot) -> dict[str, str]:
-    """The default plan in the closed loop (firmware in simavr, MuJoCo) and replayed."""
-    from hopbot.model.servo import ServoParams
+    """The default plan in the closed loop (firmware in simavr, MuJoCo) and replayed.
+
+    The loop is built as ``hopbot sil`` builds it (cli._sil_options): the plan
+    robot's servo by the one servo law (model/servo.drive_torque, the DC line
+    always in it); ``--compensate`` from the servo's defaults, ``--tune`` in
+    the loop with that servo; ``hopbot robustness`` perturbs that base.
+    """
     from hopbot.planfile import plan_file
+    from hopbot.planner.checks import motor_line_use
     from hopbot.planner.planner import PlanOptions, plan_hop
     from hopbot.sim import sil
     from hopbot.sim.replay import ReplayOptions, replay
     from hopbot.sim.servocomp import Compensation, compensate, tune_first_hop
 
-    plan = plan_file(plan_hop(robot, 0.01, 0.01, PlanOptions()))
+    planned = plan_hop(robot, 0.01, 0.01, PlanOptions())
+    plan = plan_file(planned)
     fw = sil.build_firmware(source_dir=root / "firmware")
-    # As `hopbot sil` builds them: the robot's servo, with its motor line or without;
-    # --compensate from the servo's defaults, --tune in the loop with that servo.
-    servo = ServoParams.of(robot)
+    opts = sil.SilOptions(hops=3, servo=plan.robot.servo)
     comp = compensate(plan, comp=Compensation())
-    box, line = (sil.SilOptions(hops=3, servo=replace(servo, motor_line=m)) for m in (False, True))
-
-    def tuned(opts: sil.SilOptions):
-        return compensate(plan, comp=tune_first_hop(plan, fw, evaluations=TUNE_RUNS,
-                                                    params=opts.servo).compensation)
+    tuning = tune_first_hop(plan, fw, evaluations=TUNE_RUNS, servo=opts.servo)
+    tuned = compensate(plan, comp=tuning.compensation)
 
     base = "hopbot sil /tmp/plan.json --hops 3"
-    tuned_box = tuned(box)
-    runs = {"loop-open": (base, sil.run_sil(plan, fw, box)),
-            "loop-compensated": (f"{base} --compensate", sil.run_sil(comp, fw, box)),
-            "loop-tuned": (f"{base} --tune {TUNE_RUNS}", sil.run_sil(tuned_box, fw, box))}
-    cmd = _footer(SLOW_COMMAND)
+    runs = {"loop-open": (base, sil.run_sil(plan, fw, opts)),
+            "loop-compensated": (f"{base} --compensate", sil.run_sil(comp, fw, opts)),
+            "loop-tuned": (f"{base} --tune {TUNE_RUNS}", sil.run_sil(tuned, fw, opts))}
+    cmd = _footer(LOOP_COMMAND)
     v = {name: loop_table(res, command) + cmd for name, (command, res) in runs.items()}
     v["loop-replay"] = loop_table(replay(plan, ReplayOptions(hops=1)),
                                   "hopbot replay /tmp/plan.json --hops 1") + cmd
-    v["loop-motor-line"] = variants_table({
-        f"{base} --motor-line": sil.run_sil(plan, fw, line),
-        f"{base} --motor-line --compensate": sil.run_sil(comp, fw, line),
-        f"{base} --motor-line --tune {TUNE_RUNS}": sil.run_sil(tuned(line), fw, line)}) + cmd
     v["loop-robustness"] = robustness_table(
-        {"open loop": plan, "`--compensate`": comp, f"`--tune {TUNE_RUNS}`": tuned_box},
-        fw, box) + cmd
+        {"open loop": plan, "`--compensate`": comp, f"`--tune {TUNE_RUNS}`": tuned},
+        fw, opts) + cmd
+
     # Figures of the prose around the tables.
-    hop = runs["loop-compensated"][1].hops[0]
-    e = hop.errors()
-    v["loop.comp.foot_apex"] = f"{-e['foot_apex'] * 1000:.1f}"
-    v["loop.comp.clearance"] = f"{-hop.min_clearance * 1000:.1f}"
-    v["loop.comp.long"] = f"{e['landing_x'] * 1000:.0f}"
-    v["loop.tuned.clearance"] = f"{runs['loop-tuned'][1].hops[0].min_clearance * 1000:.1f}"
+    def late(res: SilResult) -> str:
+        """The first lift-off after the planned one (push minus the plan's launch), ms."""
+        if not res.hops:
+            return "none"
+        h = res.hops[0]
+        return f"{(h.liftoff_time - sil.launch_time(res) - h.planned.launch_time) * 1000:+.0f}"
+
+    v["loop.open.late"] = late(runs["loop-open"][1])
+    v["loop.open.apex"] = (f"{runs['loop-open'][1].hops[0].errors()['apex_rise'] * 1000:+.0f}"
+                           if runs["loop-open"][1].hops else "none")
+    v["loop.comp.late"] = late(runs["loop-compensated"][1])
+    v["loop.tuned.late"] = late(runs["loop-tuned"][1])
+    v["loop.tuned.cost_start"] = f"{tuning.start_cost:.0f}"
+    v["loop.tuned.cost"] = f"{tuning.cost:.0f}"
+    # The knee at the planned lift-off (launch start + the plan's launch time).
+    res = runs["loop-open"][1]
+    i = int(np.searchsorted(res.series.t, sil.launch_time(res) + planned.launch.duration))
+    v["loop.open.knee"] = f"{res.series.servo[i, 1]:.2f}"
+    v["loop.open.knee_plan"] = f"{planned.launch.servo[-1, 1]:.2f}"
+    # Finding 5: twice the S777 (line margin), as tests/test_sil.py runs it.
+    double = _double(plan.robot.servo)
+    drobot = replace(robot, servo=double)
+    push = planned.launch
+    v["loop.double.use"] = f"{motor_line_use(drobot, push.servo_dot, push.torque).max():.2f}"
+    dopts = sil.SilOptions(hops=1, after=0.3, servo=double)
+    d_open = sil.run_sil(plan, fw, dopts)
+    d_comp = sil.run_sil(compensate(plan, double), fw, dopts)
+    v["loop.double.late"] = late(d_open)
+    v["loop.double.flight"] = (f"{d_open.hops[0].flight_time * 1000:.0f}"
+                               if d_open.hops else "none")
+    v["loop.double.comp_late"] = late(d_comp)
     return v
 
 
-def slow_values(root: Path, robot: Robot) -> dict[str, str]:
-    """The numbers of searches and runs that take minutes each (``make docs-all``)."""
+def search_values(robot: Robot) -> dict[str, str]:
+    """The planner's minutes-long searches (``hopbot limits``, the line as a limit)."""
     from hopbot.planner.limits import highest_obstacle
     from hopbot.planner.planner import PlanOptions
 
+    # As `hopbot limits --servo-limit line` / `hopbot plan --servo-limit line` (cli._robot).
+    line_robot = replace(robot, servo=replace(robot.servo, limit="line"))
     box = highest_obstacle(robot)
-    line = highest_obstacle(robot, options=PlanOptions(servo_limit="line"))
+    line = highest_obstacle(line_robot)
     cmd = _footer(SLOW_COMMAND)
     v = {"limits-box": "`hopbot limits`:\n\n" + _attempts_table(box) + "\n\n" + cmd,
          "limits.height": f"{box.height * 1000:.2f}" if box.height else "none",
@@ -558,11 +598,18 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
          "limits-line": "`hopbot limits --servo-limit line`:\n\n" + _attempts_table(line)
                         + "\n\n" + cmd,
          "plan-line": "`hopbot plan --servo-limit line`: "
-                      + _failure(robot, 0.01, PlanOptions(servo_limit="line")) + "\n\n" + cmd}
+                      + _failure(line_robot, 0.01, PlanOptions()) + "\n\n" + cmd}
     wide = replace(PlanOptions(), touchdown_band=1.0, body_band=0.8, warm_start=False)
     v["plan-wide"] = ("\n".join(f"- {h * 1000:.0f} mm: " + _failure(robot, h, wide)
                                 for h in (0.02, 0.03)) + "\n\n" + cmd)
-    return v | loop_values(root, robot)
+    return v
+
+
+def slow_values(root: Path, robot: Robot, tier: str = "all") -> dict[str, str]:
+    """The numbers of searches and runs that take minutes each: ``tier`` "all"
+    (``make docs-all``) or "loop" (``make docs-loop``: the closed-loop runs only)."""
+    loop = loop_values(root, robot)
+    return loop if tier == "loop" else search_values(robot) | loop
 
 
 # --- writing and checking ---------------------------------------------------------------
@@ -606,23 +653,31 @@ def generated(root: Path, values: dict[str, str],
     return {root / name: fill((root / name).read_text(), values, skip) for name in DOCS}
 
 
+def parse_tier(args: list[str]) -> tuple[str | None, list[str]]:
+    """The tier of the command line and the other arguments: None (cheap only),
+    "all" (``--slow``) or "loop" (``--slow loop``: the closed-loop runs only)."""
+    if "--slow" not in args:
+        return None, args
+    i = args.index("--slow")
+    tier = "loop" if args[i + 1:i + 2] == ["loop"] else "all"
+    return tier, args[:i] + args[i + (2 if tier == "loop" else 1):]
+
+
 def main(argv: list[str] | None = None) -> int:
     from hopbot.model.robot import load_robot
 
-    args = list(sys.argv[1:] if argv is None else argv)
-    slow = "--slow" in args
-    if slow:
-        args.remove("--slow")
+    tier, args = parse_tier(list(sys.argv[1:] if argv is None else argv))
 
     def files(root: Path) -> dict[Path, str]:
         robot = load_robot()
         values = cheap_values(robot, default_plans(robot))
-        if not slow:
+        if tier is None:
             return generated(root, values, SLOW_NAMES)
-        return generated(root, values | slow_values(root, robot))
+        skip = SEARCH_NAMES if tier == "loop" else frozenset()
+        return generated(root, values | slow_values(root, robot, tier), skip)
 
-    return generator_main("hopbot.docsgen", files, DocsError, args,
-                          command=SLOW_COMMAND if slow else CHEAP_COMMAND)
+    command = {None: CHEAP_COMMAND, "all": SLOW_COMMAND, "loop": LOOP_COMMAND}[tier]
+    return generator_main("hopbot.docsgen", files, DocsError, args, command=command)
 
 
 if __name__ == "__main__":
