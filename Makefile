@@ -94,7 +94,7 @@ docs-all: docs
 	$(PY) -m hopbot.docsgen --write --slow
 
 # Only the closed-loop runs of docs/closed-loop.md (loop, replay, Monte Carlo;
-# ~15 min): what changes with the simulators' servo law. The limits searches
+# ~4 min on 2 shared cores): what changes with the simulators' servo law. The limits searches
 # (~54 min) keep their committed values: they are the planner's alone.
 docs-loop: docs
 	$(PY) -m hopbot.docsgen --write --slow loop

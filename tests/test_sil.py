@@ -53,7 +53,7 @@ def compensated_loop(loop_fw, plan_files):
 
 def _double(servo):
     """Twice the S777 in torque, speed and gain (the back-EMF stall / no-load is the
-    same): the default plan's push-off then needs 0.86 of its line, not 1.71."""
+    same): the default plan's push-off then needs 0.85 of its line, not 1.71."""
     return dataclasses.replace(servo, stall_torque=2 * servo.stall_torque,
                                no_load_speed=2 * servo.no_load_speed, kp=2 * servo.kp)
 
@@ -292,7 +292,7 @@ def test_loop_runs_faster_than_real_time_and_the_s777_cannot_push_off(default_lo
 
 
 def test_a_servo_with_line_margin_launches_as_planned(double_loops):
-    """Twice the S777 (the push-off at 0.86 of its line): the launch leaves the ground
+    """Twice the S777 (the push-off at 0.85 of its line): the launch leaves the ground
     for a real flight within 0.1 s of the plan (measured +49 ms, flight +30 ms)."""
     first = double_loops[0].hops[0]
     assert first.flight_time > 0.1

@@ -14,7 +14,7 @@ plans, the paper's own scenario, manipulability, the packed table, a
 simulation) are written by ``make docs`` (``python -m hopbot.docsgen
 --write``) and checked by ``make test`` (tests/test_docs_current.py). The
 slow ones (``hopbot limits`` sweeps and the SLSQP searches of the torque-
-speed line, ~54 min on 2 cores, and the closed-loop runs, ~15 min) are
+speed line, ~54 min on 2 cores, and the closed-loop runs, ~4 min) are
 written by ``make docs-all`` (``--slow``) and checked by the test-all suite.
 ``--slow loop`` (``make docs-loop``) recomputes only the closed-loop runs
 (LOOP_NAMES: firmware in simavr, MuJoCo, the one servo law) and keeps the
