@@ -50,6 +50,7 @@ class Margins:
     stand_cog: float = 0.010           # m, COG inside the sole at rest
     range: float = 0.02                # rad inside the joint ranges
     pulse_us: float = 0.5              # the pulse resolution the contact limits must survive
+    unloading: float = 0.02            # s before lift-off where they need not (the foot unloads)
 
 
 @dataclass(frozen=True)
@@ -314,8 +315,8 @@ class HopToRest:
         # resolution off, kp times that in torque. Where the foot must stay
         # flat, the contact limits hold for every such torque error (its
         # worst case through the ground force's gain); at light load they are
-        # what binds. The lift-off frame, where N falls to 0, keeps the
-        # nominal limits.
+        # what binds. The last `Margins.unloading` s before lift-off, where N
+        # falls to 0, keep the nominal limits.
         dtau = np.array([self.sv.kp * 0.5 * mg.pulse_us / c.us_per_rad
                          for c in self.sv.calibration])
 
@@ -356,12 +357,14 @@ class HopToRest:
             path(x, u, dt)
             return x
 
-        # push-off
+        # push-off; the frames of the last `unloading` s keep the nominal contact limits
+        n_robust = nP - max(1, math.ceil(mg.unloading / T - 1e-9))
+        self.n_robust = n_robust
         for k in range(nP):
             h = T if k < nP - 1 else h_lo
             nmin = mg.normal * W if k < nP - 1 else 0.0
             xe = shoot(m.f_stance, XP[:, k], U[:, k], h, lay.sub_stance,
-                       lambda x, u, dt, nmin=nmin, k=k: stance_path(x, u, nmin, k < nP - 1))
+                       lambda x, u, dt, nmin=nmin, k=k: stance_path(x, u, nmin, k < n_robust))
             opti.subject_to(XP[:, k + 1] == xe)
         grf_lo = m.f_stance_out(XP[:, nP], U[:, nP - 1])[0]
         opti.subject_to(grf_lo[1] == 0)

@@ -68,6 +68,7 @@ class Prediction:
     takeoff_t: float             # s from the impact
     push_t: float                # s from the impact to the push-off's first frame
     liftoff_frame_t: float       # s from the impact to the frame in which the foot lifts
+    unloading_t: float           # s from the impact to the frames that unload the foot
 
 
 @dataclass(frozen=True)
@@ -155,7 +156,8 @@ def frame_pieces(targets: np.ndarray, frame: float, tol: np.ndarray | float = 0.
 
 
 def predict(robot: Robot, servo: Servo, sol: hr.Solution, rest: float,
-            dt: float = 5e-4, saturate: float = 0.0) -> Prediction:
+            dt: float = 5e-4, saturate: float = 0.0,
+            margins: hr.Margins = hr.Margins()) -> Prediction:
     """The cycle the solution predicts (see the module doc), sampled every <= ``dt``."""
     m = hr.Model(robot, servo, saturate)
     T, lay = servo.frame, sol.layout
@@ -212,9 +214,12 @@ def predict(robot: Robot, servo: Servo, sol: hr.Solution, rest: float,
     for _ in range(n_rest):
         stance(sol.x_land[nL + 1], sol.u_rest, T, 0.0)
     push_t = t
+    n_robust = nP - max(1, math.ceil(margins.unloading / T - 1e-9))
     for k in range(nP):
         h = T if k < nP - 1 else sol.h_lo
         liftoff_frame_t = t
+        if k == n_robust:
+            unloading_t = t
         stance(sol.x_push[k], U[k], h, 0.0)
     takeoff_t = t           # the stance's last sample is the take-off instant
     hs = [T - sol.h_lo] + [T] * (nF - 1) + [sol.h_td]
@@ -230,7 +235,8 @@ def predict(robot: Robot, servo: Servo, sol: hr.Solution, rest: float,
     return Prediction(t=arr[0], phase=arr[1], theta=theta, theta_dot=arr[3], theta_ddot=arr[4],
                       servo=arr[5], target=arr[6], foot=foot, foot_angle=fa, cog=cog,
                       torque=arr[9], grf=arr[10], drive=arr[11], cop=arr[12],
-                      takeoff_t=takeoff_t, push_t=push_t, liftoff_frame_t=liftoff_frame_t)
+                      takeoff_t=takeoff_t, push_t=push_t, liftoff_frame_t=liftoff_frame_t,
+                      unloading_t=unloading_t)
 
 
 def pulse_torque_error(servo: Servo, margins: hr.Margins) -> np.ndarray:
@@ -258,9 +264,10 @@ def plan_checks(robot: Robot, margins: hr.Margins, pred: Prediction, obstacle: c
     weight = robot.total_mass * robot.gravity
     out.append(chk.Check("stance_normal_force", bool(n[i] >= margins.normal * weight - 1e-6),
                          float(n[i]), margins.normal * weight, float(t[i])))
-    # Friction and CoP as fractions where the foot is loaded; in the lift-off
-    # frame, where N falls to 0 by design, in force form (N, and N m about the ankle).
-    loaded = st & (t < pred.liftoff_frame_t)
+    # Friction and CoP as fractions where the foot is loaded; while it unloads
+    # (the last Margins.unloading s, N falls to 0 by design), in force form (N,
+    # and N m about the ankle).
+    loaded = st & (t < pred.unloading_t)
     lim = margins.friction * robot.friction
     ratio = np.where(loaded, np.abs(pred.grf[:, 0]) / np.maximum(pred.grf[:, 1], 1e-12), 0.0)
     i = int(np.argmax(ratio))
@@ -272,11 +279,11 @@ def plan_checks(robot: Robot, margins: hr.Margins, pred: Prediction, obstacle: c
         i = int(np.nanargmax(sign * cop))
         value = float(sign * cop[i])
         out.append(chk.Check(name, bool(value <= limit + 1e-6), value, limit, float(t[i])))
-    # In the lift-off frame the optimizer holds the nominal limits (N falls to 0,
-    # no margin survives), so the pulse's half tick of torque error is all that
-    # may remain: the ankle's, as moment (N m), and the ground force's worst
+    # While the foot unloads the optimizer holds the nominal limits (no margin
+    # survives N -> 0), so the pulse's half tick of torque error is all that may
+    # remain: the ankle's, as moment (N m), and the ground force's worst
     # response to all three, as force (N).
-    lift = st & (t >= pred.liftoff_frame_t)
+    lift = st & (t >= pred.unloading_t)
     n, fx, tau = pred.grf[lift, 1], pred.grf[lift, 0], -pred.torque[lift, 0]
     dtau = pulse_torque_error(servo, margins)
     gain = hr.Model(robot, servo).f_grf_gain
@@ -286,7 +293,7 @@ def plan_checks(robot: Robot, margins: hr.Margins, pred: Prediction, obstacle: c
                                 tau - toe_in * n - dtau[0], -tau - heel_in * n - dtau[0],
                                 -n - dgrf[:, 1]])
     i = int(np.argmax(excess))
-    out.append(chk.Check("liftoff_contact", bool(excess[i] <= 1e-6), float(excess[i]), 0.0,
+    out.append(chk.Check("unloading_contact", bool(excess[i] <= 1e-6), float(excess[i]), 0.0,
                          float(t[lift][i])))
     lo, hi = robot.range_min + margins.range, robot.range_max - margins.range
     for j, name in enumerate(JOINT_NAMES):
@@ -338,7 +345,7 @@ def make_plan(robot: Robot, servo: Servo, sol: hr.Solution, obstacle: hr.Obstacl
     launch = U[:nP]
     flight = U[nP:nP + nF]
     stance = np.vstack([U[nP + nF:], np.tile(sol.u_rest, (n_rest, 1)), U[:nP]])
-    pred = predict(robot, servo, sol, rest, saturate=saturate)
+    pred = predict(robot, servo, sol, rest, saturate=saturate, margins=margins)
     near = float(sol.values["obstacle_x"])
     box = chk.Obstacle(obstacle.height, obstacle.length, near)
     landing_x = float(sol.values["hop"])
