@@ -10,12 +10,13 @@ it without a new phase kind:
 - stance: the landing frames, the rest (the stand held for ``rest`` s),
   then the push-off frames again (every later hop).
 
-Each phase is the per-frame targets as polynomial pieces that pass exactly
-through every frame's target at the frame's start (the firmware evaluates
-its tables there only): sextics over runs of :data:`PIECE_FRAMES` frames,
-and one constant piece for the rest. Piece boundaries sit half a frame
-before a frame start, so no rounding of a boundary can hand a frame to the
-neighbouring piece.
+Each phase is the per-frame targets as polynomial pieces evaluated at the
+frames' starts (the firmware evaluates its tables there only): each piece
+of degree <= 6 as long as every frame stays within a tolerance of its
+target (at least :data:`PIECE_FRAMES` frames, through which a sextic is
+exact), and one constant piece for the rest. Piece boundaries sit half a
+frame before a frame start, so no rounding of a boundary can hand a frame
+to the neighbouring piece.
 
 The prediction is the optimizer's own model (``hoprest.Model``) integrated
 from each shooting node over its frame in steps of at most ``dt``: what the
@@ -31,14 +32,13 @@ from dataclasses import dataclass, replace
 import casadi as ca
 import numpy as np
 
-from hopbot.model import Robot, joints
+from hopbot.model import JOINTS, Robot, joints
 from hopbot.model import kinematics as kin
 from hopbot.model.servo import Servo
 from hopbot.planner import checks as chk
 from hopbot.planner import hoprest as hr
 
 PIECE_FRAMES = 7            # a sextic through 7 frame values is exact
-JOINT_NAMES = ("ankle", "knee", "hip")
 
 
 @dataclass(frozen=True)
@@ -252,7 +252,7 @@ def plan_checks(robot: Robot, margins: hr.Margins, pred: Prediction, obstacle: c
     servo = robot.servo
     t = pred.t
     st = pred.phase == "stance"
-    for j, name in enumerate(JOINT_NAMES):
+    for j, name in enumerate(JOINTS):
         for phase, sel in (("stance", st), ("flight", ~st)):
             d = np.where(sel, pred.drive[:, j], -np.inf)
             i = int(np.argmax(d))
@@ -296,7 +296,7 @@ def plan_checks(robot: Robot, margins: hr.Margins, pred: Prediction, obstacle: c
     out.append(chk.Check("unloading_contact", bool(excess[i] <= 1e-6), float(excess[i]), 0.0,
                          float(t[lift][i])))
     lo, hi = robot.range_min + margins.range, robot.range_max - margins.range
-    for j, name in enumerate(JOINT_NAMES):
+    for j, name in enumerate(JOINTS):
         s = pred.servo[:, j]
         i, k = int(np.argmin(s)), int(np.argmax(s))
         out.append(chk.Check(f"range_{name}_min", bool(s[i] >= lo[j] - 1e-6), float(s[i]),
