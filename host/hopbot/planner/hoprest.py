@@ -737,7 +737,9 @@ def case_servo(case: Case, base: Servo) -> tuple[Servo, Layout]:
     sub = max(1, round(lay.sub_stance / n))
     return sv, Layout(n_push=round(lay.n_push * n), n_flight=round(lay.n_flight * n),
                       n_land=round(lay.n_land * n), sub_stance=sub,
-                      sub_flight=max(1, round(lay.sub_flight / n)))
+                      # at least three clearance checks a frame: the sweep margin
+                      # between checks grows with their spacing (docs/hop-to-rest.md)
+                      sub_flight=max(3, round(lay.sub_flight / n)))
 
 
 def study_rows(robot: Robot, cases=STUDY, obstacle: Obstacle = Obstacle(),
