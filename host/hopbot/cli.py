@@ -952,9 +952,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--replay", type=_nonnegative_int, default=0, metavar="N",
                    help="play N hops of the solution in MuJoCo through the servo model "
                         "(default 0: none)")
-    p.add_argument("--rest", type=_positive, default=1.0, metavar="S",
+    p.add_argument("--rest", type=_positive, default=2.0, metavar="S",
                    help="time the stand is held between landing and the next push-off "
-                        "(default 1 s)")
+                        "(default 2 s: the landed robot sways on its servos for about 1 s)")
     p.add_argument("--plan-out", metavar="FILE",
                    help="write the plan file (phases, predicted motion, checks): "
                         "`hopbot pack`, `hopbot replay` and `hopbot sil` take it")

@@ -39,6 +39,10 @@ from hopbot.planner import checks as chk
 from hopbot.planner import hoprest as hr
 
 PIECE_FRAMES = 7            # a sextic through 7 frame values is exact
+# s of the stand between landing and push-off: after the landing the robot sways
+# on its servos (~0.2 s period, decaying); after 1 s it still moves at ~1 cm/s,
+# after 2 s it is at rest (docs/hop-to-rest.md, replay of 2 x S777 at 330 Hz).
+REST = 2.0
 
 
 @dataclass(frozen=True)
@@ -323,7 +327,7 @@ def quantize(servo: Servo, angles: np.ndarray, step_us: float) -> np.ndarray:
 
 
 def make_plan(robot: Robot, servo: Servo, sol: hr.Solution, obstacle: hr.Obstacle,
-              margins: hr.Margins = hr.Margins(), rest: float = 1.0,
+              margins: hr.Margins = hr.Margins(), rest: float = REST,
               saturate: float = 0.0, pulse_step_us: float | None = None) -> HopRestPlan:
     """The plan of a solution: its phases, prediction and checks.
 
