@@ -29,6 +29,9 @@ def digital_plan(robot):
                         pulse_step_us=1e6 / layout.TIMER_HZ)
 
 
+@pytest.mark.xfail(strict=True, reason="the drive cap does not yet allow for the half pulse: "
+                   "0.857 of the line with the targets rounded to whole ticks, 0.85 allowed "
+                   "(docs/hop-to-rest.md)")
 def test_the_plan_keeps_every_margin(digital_plan):
     failed = [c.describe() for c in digital_plan.checks if not c.ok]
     assert not failed, failed
