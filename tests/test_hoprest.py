@@ -338,7 +338,8 @@ def test_the_plan_checks_its_predicted_motion(shuffle_plan):
     names = {c.name for c in plan.checks}
     assert {"drive_stance_knee", "stance_normal_force", "cop_toe", "cop_heel",
             "stance_friction", "clearance_sole", "landing_beyond_obstacle"} <= names
-    tight = hp.plan_checks(plan.robot, dataclasses.replace(plan.margins, cop=0.029), pr,
+    tight = hp.plan_checks(hr.Model(plan.robot, sv), dataclasses.replace(plan.margins, cop=0.029),
+                           pr,
                            hp.chk.Obstacle(0.01, 0.01, plan.near_edge_x),
                            sol.values["hop"])
     assert not {c.name: c for c in tight}["cop_heel"].ok

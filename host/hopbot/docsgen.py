@@ -103,22 +103,20 @@ def _phases(plan: Plan) -> tuple[tuple[str, Stance | Flight], ...]:
     return (("launch", plan.launch), ("flight", plan.flight), ("stance", plan.stance))
 
 
+def _peaks(plan: Plan, series: str) -> list[tuple[float, str]]:
+    """Per joint, the largest |value| of a phase series over the cycle and its phase."""
+    return [max((float(np.abs(getattr(ph, series)[:, j]).max()), name)
+                for name, ph in _phases(plan)) for j in range(3)]
+
+
 def peak_torques(plan: Plan) -> list[tuple[float, str]]:
     """Per joint, the largest |torque| over the cycle and the phase it is in (N m)."""
-    out = []
-    for j in range(3):
-        peaks = [(float(np.abs(ph.torque[:, j]).max()), name) for name, ph in _phases(plan)]
-        out.append(max(peaks))
-    return out
+    return _peaks(plan, "torque")
 
 
 def peak_speeds(plan: Plan) -> list[tuple[float, str]]:
     """Per joint, the largest |servo speed| over the cycle and its phase (rad/s)."""
-    out = []
-    for j in range(3):
-        peaks = [(float(np.abs(ph.servo_dot[:, j]).max()), name) for name, ph in _phases(plan)]
-        out.append(max(peaks))
-    return out
+    return _peaks(plan, "servo_dot")
 
 
 def line_use(plan: Plan) -> dict[str, np.ndarray]:

@@ -76,6 +76,17 @@ SOLE_INERTIA = 2e-4     # kg m^2 of the sole about the ankle: keeps the flight a
 LAYOUT_RATE = 50.0      # Hz: the frame rate Layout()'s frame counts are written for
 
 
+def pulse_torque_error(servo: Servo, margins: Margins) -> np.ndarray:
+    """The torque error of half a pulse step per servo (N m): kp times that angle."""
+    return np.array([servo.kp * 0.5 * margins.pulse_us / c.us_per_rad
+                     for c in servo.calibration])
+
+
+def unloading_frames(margins: Margins, frame: float) -> int:
+    """The push-off's last frames, Margins.unloading long (at least the lift-off frame)."""
+    return max(1, math.ceil(margins.unloading / frame - 1e-9))
+
+
 def _u(th):
     return ca.vertcat(ca.cos(th), ca.sin(th))
 
@@ -317,8 +328,7 @@ class HopToRest:
         # worst case through the ground force's gain); at light load they are
         # what binds. The last `Margins.unloading` s before lift-off, where N
         # falls to 0, keep the nominal limits.
-        dtau = np.array([self.sv.kp * 0.5 * mg.pulse_us / c.us_per_rad
-                         for c in self.sv.calibration])
+        dtau = pulse_torque_error(self.sv, mg)
 
         def stance_path(x, u, n_min, robust=True):
             grf, tau, volt, mot, cop, _ = m.f_stance_out(x, u)
@@ -358,7 +368,7 @@ class HopToRest:
             return x
 
         # push-off; the frames of the last `unloading` s keep the nominal contact limits
-        n_robust = nP - max(1, math.ceil(mg.unloading / T - 1e-9))
+        n_robust = nP - unloading_frames(mg, T)
         self.n_robust = n_robust
         for k in range(nP):
             h = T if k < nP - 1 else h_lo

@@ -61,7 +61,6 @@ class Prediction:
     theta_dot: np.ndarray
     theta_ddot: np.ndarray
     servo: np.ndarray            # servo angles (the horns)
-    target: np.ndarray           # what the firmware sent for that frame
     foot: np.ndarray             # ankle point F from the take-off foot
     foot_angle: np.ndarray
     cog: np.ndarray
@@ -69,8 +68,6 @@ class Prediction:
     grf: np.ndarray
     drive: np.ndarray
     cop: np.ndarray
-    takeoff_t: float             # s from the impact
-    push_t: float                # s from the impact to the push-off's first frame
     liftoff_frame_t: float       # s from the impact to the frame in which the foot lifts
     unloading_t: float           # s from the impact to the frames that unload the foot
 
@@ -159,11 +156,11 @@ def frame_pieces(targets: np.ndarray, frame: float, tol: np.ndarray | float = 0.
     return pieces
 
 
-def predict(robot: Robot, servo: Servo, sol: hr.Solution, rest: float,
-            dt: float = 5e-4, saturate: float = 0.0,
+def predict(m: hr.Model, sol: hr.Solution, rest: float, dt: float = 5e-4,
             margins: hr.Margins = hr.Margins()) -> Prediction:
-    """The cycle the solution predicts (see the module doc), sampled every <= ``dt``."""
-    m = hr.Model(robot, servo, saturate)
+    """The cycle the solution predicts through the model ``m`` (see the module doc),
+    sampled every <= ``dt``."""
+    robot, servo = m.robot, m.servo
     T, lay = servo.frame, sol.layout
     nP, nF, nL = lay.n_push, lay.n_flight, lay.n_land
     U = sol.targets
@@ -178,7 +175,7 @@ def predict(robot: Robot, servo: Servo, sol: hr.Solution, rest: float,
     def when(i: int, n: int, h: float) -> float:
         return t + (h - EDGE if i == n else i * h / n)
 
-    def stance(x0, u, h, foot_x):
+    def stance(x0, u, h):
         nonlocal t
         n = max(1, math.ceil(h / dt - 1e-9))
         x = ca.DM(x0)
@@ -186,7 +183,7 @@ def predict(robot: Robot, servo: Servo, sol: hr.Solution, rest: float,
             grf, tau, volt, _, cop, thdd = (np.array(a).ravel() for a in m.f_stance_out(x, u))
             xv = np.array(x).ravel()
             rows.append((when(i, n, h), "stance", xv[:3], xv[3:], thdd,
-                         joints.SERVO_FROM_THETA @ xv[:3], u, np.array([foot_x, 0.0]), 0.0,
+                         joints.SERVO_FROM_THETA @ xv[:3], np.zeros(2), 0.0,
                          -tau, grf, np.abs(volt), cop[0]))
             if i < n:
                 x = m.rk4(m.f_stance, x, ca.DM(u), h / n)
@@ -202,7 +199,7 @@ def predict(robot: Robot, servo: Servo, sol: hr.Solution, rest: float,
             xv = np.array(x).ravel()
             acc = np.array(m.f_flight(x, ca.DM(u))).ravel()
             s = np.array([xv[5], xv[1] - xv[0], xv[2] - xv[1]])
-            rows.append((when(i, n, h), "flight", xv[:3], xv[6:9], acc[6:9], s, u,
+            rows.append((when(i, n, h), "flight", xv[:3], xv[6:9], acc[6:9], s,
                          xv[3:5], xv[0] - xv[5], -tau, np.zeros(2), np.abs(volt), np.nan))
             if i < n:
                 x = m.rk4(m.f_flight, x, ca.DM(u), h / n)
@@ -213,19 +210,17 @@ def predict(robot: Robot, servo: Servo, sol: hr.Solution, rest: float,
     j0 = nP + nF - 1
     for i in range(nL + 1):
         h = T - sol.h_td if i == 0 else T
-        stance(sol.x_land[i], U[j0 + i], h, 0.0)
+        stance(sol.x_land[i], U[j0 + i], h)
     n_rest = round(rest / T)
     for _ in range(n_rest):
-        stance(sol.x_land[nL + 1], sol.u_rest, T, 0.0)
-    push_t = t
-    n_robust = nP - max(1, math.ceil(margins.unloading / T - 1e-9))
+        stance(sol.x_land[nL + 1], sol.u_rest, T)
+    n_robust = nP - hr.unloading_frames(margins, T)
     for k in range(nP):
         h = T if k < nP - 1 else sol.h_lo
         liftoff_frame_t = t
         if k == n_robust:
             unloading_t = t
-        stance(sol.x_push[k], U[k], h, 0.0)
-    takeoff_t = t           # the stance's last sample is the take-off instant
+        stance(sol.x_push[k], U[k], h)
     hs = [T - sol.h_lo] + [T] * (nF - 1) + [sol.h_td]
     for i, h in enumerate(hs):
         flight(sol.x_flight[i], U[nP - 1 + i], h)
@@ -233,27 +228,21 @@ def predict(robot: Robot, servo: Servo, sol: hr.Solution, rest: float,
     arr = [np.array(c, dtype=str if i == 1 else float) for i, c in enumerate(cols)]
     for a in arr:
         a.flags.writeable = False
-    theta, foot, fa = arr[2], arr[7], arr[8]
+    theta, foot, fa = arr[2], arr[6], arr[7]
     cog = foot + kin.cog(robot, theta)
     cog.flags.writeable = False
     return Prediction(t=arr[0], phase=arr[1], theta=theta, theta_dot=arr[3], theta_ddot=arr[4],
-                      servo=arr[5], target=arr[6], foot=foot, foot_angle=fa, cog=cog,
-                      torque=arr[9], grf=arr[10], drive=arr[11], cop=arr[12],
-                      takeoff_t=takeoff_t, push_t=push_t, liftoff_frame_t=liftoff_frame_t,
+                      servo=arr[5], foot=foot, foot_angle=fa, cog=cog,
+                      torque=arr[8], grf=arr[9], drive=arr[10], cop=arr[11],
+                      liftoff_frame_t=liftoff_frame_t,
                       unloading_t=unloading_t)
 
 
-def pulse_torque_error(servo: Servo, margins: hr.Margins) -> np.ndarray:
-    """The torque error of half a pulse step per servo (N m): kp times the angle."""
-    return np.array([servo.kp * 0.5 * margins.pulse_us / c.us_per_rad
-                     for c in servo.calibration])
-
-
-def plan_checks(robot: Robot, margins: hr.Margins, pred: Prediction, obstacle: chk.Obstacle,
-                landing_x: float) -> tuple[chk.Check, ...]:
+def plan_checks(model: hr.Model, margins: hr.Margins, pred: Prediction,
+                obstacle: chk.Obstacle, landing_x: float) -> tuple[chk.Check, ...]:
     """Every limit of the plan on its predicted motion, with the margins."""
     out: list[chk.Check] = []
-    servo = robot.servo
+    robot, servo = model.robot, model.servo
     t = pred.t
     st = pred.phase == "stance"
     for j, name in enumerate(JOINTS):
@@ -291,8 +280,8 @@ def plan_checks(robot: Robot, margins: hr.Margins, pred: Prediction, obstacle: c
     # earlier: the replay judges the lift-off's time.)
     lift = st & (t >= pred.unloading_t) & (pred.grf[:, 1] > 0)
     n, fx, tau = pred.grf[lift, 1], pred.grf[lift, 0], -pred.torque[lift, 0]
-    dtau = pulse_torque_error(servo, margins)
-    gain = hr.Model(robot, servo).f_grf_gain
+    dtau = hr.pulse_torque_error(servo, margins)
+    gain = model.f_grf_gain
     dgrf = np.array([np.abs(np.array(gain(np.r_[th, thd]))) @ dtau
                      for th, thd in zip(pred.theta[lift], pred.theta_dot[lift])])
     excess = np.maximum.reduce([np.abs(fx) - lim * n - dgrf[:, 0],
@@ -350,11 +339,12 @@ def make_plan(robot: Robot, servo: Servo, sol: hr.Solution, obstacle: hr.Obstacl
     launch = U[:nP]
     flight = U[nP:nP + nF]
     stance = np.vstack([U[nP + nF:], np.tile(sol.u_rest, (n_rest, 1)), U[:nP]])
-    pred = predict(robot, servo, sol, rest, saturate=saturate, margins=margins)
+    model = hr.Model(robot, servo, saturate)
+    pred = predict(model, sol, rest, margins=margins)
     near = float(sol.values["obstacle_x"])
     box = chk.Obstacle(obstacle.height, obstacle.length, near)
     landing_x = float(sol.values["hop"])
-    checks = plan_checks(robot, margins, pred, box, landing_x)
+    checks = plan_checks(model, margins, pred, box, landing_x)
     tol = np.zeros(3) if pulse_step_us is None else np.array(
         [0.4 * pulse_step_us / c.us_per_rad for c in servo.calibration])
     pieces = {name: frame_pieces(tg, servo.frame, tol)
