@@ -111,35 +111,103 @@ def _output_dir(path: str) -> Path:
     return out
 
 
-def _add_plan_args(p: argparse.ArgumentParser) -> None:
+# The options of one method only: given with the other, they are an error (not ignored).
+_PAPER_ONLY = {"takeoff": "--takeoff", "touchdown": "--touchdown",
+               "end_effector": "--end-effector", "weight": "--weight",
+               "obstacle_distance": "--obstacle-distance", "servo_limit": "--servo-limit"}
+_HOPREST_ONLY = {"frame_rate": "--frame-rate", "servo_scale": "--servo-scale",
+                 "gain": "--gain", "rotor_inertia": "--rotor-inertia", "drive": "--drive",
+                 "cop_margin": "--cop-margin", "friction_use": "--friction-use",
+                 "normal_force": "--normal-force", "rest": "--rest",
+                 "solution_out": "--solution-out", "replay": "--replay"}
+
+
+def _add_common_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", metavar="FILE", help="robot TOML (default: the paper's robot)")
     p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M",
                    help="obstacle length along the hop (default 0.01 m)")
-    p.add_argument("--obstacle-distance", type=_positive, default=None, metavar="M",
+    p.add_argument("--clearance", type=_nonnegative, default=None, metavar="M",
+                   help="least distance of the robot to the obstacle (default 0.005 m)")
+
+
+def _add_cycle_args(p: argparse.ArgumentParser) -> None:
+    """The hop-to-rest cycle's servo and margins (planner/hoprest_plan.CycleOptions)."""
+    g = p.add_argument_group("hop-to-rest cycle (the default method)")
+    g.add_argument("--frame-rate", type=_positive, default=None, metavar="HZ",
+                   help="servo pulse rate: 50 analog, up to ~330 digital (default: the "
+                        "robot's [servo] frame_rate)")
+    g.add_argument("--servo-scale", type=_positive, default=None, metavar="X",
+                   help="stall torque, speed and gain times X (default 1: the robot's servo)")
+    g.add_argument("--gain", type=_positive, default=None, metavar="NM_PER_RAD",
+                   help="servo position gain before saturation (default: the robot's "
+                        "[servo] kp)")
+    g.add_argument("--rotor-inertia", type=_positive, default=None, metavar="KG_M2",
+                   help="reflected rotor inertia per servo (default: the robot's [servo] "
+                        "rotor_inertia)")
+    g.add_argument("--drive", type=_positive, default=None, metavar="FRACTION",
+                   help="largest servo drive allowed, a fraction of the DC line "
+                        "(default 0.85)")
+    g.add_argument("--cop-margin", type=_nonnegative, default=None, metavar="M",
+                   help="centre of pressure kept this far inside each end of the sole "
+                        "(default 0.008 m)")
+    g.add_argument("--friction-use", type=_positive, default=None, metavar="FRACTION",
+                   help="largest share of the friction coefficient used (default 0.8)")
+    g.add_argument("--normal-force", type=_nonnegative, default=None, metavar="FRACTION",
+                   help="least normal force in stance, a fraction of the weight "
+                        "(default 0.10; the lift-off frame excepted)")
+    g.add_argument("--saturate", action="store_true",
+                   help="let the drive saturate on the line (no margin): the least a "
+                        "servo that clips can do")
+    g.add_argument("--cold", action="store_true",
+                   help="solve every stage from scratch, not from the stored seeds "
+                        "(minutes; `make seeds` writes the seeds this way)")
+    g.add_argument("--solution-out", metavar="FILE",
+                   help="also write the optimizer's solution (nodes, multipliers): a seed")
+
+
+def _add_plan_args(p: argparse.ArgumentParser) -> None:
+    _add_common_args(p)
+    p.add_argument("--method", choices=("hoprest", "paper"), default="hoprest",
+                   help="hoprest: the hop-to-rest cycle through the servo model, CasADi + "
+                        "IPOPT (default); paper: the paper's steady cycle as published")
+    _add_cycle_args(p)
+    g = p._action_groups[-1]
+    g.add_argument("--rest", type=_positive, default=None, metavar="S",
+                   help="time the stand is held between landing and the next push-off "
+                        "(default 2 s: the landed robot sways on its servos for about 1 s)")
+    g.add_argument("--replay", type=_positive_int, default=None, metavar="N",
+                   help="then play N hops of the plan in MuJoCo through the servo model")
+    g = p.add_argument_group("the paper's steady cycle (--method paper)")
+    g.add_argument("--obstacle-distance", type=_positive, default=None, metavar="M",
                    help="near edge of the obstacle from the take-off foot (default: "
                         "centred between take-off toe and landing heel)")
-    p.add_argument("--touchdown", type=_triple, default=None, metavar="T1,T2,T3",
+    g.add_argument("--touchdown", type=_triple, default=None, metavar="T1,T2,T3",
                    help="touchdown posture, absolute angles in rad (default 1.35,2.15,1.40)")
-    p.add_argument("--takeoff", type=_triple, default=None, metavar="T1,T2,T3",
-                   help="paper method only: this take-off posture (absolute angles, rad) "
-                        "instead of eq 13's, e.g. the paper's 1.01,1.74,1.5708")
-    p.add_argument("--method", choices=("optimal", "paper"), default="optimal",
-                   help="optimal: the SLSQP hop cycle within every limit (default); paper: "
-                        "the paper's method as published")
-    p.add_argument("--margin", type=_nonnegative, default=0.005, metavar="M",
-                   help="clearance margin over the obstacle (default 0.005 m)")
-    p.add_argument("--end-effector", choices=("cog", "hip"), default="cog",
-                   help="inertia matching end effector (eq 5)")
-    p.add_argument("--weight", choices=("inertia", "identity"), default="inertia",
-                   help="pseudo-inverse weight W of eq 5")
-    _add_servo_limit(p)
+    g.add_argument("--takeoff", type=_triple, default=None, metavar="T1,T2,T3",
+                   help="this take-off posture (absolute angles, rad) instead of eq 13's, "
+                        "e.g. the paper's 1.01,1.74,1.5708")
+    g.add_argument("--end-effector", choices=("cog", "hip"), default=None,
+                   help="inertia matching end effector (eq 5; default cog)")
+    g.add_argument("--weight", choices=("inertia", "identity"), default=None,
+                   help="pseudo-inverse weight W of eq 5 (default inertia)")
+    _add_servo_limit(g)
 
 
-def _add_servo_limit(p: argparse.ArgumentParser) -> None:
+def _add_servo_limit(p) -> None:
     p.add_argument("--servo-limit", choices=("box", "line"), default=None,
                    help="box: stall torque and rated speed apart; line: also the DC "
                         "motor's torque-speed line (docs/closed-loop.md 5); default: the "
                         "robot's [servo] limit")
+
+
+def _reject(args: argparse.Namespace, options: dict[str, str], method: str) -> None:
+    given = [flag for key, flag in options.items() if getattr(args, key, None) not in
+             (None, False)]
+    if given:
+        raise ValueError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} not an "
+                         f"option of the {method} method: drop {'it' if len(given) == 1 else 'them'}"
+                         f" or choose the method {'paper' if method == 'hoprest' else 'hoprest'}"
+                         " (`hopbot plan --help`)")
 
 
 def _robot(args: argparse.Namespace) -> Robot:
@@ -147,7 +215,7 @@ def _robot(args: argparse.Namespace) -> Robot:
     from hopbot.model.robot import load_robot
 
     robot = load_robot(args.robot)
-    if args.servo_limit is None:
+    if getattr(args, "servo_limit", None) is None:
         return robot
     return replace(robot, servo=replace(robot.servo, limit=args.servo_limit))
 
@@ -156,13 +224,31 @@ def _options(args: argparse.Namespace) -> PlanOptions:
     from hopbot.planner.planner import PAPER_TOUCHDOWN, PlanOptions
     from hopbot.planner.posture import Interpretation
 
-    if args.takeoff is not None and args.method != "paper":
-        raise ValueError("--takeoff needs --method paper: the optimal method chooses its "
-                         "own take-off posture")
-    return PlanOptions(method=args.method, touchdown=args.touchdown or PAPER_TOUCHDOWN,
-                       takeoff=args.takeoff, margin=args.margin,
+    return PlanOptions(method="paper", touchdown=args.touchdown or PAPER_TOUCHDOWN,
+                       takeoff=args.takeoff,
+                       margin=0.005 if args.clearance is None else args.clearance,
                        obstacle_distance=args.obstacle_distance,
-                       interpretation=Interpretation(args.end_effector, args.weight))
+                       interpretation=Interpretation(args.end_effector or "cog",
+                                                     args.weight or "inertia"))
+
+
+def _cycle_options(args: argparse.Namespace, objective: str = "use"):
+    """CycleOptions of the command line, the defaults where a flag is not given."""
+    from hopbot.planner import hoprest as hr
+    from hopbot.planner.hoprest_plan import REST, CycleOptions
+
+    d = hr.Margins()
+    pick = lambda value, default: default if value is None else value  # noqa: E731
+    margins = replace(d, use=pick(args.drive, d.use), cop=pick(args.cop_margin, d.cop),
+                      friction=pick(args.friction_use, d.friction),
+                      normal=pick(args.normal_force, d.normal),
+                      clearance=pick(args.clearance, d.clearance))
+    return CycleOptions(margins=margins, frame_rate=args.frame_rate,
+                        servo_scale=pick(args.servo_scale, 1.0), gain=args.gain,
+                        rotor_inertia=args.rotor_inertia,
+                        rest=pick(getattr(args, "rest", None), REST), saturate=args.saturate,
+                        objective=objective, cold=args.cold)
+
 
 
 def summary(plan: Plan) -> str:
@@ -189,15 +275,8 @@ def summary(plan: Plan) -> str:
         f"({fl.iterations} attitude iterations)",
     ]
     ch = plan.choices
-    if plan.options.method == "optimal":
-        lines.append(
-            f"chosen: take-off COG forward speed {ch['cog_vx']:.3f} m/s, k2 {fl.spec.k[1]:.2f}, "
-            f"{ch['stance_segments']} stance and {ch['launch_segments']} launch segments; "
-            f"peak servo use {ch['peak_servo_use']:.3f} "
-            f"({ch['optimizer_iterations']} optimizer iterations)")
-    else:
-        lines.append(f"stance time rule: {ch['stance_time_rule']}; foot-lift correction "
-                     f"{'converged' if ch['correction_converged'] else 'did not converge'}")
+    lines.append(f"stance time rule: {ch['stance_time_rule']}; foot-lift correction "
+                 f"{'converged' if ch['correction_converged'] else 'did not converge'}")
     for j, name in enumerate(JOINTS):
         tau = max(np.abs(ph.torque[:, j]).max() for ph in (st, fl, plan.launch))
         spd = max(np.abs(ph.servo_dot[:, j]).max() for ph in (st, fl, plan.launch))
@@ -221,7 +300,43 @@ def summary(plan: Plan) -> str:
     return "\n".join(lines)
 
 
+def cycle_summary(cycle) -> str:
+    """A short human summary of a planned hop-to-rest cycle (hoprest_plan.Cycle)."""
+    sol, sv = cycle.solution, cycle.servo
+    lines = [f"hop-to-rest cycle over {cycle.obstacle.height * 1e3:.1f} x "
+             f"{cycle.obstacle.length * 1e3:.1f} mm; servo: stall {sv.stall_torque:.2f} N m, "
+             f"no-load {sv.no_load_speed:.2f} rad/s, gain {sv.kp:g} N m/rad, "
+             f"{sv.frame_rate:g} Hz frames"]
+    for st in cycle.stages:
+        lines.append(f"  {st.values['stage']}: {st.status}, peak drive {st.peak_use:.3f} of "
+                     f"the line, {st.values.get('iterations')} iterations, "
+                     f"{st.solve_time:.1f} s")
+    if cycle.peak is not None and sol.values.get("phase_use"):
+        pk, pu = cycle.peak, sol.values["phase_use"]
+        lines.append(f"peak drive {sol.peak_use:.3f} of the line at the {pk.joint}, {pk.phase}, "
+                     f"t = {pk.time:.3f} s (push-off {pu[0]:.2f}, flight {pu[1]:.2f}, "
+                     f"landing {pu[2]:.2f}); hop {sol.values['hop'] * 1e3:.1f} mm")
+    active = sol.values.get("active") or []
+    if active:
+        lines.append("active limits at the optimum: " + ", ".join(n for n, _ in active))
+    plan = cycle.plan
+    if plan is not None:
+        failed = [c for c in plan.checks if not c.ok]
+        lines.append(f"predicted motion: {len(plan.checks) - len(failed)} of "
+                     f"{len(plan.checks)} checks pass"
+                     + "".join(f"\n  failed {c.describe()}" for c in failed))
+    return "\n".join(lines)
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
+    if args.method == "paper":
+        _reject(args, {**_HOPREST_ONLY, "saturate": "--saturate", "cold": "--cold"}, "paper")
+        return _plan_paper(args)
+    _reject(args, _PAPER_ONLY, "hoprest")
+    return _plan_cycle(args)
+
+
+def _plan_paper(args: argparse.Namespace) -> int:
     from hopbot.planfile import write_plan
     from hopbot.planner.planner import PlanError, plan_hop
 
@@ -241,6 +356,75 @@ def cmd_plan(args: argparse.Namespace) -> int:
         write_plan(plan, output)
         print(f"plan written to {args.output}")
     return EXIT_VIOLATIONS if plan.failed else EXIT_OK
+
+
+def _solve_cycle(args: argparse.Namespace, height: float, objective: str):
+    """The cycle of the command line, its solution written with --solution-out."""
+    import json
+
+    from hopbot.model.robot import load_robot
+    from hopbot.planner import hoprest as hr
+    from hopbot.planner.hoprest_plan import plan_cycle
+    from hopbot.table import layout
+
+    robot = load_robot(args.robot)
+    obstacle = hr.Obstacle(height=height, length=args.obstacle_length)
+    cycle = plan_cycle(robot, obstacle, _cycle_options(args, objective),
+                       pulse_step_us=1e6 / layout.TIMER_HZ)
+    print(cycle_summary(cycle))
+    if args.solution_out:
+        _output_file(args.solution_out).write_text(json.dumps(
+            hr.solution_to_dict(cycle.solution, cycle.servo, obstacle), indent=1))
+        print(f"solution written to {args.solution_out}")
+    return cycle
+
+
+def _plan_cycle(args: argparse.Namespace) -> int:
+    """Exit 0 when the cycle keeps every margin (and, with --replay, MuJoCo makes
+    every hop), 3 when none does (what binds is named; -o writes the best attempt),
+    1 when the replay fails."""
+    from hopbot.planfile import plan_file, write_plan
+
+    cycle = _solve_cycle(args, args.obstacle_height, "use")
+    if args.output:
+        write_plan(cycle.plan, _output_file(args.output))
+        print(f"{'best attempt' if cycle.binding else 'plan'} written to {args.output}")
+    if cycle.binding:
+        print(f"hopbot: no cycle within the margins: {cycle.binding} (docs/hop-to-rest.md)",
+              file=sys.stderr)
+        return EXIT_INFEASIBLE
+    if args.replay:
+        from hopbot.sim.servo_replay import ReplayOptions, replay
+        data = plan_file(cycle.plan)
+        rep = replay(data, ReplayOptions(hops=args.replay))
+        _print_servo_replay(data, rep)
+        if rep.good_hops < args.replay:
+            return EXIT_VIOLATIONS
+    return EXIT_OK
+
+
+def _cmd_limits(args: argparse.Namespace) -> int:
+    """The highest obstacle of --obstacle-length whose cycle keeps every margin:
+    the hop-to-rest NLP with the obstacle's height as the objective."""
+    from hopbot.planfile import write_plan
+
+    cycle = _solve_cycle(args, 0.01, "height")
+    length = args.obstacle_length * 1e3
+    if cycle.binding:
+        print(f"hopbot: no {length:g} mm-long obstacle is within the margins: "
+              f"{cycle.binding}", file=sys.stderr)
+        if args.output:
+            write_plan(cycle.plan, _output_file(args.output))
+            print(f"best attempt written to {args.output}")
+        return EXIT_INFEASIBLE
+    active = [n for n, _ in cycle.solution.values.get("active") or []]
+    print(f"highest obstacle: {cycle.obstacle.height * 1e3:.1f} mm high x {length:g} mm long")
+    print("binding limits above it: " + (", ".join(active) or "none reported"))
+    if args.output:
+        write_plan(cycle.plan, _output_file(args.output))
+        print(f"plan at the limit written to {args.output}")
+    return EXIT_OK
+
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -312,49 +496,6 @@ def _cmd_expect(args: argparse.Namespace) -> int:
     print(f"{len(run.pulses)} frames, {len(run.touchdowns)} touchdowns"
           + (f", done at frame {run.done_frame}" if run.done_frame is not None else "")
           + f"; written to {args.output}")
-    return EXIT_OK
-
-
-def _cmd_limits(args: argparse.Namespace) -> int:
-    """Search the highest obstacle the robot clears within its limits (limits.py)."""
-    from hopbot.planfile import write_plan
-    from hopbot.planner.limits import highest_obstacle
-    from hopbot.planner.planner import PAPER_TOUCHDOWN, PlanOptions
-    from hopbot.progress import Progress
-
-    robot = _robot(args)
-    opts = PlanOptions(method="optimal", touchdown=args.touchdown or PAPER_TOUCHDOWN,
-                       margin=args.margin)
-    # The number of plans is not known in advance (doubling, then bisection).
-    with Progress("limits", unit="plan") as bar:
-        found = highest_obstacle(
-            robot, args.obstacle_length, opts, start=args.start, tolerance=args.tolerance,
-            on_attempt=lambda a: bar.step(
-                f"{a.height * 1000:.1f} mm: {'plan' if a.feasible else 'no plan'}"))
-    for a in found.attempts:
-        print(f"  {a.height * 1000:6.1f} mm: {'plan' if a.feasible else 'no plan'}"
-              f"{'' if not a.feasible else ' (' + a.detail + ')'}")
-    if found.interrupted:
-        best = ("no plan found yet" if found.height is None else
-                f"highest obstacle so far {found.height * 1000:.1f} mm")
-        upper = ("" if found.upper is None else
-                 f", none at {found.upper * 1000:.1f} mm ({found.binding})")
-        print(f"interrupted after {len(found.attempts)} plan(s): {best}{upper}")
-        if args.output and found.plan is not None:
-            write_plan(found.plan, _output_file(args.output))
-            print(f"plan at {found.height * 1000:.1f} mm written to {args.output}")
-        return EXIT_INTERRUPTED
-    if found.height is None:
-        print(f"no obstacle of length {args.obstacle_length * 1000:.1f} mm is feasible "
-              f"from {args.start * 1000:.1f} mm down: {found.binding}")
-        return EXIT_INFEASIBLE
-    print(f"highest obstacle: {found.height * 1000:.1f} mm high x "
-          f"{args.obstacle_length * 1000:.1f} mm long (no plan found at "
-          f"{(found.upper or 0) * 1000:.1f} mm)")
-    print(f"binding limit above it: {found.binding}")
-    if args.output and found.plan is not None:
-        write_plan(found.plan, _output_file(args.output))
-        print(f"plan at the limit written to {args.output}")
     return EXIT_OK
 
 
@@ -450,80 +591,6 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         write_index(out, files, stick_title(result))
         print(f"{', '.join(f.name for f in files)} and index.md written to {args.output}")
     return EXIT_OK if result.ok else EXIT_VIOLATIONS
-
-
-def _cmd_hoprest(args: argparse.Namespace) -> int:
-    """The hop-to-rest cycle through the servo model (planner/hoprest.py).
-
-    Exit 0 when a cycle keeps every margin (and, with --replay, MuJoCo makes
-    every hop), 3 when none is found within the margins (the least drive
-    needed and where it peaks are printed), 1 when the replay fails.
-    """
-    import json
-    from pathlib import Path
-
-    from hopbot.model.robot import load_robot
-    from hopbot.planner import hoprest as hr
-
-    robot = load_robot(args.robot)
-    case = hr.Case(label="cli", frame_rate=args.frame_rate, scale=args.servo_scale,
-                   kp=args.gain)
-    base = robot.servo
-    if args.rotor_inertia is not None:
-        base = replace(base, rotor_inertia=args.rotor_inertia)
-    servo, layout = hr.case_servo(case, base)
-    margins = replace(hr.Margins(), use=args.drive, cop=args.cop_margin,
-                      friction=args.friction_use, normal=args.normal_force,
-                      clearance=args.clearance)
-    obstacle = hr.Obstacle(height=args.obstacle_height, length=args.obstacle_length)
-    stages = hr.solve_staged(robot, obstacle, servo, margins, layout,
-                             saturate=args.saturate, objective=args.objective)
-    sol = stages[-1]
-    for st in stages:
-        print(f"{st.values['stage']}: {st.status}, peak drive {st.peak_use:.3f} of the line, "
-              f"{st.values.get('iterations')} iterations, {st.solve_time:.1f} s")
-    if args.output:
-        out = Path(args.output)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(hr.solution_to_dict(sol, servo, obstacle), indent=1))
-        print(f"solution written to {out}")
-    if not sol.ok:
-        print(f"no cycle found: IPOPT ended with {sol.status}", file=sys.stderr)
-        return EXIT_INFEASIBLE
-    if args.objective == "height":
-        obstacle = replace(obstacle, height=sol.values["height"])
-        print(f"highest {obstacle.length * 1e3:g} mm-long obstacle within {margins.use:g} of "
-              f"the line: {obstacle.height * 1e3:.1f} mm")
-    peak = hr.peak_of(robot, servo, sol)
-    pu = sol.values["phase_use"]
-    print(f"peak drive {sol.peak_use:.3f} of the line at the {peak.joint}, {peak.phase}, "
-          f"t = {peak.time:.3f} s (push-off {pu[0]:.2f}, flight {pu[1]:.2f}, "
-          f"landing {pu[2]:.2f}); hop {sol.values['hop'] * 1e3:.1f} mm")
-    from hopbot.planfile import plan_file, write_plan
-    from hopbot.planner import hoprest_plan as hp
-    from hopbot.table import layout
-    plan = hp.make_plan(replace(robot, servo=servo), servo, sol, obstacle, margins,
-                        rest=args.rest, saturate=1.0 if args.saturate else 0.0,
-                        pulse_step_us=1e6 / layout.TIMER_HZ)
-    failed = [c for c in plan.checks if not c.ok]
-    print(f"predicted motion: {len(plan.checks) - len(failed)} of {len(plan.checks)} checks "
-          "pass" + "".join(f"\n  failed {c.describe()}" for c in failed))
-    if args.plan_out:
-        write_plan(plan, args.plan_out)
-        print(f"plan written to {args.plan_out}")
-    # Riding the line (--saturate) has no margin to keep; otherwise the drive must.
-    if not args.saturate and sol.peak_use > margins.use + 1e-6:
-        print(f"no cycle within the margins: the servo drive needs {sol.peak_use:.2f} of the "
-              f"line ({peak.joint}, {peak.phase}) against the {margins.use} allowed "
-              f"(docs/hop-to-rest.md)", file=sys.stderr)
-        return EXIT_INFEASIBLE
-    if args.replay:
-        from hopbot.sim.servo_replay import ReplayOptions, replay
-        rep = replay(plan_file(plan), ReplayOptions(hops=args.replay))
-        _print_servo_replay(plan_file(plan), rep)
-        if rep.good_hops < args.replay:
-            return EXIT_VIOLATIONS
-    return EXIT_OK
 
 
 def _print_servo_replay(plan, rep) -> None:
@@ -760,14 +827,17 @@ _LINK = ((EXIT_PORT, "no such serial port, or it cannot be opened"),
 _DEVICE = (EXIT_DEVICE, "another error reported by the board (e.g. `start` while it moves)")
 _LINK_INTERRUPTED = (EXIT_INTERRUPTED, "interrupted (Ctrl-C): the board keeps its table")
 EXIT_CODES: dict[str, tuple[tuple[int, str], ...]] = {
-    "plan": ((EXIT_OK, "a plan that passes every check"),
-             (EXIT_VIOLATIONS, "plan written but some limit is broken (listed)"),
+    "plan": ((EXIT_OK, "a plan that passes every check (and, with --replay, every hop "
+                       "counts in MuJoCo)"),
+             (EXIT_VIOLATIONS, "plan written but some limit is broken (the paper method), or "
+                               "a --replay hop fails"),
              _BAD_INPUT,
-             (EXIT_INFEASIBLE, "no plan exists within the limits (the worst broken limit is "
-                               "named; -o still writes the best attempt)")),
-    "limits": ((EXIT_OK, "a highest obstacle found"), _BAD_INPUT,
-               (EXIT_INFEASIBLE, "no obstacle of that length has a plan from --start down"),
-               _INTERRUPTED),
+             (EXIT_INFEASIBLE, "no plan within the limits: the binding limit and by how much "
+                               "are named; -o still writes the best attempt")),
+    "limits": ((EXIT_OK, "the highest obstacle found, the limits binding above it named"),
+               _BAD_INPUT,
+               (EXIT_INFEASIBLE, "no obstacle of that length within the margins (what binds "
+                                 "is named)")),
     "report": ((EXIT_OK, "figures written"), _BAD_INPUT),
     "simulate": ((EXIT_OK, "every hop clears the obstacle and lands"),
                  (EXIT_VIOLATIONS, "a hop hits the obstacle or does not land"), _BAD_INPUT),
@@ -781,10 +851,6 @@ EXIT_CODES: dict[str, tuple[tuple[int, str], ...]] = {
     "replay": ((EXIT_OK, "the requested hops clear and land (a hop-to-rest plan: every hop "
                          "counts, through the servo model)"),
                (EXIT_VIOLATIONS, "they do not"), _BAD_INPUT),
-    "hoprest": ((EXIT_OK, "a cycle within --drive (and, with --replay, every hop made)"),
-                (EXIT_VIOLATIONS, "--replay N hops fail in MuJoCo"), _BAD_INPUT,
-                (EXIT_INFEASIBLE, "no cycle within --drive (joint, phase and drive needed "
-                                  "are named)")),
     "robustness": ((EXIT_OK, "the share of trials that make every hop is at least --require"),
                    (EXIT_VIOLATIONS, "it is below --require (the share is printed)"),
                    (EXIT_INPUT, _BAD_INPUT[1] + ", or the firmware cannot be built"),
@@ -827,27 +893,19 @@ def build_parser() -> argparse.ArgumentParser:
                      epilog="exit codes of each command: `hopbot COMMAND --help`, or the "
                             "README's \"Exit codes\"")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    p = _command(sub, "plan", "plan a hop over an obstacle and check it against every limit")
+    p = _command(sub, "plan", "plan a hop over an obstacle and check it against every limit: "
+                 "the hop-to-rest cycle through the servo model (default) or the paper's")
     _add_plan_args(p)
     p.add_argument("--obstacle-height", type=_positive, default=0.01, metavar="M",
                    help="obstacle height (default 0.01 m)")
     p.add_argument("-o", "--output", metavar="FILE",
-                   help="write the plan JSON here (its folder is created)")
+                   help="write the plan JSON here (its folder is created); with exit 3 the "
+                        "best attempt")
     p.set_defaults(func=cmd_plan)
-    p = _command(sub, "limits", "search the highest obstacle the robot clears within every "
-                 "limit, and the limit that binds above it (minutes)")
-    p.add_argument("--robot", metavar="FILE", help="robot TOML (default: the paper's robot)")
-    p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M",
-                   help="obstacle length along the hop (default 0.01 m)")
-    p.add_argument("--touchdown", type=_triple, default=None, metavar="T1,T2,T3",
-                   help="touchdown posture, absolute angles in rad (default 1.35,2.15,1.40)")
-    p.add_argument("--margin", type=_nonnegative, default=0.005, metavar="M",
-                   help="clearance margin over the obstacle (default 0.005 m)")
-    _add_servo_limit(p)
-    p.add_argument("--start", type=_positive, default=0.01, metavar="M",
-                   help="first height tried (default 0.01 m); it doubles, then bisects")
-    p.add_argument("--tolerance", type=_positive, default=0.002, metavar="M",
-                   help="stop when the bracket is this narrow (default 0.002 m)")
+    p = _command(sub, "limits", "the highest obstacle whose hop-to-rest cycle keeps every "
+                 "margin, and the limits that bind above it")
+    _add_common_args(p)
+    _add_cycle_args(p)
     p.add_argument("-o", "--output", metavar="FILE", help="write the plan at the limit here")
     p.set_defaults(func=_cmd_limits)
     p = _command(sub, "report", "write a plan's figures as PNGs (the paper's Figs 3-13) with "
@@ -904,8 +962,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_sil)
     p = _command(sub, "replay", "play a plan in MuJoCo, no firmware: a hop-to-rest plan "
                  "through the robot's servo model, a steady-cycle plan under ideal servos")
-    p.add_argument("plan", help="plan JSON written by `hopbot plan -o` or `hopbot hoprest "
-                   "--plan-out`")
+    p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
     p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
                    help="hops after the launch (default 3)")
     p.add_argument("--ankle", choices=("position", "torque"), default="position",
@@ -914,52 +971,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", metavar="DIR", help="JSON, CSV, figures and GIF here")
     p.add_argument("--no-gif", action="store_true", help="skip the stick-figure GIF")
     p.set_defaults(func=_cmd_replay)
-    p = _command(sub, "hoprest", "plan the hop-to-rest cycle through the servo model "
-                 "(CasADi + IPOPT): the least servo drive, or why there is none")
-    p.add_argument("--robot", metavar="FILE", help="robot TOML (default: the paper's robot)")
-    p.add_argument("--obstacle-height", type=_positive, default=0.01, metavar="M",
-                   help="obstacle height (default 0.01 m)")
-    p.add_argument("--obstacle-length", type=_positive, default=0.01, metavar="M",
-                   help="obstacle length along the hop (default 0.01 m)")
-    p.add_argument("--frame-rate", type=_positive, default=None, metavar="HZ",
-                   help="servo pulse rate (default: the robot's [servo] frame_rate)")
-    p.add_argument("--servo-scale", type=_positive, default=1.0, metavar="X",
-                   help="stall torque, speed and gain times X (default 1: the robot's servo)")
-    p.add_argument("--gain", type=_positive, default=None, metavar="NM_PER_RAD",
-                   help="servo position gain before saturation (default: the robot's "
-                        "[servo] kp)")
-    p.add_argument("--rotor-inertia", type=_positive, default=None, metavar="KG_M2",
-                   help="reflected rotor inertia per servo (default: the robot's [servo] "
-                        "rotor_inertia)")
-    p.add_argument("--drive", type=_positive, default=0.85, metavar="FRACTION",
-                   help="largest servo drive allowed, a fraction of the DC line (default 0.85)")
-    p.add_argument("--cop-margin", type=_nonnegative, default=0.008, metavar="M",
-                   help="centre of pressure kept this far inside each end of the sole "
-                        "(default 0.008 m)")
-    p.add_argument("--friction-use", type=_positive, default=0.8, metavar="FRACTION",
-                   help="largest share of the friction coefficient used (default 0.8)")
-    p.add_argument("--normal-force", type=_nonnegative, default=0.10, metavar="FRACTION",
-                   help="least normal force in stance, a fraction of the weight "
-                        "(default 0.10; the lift-off frame excepted)")
-    p.add_argument("--clearance", type=_nonnegative, default=0.005, metavar="M",
-                   help="whole robot to the obstacle (default 0.005 m)")
-    p.add_argument("--objective", choices=("use", "height"), default="use",
-                   help="least peak servo drive (default), or the highest obstacle of "
-                        "--obstacle-length the servos clear within --drive")
-    p.add_argument("--saturate", action="store_true",
-                   help="let the drive saturate on the line (no margin): the least a "
-                        "servo that clips can do")
-    p.add_argument("--replay", type=_nonnegative_int, default=0, metavar="N",
-                   help="play N hops of the solution in MuJoCo through the servo model "
-                        "(default 0: none)")
-    p.add_argument("--rest", type=_positive, default=2.0, metavar="S",
-                   help="time the stand is held between landing and the next push-off "
-                        "(default 2 s: the landed robot sways on its servos for about 1 s)")
-    p.add_argument("--plan-out", metavar="FILE",
-                   help="write the plan file (phases, predicted motion, checks): "
-                        "`hopbot pack`, `hopbot replay` and `hopbot sil` take it")
-    p.add_argument("-o", "--output", metavar="FILE", help="write the solution JSON here")
-    p.set_defaults(func=_cmd_hoprest)
     p = _command(sub, "robustness", "Monte Carlo of the closed loop: masses, inertias, servo "
                  "gain, deadband, speed, rotor inertia, friction and switch delay perturbed")
     _add_sil_args(p)

@@ -1,10 +1,12 @@
-"""The planner: robot and obstacle in, a checked hop cycle (:class:`Plan`) out.
+"""The planner: robot and obstacle in, a checked plan out.
 
-``plan_hop`` (planner.py) picks a method (paper.py, optimal.py); both build
-on posture, flight and stance, and plan.py checks the result (checks.py).
-limits.py searches the highest obstacle. The names callers use are
-re-exported here, loaded on first use: the table and sim packages import
-checks.py alone and should not pay for the optimizer's scipy imports.
+The default, the hop-to-rest cycle through the servo model: hoprest.py (the
+NLP, CasADi + IPOPT) and hoprest_plan.py (its plan, prediction and checks,
+``plan_cycle``). The paper's steady cycle: ``plan_hop`` (planner.py,
+paper.py) built on posture, flight and stance, checked by plan.py and
+checks.py. The steady-cycle names are re-exported here, loaded on first use:
+the table and sim packages import checks.py alone and should not pay for
+the planners' imports.
 """
 
 from __future__ import annotations

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
-from ..model import Robot, joints
+from ..model import JOINTS, Robot, joints
 from ..model.servo import Servo  # the robot's, from its TOML (drive train: model/servo.py)
 
 
@@ -259,6 +259,7 @@ class Solution:
     x_land: np.ndarray
     solve_time: float
     values: dict = field(default_factory=dict)
+    lam_g: np.ndarray | None = None   # the constraints' multipliers (a warm start's duals)
 
 
 class HopToRest:
@@ -289,11 +290,12 @@ class HopToRest:
         mg = self.mg
         opti = ca.Opti()
         self.opti = opti
+        self.names: list[str] = []      # what each row of g is (binding limits)
+
+        def con(c, name: str) -> None:
+            opti.subject_to(c)
+            self.names += [name] * (opti.ng - len(self.names))
         W = r.total_mass * r.gravity
-        mu = r.friction * mg.friction
-        toe_in, heel_in = r.toe - mg.cop, r.heel - mg.cop
-        smin = r.range_min + mg.range
-        smax_ = r.range_max - mg.range
         S = ca.DM(S_MAP)
         nP, nF, nL = lay.n_push, lay.n_flight, lay.n_land
         nU = nP + nF + nL
@@ -304,7 +306,6 @@ class HopToRest:
         h_td = opti.variable()
         use = opti.variable()
         uses = opti.variable(3)          # peak use in push-off, flight, landing
-        self.phase_use = [uses[0]]
         XP = opti.variable(6, nP + 1)
         XF = opti.variable(12, nF + 2)
         XL = opti.variable(6, nL + 2)
@@ -312,81 +313,50 @@ class HopToRest:
                       XP=XP, XF=XF, XL=XL)
         x_rest = ca.vertcat(th_rest, ca.DM.zeros(3))
         # rest: equilibrium with u_rest, COG over the sole
-        opti.subject_to(m.f_stance(x_rest, u_rest)[3:] == 0)
+        con(m.f_stance(x_rest, u_rest)[3:] == 0, "rest equilibrium")
         cog_rest = m.f_cog(th_rest)
-        opti.subject_to(opti.bounded(-r.heel + mg.stand_cog, cog_rest[0], r.toe - mg.stand_cog))
-        opti.subject_to(XP[:, 0] == x_rest)
-        opti.subject_to(opti.bounded(smin, S @ th_rest, smax_))
-        opti.subject_to(U[:, nU - 1] == u_rest)
+        con(opti.bounded(-r.heel + mg.stand_cog, cog_rest[0], r.toe - mg.stand_cog), "rest COG over the sole")
+        con(XP[:, 0] == x_rest, "push-off from rest")
+        con(opti.bounded(r.range_min + mg.range, S @ th_rest, r.range_max - mg.range),
+            "rest in range")
+        con(U[:, nU - 1] == u_rest, "rest target")
         # The motor current stays below stall (braking included); when the
         # drive may saturate, the drive fraction is no longer the use.
         mot_cap = float(self.saturate) if self.saturate else use
 
-        # A target can only be sent to the nearest pulse: up to half the pulse
-        # resolution off, kp times that in torque. Where the foot must stay
-        # flat, the contact limits hold for every such torque error (its
-        # worst case through the ground force's gain); at light load they are
-        # what binds. The last `Margins.unloading` s before lift-off, where N
-        # falls to 0, keep the nominal limits.
-        dtau = pulse_torque_error(self.sv, mg)
-
-        def stance_path(x, u, n_min, robust=True):
-            grf, tau, volt, mot, cop, _ = m.f_stance_out(x, u)
-            opti.subject_to(opti.bounded(-self.phase_use[0], volt, self.phase_use[0]))
-            opti.subject_to(grf[1] >= n_min)
-            if robust and mg.pulse_us > 0:
-                gain = m.f_grf_gain(x)
-                soft_abs = lambda v: ca.sqrt(v ** 2 + 1e-8)  # noqa: E731
-                dfx = sum(soft_abs(gain[0, j]) * dtau[j] for j in range(3))
-                dn = sum(soft_abs(gain[1, j]) * dtau[j] for j in range(3))
-                n_low = grf[1] - dn
-                opti.subject_to(n_low >= n_min)
-                opti.subject_to(grf[0] + dfx <= mu * n_low)
-                opti.subject_to(-grf[0] + dfx <= mu * n_low)
-                opti.subject_to(tau[0] + dtau[0] <= toe_in * n_low)
-                opti.subject_to(tau[0] - dtau[0] >= -heel_in * n_low)
-            else:
-                opti.subject_to(opti.bounded(-mu * grf[1], grf[0], mu * grf[1]))
-                opti.subject_to(tau[0] <= toe_in * grf[1])
-                opti.subject_to(tau[0] >= -heel_in * grf[1])
-            opti.subject_to(opti.bounded(-use, volt, use))
-            opti.subject_to(opti.bounded(-mot_cap, mot, mot_cap))
-            opti.subject_to(opti.bounded(smin, S @ x[:3], smax_))
-            opti.subject_to(opti.bounded(BODY_BAND[0], x[2], BODY_BAND[1]))
-            opti.subject_to(x[1] <= math.pi - 0.05)
-
-        def shoot(f, x, u, h, n, path):
-            # The limits hold at every substep and at the interval's end: the
-            # drive sawtooths within a frame (largest at the frame's start,
-            # smallest at its end), so the normal force and the CoP are at
-            # their extremes at the ends of the frame, not inside it.
-            dt = h / n
-            for _ in range(n):
-                path(x, u, dt)
-                x = m.rk4(f, x, u, dt)
-            path(x, u, dt)
-            return x
+        def shoot(interval, X, Uk, h, p):
+            """Shooting intervals of one kind at once (their Function mapped over them)."""
+            F, lb, ub, names = interval
+            n = X.shape[1]
+            xe, g = F.map(n)(X, Uk, h, p)
+            opti.subject_to(opti.bounded(ca.repmat(lb, 1, n), g, ca.repmat(ub, 1, n)))
+            self.names += names * n
+            return xe
 
         # push-off; the frames of the last `unloading` s keep the nominal contact limits
         n_robust = nP - unloading_frames(mg, T)
         self.n_robust = n_robust
-        for k in range(nP):
-            h = T if k < nP - 1 else h_lo
-            nmin = mg.normal * W if k < nP - 1 else 0.0
-            xe = shoot(m.f_stance, XP[:, k], U[:, k], h, lay.sub_stance,
-                       lambda x, u, dt, nmin=nmin, k=k: stance_path(x, u, nmin, k < n_robust))
-            opti.subject_to(XP[:, k + 1] == xe)
+        robust = self._stance_interval(lay.sub_stance, robust=True)
+        nominal = self._stance_interval(lay.sub_stance, robust=False)
+        p_push = ca.vertcat(uses[0], mot_cap, mg.normal * W)
+        ends = []
+        for F, a, b in ((robust, 0, max(0, n_robust)), (nominal, max(0, n_robust), nP - 1)):
+            if b > a:
+                ends.append(shoot(F, XP[:, a:b], U[:, a:b], T, p_push))
+        ends.append(shoot(nominal, XP[:, nP - 1], U[:, nP - 1], h_lo,
+                          ca.vertcat(uses[0], mot_cap, 0.0)))
+        con(XP[:, 1:] == ca.horzcat(*ends), "push-off continuity")
         grf_lo = m.f_stance_out(XP[:, nP], U[:, nP - 1])[0]
-        opti.subject_to(grf_lo[1] == 0)
-        opti.subject_to(opti.bounded(min(0.002, 0.1 * T), h_lo, T))
+        con(grf_lo[1] == 0, "lift-off at N = 0")
+        con(opti.bounded(min(0.002, 0.1 * T), h_lo, T), "lift-off in its frame")
         # flight
         xlo = XP[:, nP]
         x0f = ca.vertcat(xlo[:3], 0, 0, xlo[0], xlo[3:], 0, 0, xlo[3])
-        opti.subject_to(XF[:, 0] == x0f)
+        con(XF[:, 0] == x0f, "flight from lift-off")
         ob, cl = self.ob, mg.clearance
         if self.objective == "height":
             height = opti.variable()
-            opti.subject_to(height >= 0)
+            con(height >= 0, "obstacle height >= 0")
             opti.set_initial(height, ob.height)
         else:
             height = ob.height
@@ -395,69 +365,38 @@ class HopToRest:
         gap = (hop - r.heel - r.toe - ob.length) / 2
         x0 = r.toe + gap
         self.obstacle_x = x0
-
-        def flight_path(x, u, dt):
-            tau, volt, mot = m.f_flight_out(x, u)
-            opti.subject_to(opti.bounded(-uses[1], volt, uses[1]))
-            opti.subject_to(opti.bounded(-use, volt, use))
-            opti.subject_to(opti.bounded(-mot_cap, mot, mot_cap))
-            s = ca.vertcat(x[5], x[1] - x[0], x[2] - x[1])
-            opti.subject_to(opti.bounded(smin, s, smax_))
-            opti.subject_to(opti.bounded(BODY_BAND[0], x[2], BODY_BAND[1]))
-            opti.subject_to(x[1] <= math.pi - 0.05)
-            phi = x[0] - x[5]
-            xf, yf = x[3], x[4]
-            c, sn = ca.cos(phi), ca.sin(phi)
-            toe = ca.vertcat(xf + r.toe * c, yf + r.toe * sn)
-            heel = ca.vertcat(xf - r.heel * c, yf - r.heel * sn)
-            opti.subject_to(toe[1] >= 0)
-            opti.subject_to(heel[1] >= 0)
-            if self.with_obstacle:
-                k = 2000.0
-                # Checked every dt, a sole point moving at v may come v dt / 2
-                # closer between two checks: the margin grows by that sweep.
-                spin = ca.sqrt((x[6] - x[11]) ** 2 + 1e-6) * max(r.toe, r.heel)
-                # (smoothed at 0: the foot starts the flight at rest)
-                sweep = 0.5 * dt * (ca.sqrt(x[9] ** 2 + x[10] ** 2 + 1e-6) + spin)
-                cs = cl + sweep
-                top = height + cs
-                for p in (toe, heel):
-                    opti.subject_to(smax([x0 - cs - p[0], p[0] - (x0 + ob.length + cs),
-                                          p[1] - top], k) >= 0)
-                for cx in (x0, x0 + ob.length):
-                    ys = yf + (cx - xf) * sn / c
-                    opti.subject_to(smax([heel[0] - cx - cs, cx - toe[0] - cs, ys - top], k) >= 0)
-
-        hs = [T - h_lo] + [T] * (nF - 1) + [h_td]
-        for i, h in enumerate(hs):
-            k = nP - 1 + i
-            n = max(1, lay.sub_flight // 2) if i == 0 else lay.sub_flight
-            xe = shoot(m.f_flight, XF[:, i], U[:, k], h, n, flight_path)
-            opti.subject_to(XF[:, i + 1] == xe)
-        opti.subject_to(opti.bounded(min(0.003, 0.15 * T), h_td, min(0.014, 0.7 * T)))
+        p_fl = ca.vertcat(uses[1], mot_cap, x0, height)
+        first = self._flight_interval(max(1, lay.sub_flight // 2))
+        whole = self._flight_interval(lay.sub_flight)
+        ends = [shoot(first, XF[:, 0], U[:, nP - 1], T - h_lo, p_fl)]
+        if nF > 1:
+            ends.append(shoot(whole, XF[:, 1:nF], U[:, nP:nP + nF - 1], T, p_fl))
+        ends.append(shoot(whole, XF[:, nF], U[:, nP + nF - 1], h_td, p_fl))
+        con(XF[:, 1:] == ca.horzcat(*ends), "flight continuity")
+        con(opti.bounded(min(0.003, 0.15 * T), h_td, min(0.014, 0.7 * T)), "touchdown in its frame")
         xtd = self.x_td
-        opti.subject_to(xtd[4] == 0)
-        opti.subject_to(xtd[0] - xtd[5] == 0)
-        opti.subject_to(xtd[10] <= -0.05)         # descending
+        con(xtd[4] == 0, "touchdown on the floor")
+        con(xtd[0] - xtd[5] == 0, "touchdown foot flat")
+        con(xtd[10] <= -0.05, "touchdown descending")         # descending
         thd_plus, lam = m.f_impact(xtd)
-        opti.subject_to(lam[1] >= 0)
-        opti.subject_to(opti.bounded(-mu * lam[1], lam[0], mu * lam[1]))
-        opti.subject_to(lam[2] <= toe_in * lam[1])
-        opti.subject_to(lam[2] >= -heel_in * lam[1])
-        opti.subject_to(hop - r.heel >= x0 + ob.length + cl)
-        opti.subject_to(gap >= cl)
-        opti.subject_to(XL[:, 0] == ca.vertcat(xtd[:3], thd_plus))
+        mu = r.friction * mg.friction
+        con(lam[1] >= 0, "impact pushes")
+        con(opti.bounded(-mu * lam[1], lam[0], mu * lam[1]), "impact friction")
+        con(lam[2] <= (r.toe - mg.cop) * lam[1], "impact CoP toe")
+        con(lam[2] >= -(r.heel - mg.cop) * lam[1], "impact CoP heel")
+        con(hop - r.heel >= x0 + ob.length + cl, "landing heel past the far edge")
+        con(gap >= cl, "take-off toe before the near edge")
+        con(XL[:, 0] == ca.vertcat(xtd[:3], thd_plus), "impact map")
         # landing
-        self.phase_use[0] = uses[2]
         j = nP + nF - 1
-        for i in range(nL + 1):
-            h = T - h_td if i == 0 else T
-            n = max(1, lay.sub_stance // 2) if i == 0 else lay.sub_stance
-            xe = shoot(m.f_stance, XL[:, i], U[:, j + i], h, n,
-                       lambda x, u, dt: stance_path(x, u, mg.normal * W))
-            opti.subject_to(XL[:, i + 1] == xe)
-        opti.subject_to(XL[:, nL + 1] == x_rest)
-        opti.subject_to(use <= self.use_cap)
+        p_land = ca.vertcat(uses[2], mot_cap, mg.normal * W)
+        first = self._stance_interval(max(1, lay.sub_stance // 2), robust=True)
+        ends = [shoot(first, XL[:, 0], U[:, j], T - h_td, p_land),
+                shoot(robust, XL[:, 1:nL + 1], U[:, j + 1:j + nL + 1], T, p_land)]
+        con(XL[:, 1:] == ca.horzcat(*ends), "landing continuity")
+        con(XL[:, nL + 1] == x_rest, "settle to rest")
+        con(use <= self.use_cap, "drive cap")
+        con(uses <= use, "phase drive")     # each phase's drive bound is the peak's
         dU = U[:, 1:] - U[:, :-1]
         ddU = U[:, 2:] - 2 * U[:, 1:-1] + U[:, :-2]
         self.reg = ca.sumsqr(dU) * 1e-2 + ca.sumsqr(ddU) * 1e-2
@@ -469,6 +408,118 @@ class HopToRest:
             opti.minimize(use + self.reg + 0.1 * ca.sum1(uses))
         self.height = height
         self.nU = nU
+        assert len(self.names) == opti.ng
+
+    def _interval(self, name: str, f, nx: int, n: int, path, n_par: int
+                  ) -> tuple[ca.Function, ca.DM, ca.DM, list[str]]:
+        """One shooting interval: ``n`` RK4 substeps of ``f`` under a held target, and
+        the path limits at every substep's start and at the interval's end. The
+        drive sawtooths within a frame (largest at the frame's start, smallest at
+        its end), so the normal force and the CoP are at their extremes at the
+        ends of the frame, not inside it.
+
+        Returns (F, lbg, ubg, names): F maps (x, u, h, p) to (x at the interval's end,
+        g); names says what each row of g is.
+        """
+        x0, u, h, p = ca.SX.sym("x", nx), ca.SX.sym("u", 3), ca.SX.sym("h"), ca.SX.sym("p", n_par)
+        rows: list[tuple[ca.SX, float, float, str]] = []
+        x, dt = x0, h / n
+        for _ in range(n):
+            path(x, u, dt, p, rows)
+            x = self.m.rk4(f, x, u, dt)
+        path(x, u, dt, p, rows)
+        F = ca.Function(name, [x0, u, h, p], [x, ca.vertcat(*[row[0] for row in rows])])
+        return (F, ca.DM([row[1] for row in rows]), ca.DM([row[2] for row in rows]),
+                [row[3] for row in rows])
+
+    def _common_path(self, s, body, knee, volt, mot, pu, mot_cap, rows):
+        """Limits of every phase: drive, motor current, servo ranges, the body's band."""
+        r, mg, inf = self.robot, self.mg, ca.inf
+        # A target can only be sent to the nearest pulse, up to half the pulse
+        # resolution off: the drive cap holds for the rounded targets the table
+        # sends, not only for the exact ones.
+        cap = pulse_torque_error(self.sv, mg) / self.sv.stall_torque
+        for j in range(3):
+            name = JOINTS[j]
+            rows += [(volt[j] + cap[j] - pu, -inf, 0.0, f"drive {name}"),
+                     (volt[j] - cap[j] + pu, 0.0, inf, f"drive {name}"),
+                     (mot[j] - mot_cap, -inf, 0.0, f"motor current {name}"),
+                     (mot[j] + mot_cap, 0.0, inf, f"motor current {name}"),
+                     (s[j], r.range_min[j] + mg.range, r.range_max[j] - mg.range,
+                      f"range {name}")]
+        rows += [(body, BODY_BAND[0], BODY_BAND[1], "body angle band"),
+                 (knee, -inf, math.pi - 0.05, "knee straight")]
+
+    def _stance_interval(self, n: int, robust: bool) -> tuple[ca.Function, ca.DM, ca.DM, list[str]]:
+        """Foot flat; p = (phase drive bound, motor current cap, least normal force)."""
+        r, m, mg, inf = self.robot, self.m, self.mg, ca.inf
+        mu = r.friction * mg.friction
+        toe_in, heel_in = r.toe - mg.cop, r.heel - mg.cop
+        S = ca.DM(S_MAP)
+        # Half a pulse is kp times that angle in torque. Where the foot must stay
+        # flat, the contact limits hold for every such torque error (its worst
+        # case through the ground force's gain); at light load they are what
+        # binds. The last `Margins.unloading` s before lift-off, where N falls to
+        # 0, keep the nominal limits.
+        dtau = pulse_torque_error(self.sv, mg)
+
+        def path(x, u, dt, p, rows):
+            pu, mot_cap, n_min = p[0], p[1], p[2]
+            grf, tau, volt, mot, cop, _ = m.f_stance_out(x, u)
+            self._common_path(S @ x[:3], x[2], x[1], volt, mot, pu, mot_cap, rows)
+            rows.append((grf[1] - n_min, 0.0, inf, "normal force"))
+            if robust and mg.pulse_us > 0:
+                gain = m.f_grf_gain(x)
+                soft_abs = lambda v: ca.sqrt(v ** 2 + 1e-8)  # noqa: E731
+                dfx = sum(soft_abs(gain[0, j]) * dtau[j] for j in range(3))
+                dn = sum(soft_abs(gain[1, j]) * dtau[j] for j in range(3))
+                n_low = grf[1] - dn
+                rows += [(n_low - n_min, 0.0, inf, "normal force"),
+                         (mu * n_low - grf[0] - dfx, 0.0, inf, "friction"),
+                         (mu * n_low + grf[0] - dfx, 0.0, inf, "friction"),
+                         (toe_in * n_low - tau[0] - dtau[0], 0.0, inf, "CoP toe"),
+                         (tau[0] - dtau[0] + heel_in * n_low, 0.0, inf, "CoP heel")]
+            else:
+                rows += [(mu * grf[1] - grf[0], 0.0, inf, "friction"),
+                         (mu * grf[1] + grf[0], 0.0, inf, "friction"),
+                         (toe_in * grf[1] - tau[0], 0.0, inf, "CoP toe"),
+                         (tau[0] + heel_in * grf[1], 0.0, inf, "CoP heel")]
+        return self._interval("stance", m.f_stance, 6, n, path, 3)
+
+    def _flight_interval(self, n: int) -> tuple[ca.Function, ca.DM, ca.DM, list[str]]:
+        """p = (phase drive bound, motor current cap, obstacle's near edge x, its height)."""
+        r, m, mg, inf = self.robot, self.m, self.mg, ca.inf
+        ob, cl = self.ob, mg.clearance
+
+        def path(x, u, dt, p, rows):
+            pu, mot_cap, x0, height = p[0], p[1], p[2], p[3]
+            tau, volt, mot = m.f_flight_out(x, u)
+            s = ca.vertcat(x[5], x[1] - x[0], x[2] - x[1])
+            self._common_path(s, x[2], x[1], volt, mot, pu, mot_cap, rows)
+            phi = x[0] - x[5]
+            xf, yf = x[3], x[4]
+            c, sn = ca.cos(phi), ca.sin(phi)
+            toe = ca.vertcat(xf + r.toe * c, yf + r.toe * sn)
+            heel = ca.vertcat(xf - r.heel * c, yf - r.heel * sn)
+            rows += [(toe[1], 0.0, inf, "toe above the floor"),
+                     (heel[1], 0.0, inf, "heel above the floor")]
+            if self.with_obstacle:
+                k = 2000.0
+                # Checked every dt, a sole point moving at v may come v dt / 2
+                # closer between two checks: the margin grows by that sweep.
+                spin = ca.sqrt((x[6] - x[11]) ** 2 + 1e-6) * max(r.toe, r.heel)
+                # (smoothed at 0: the foot starts the flight at rest)
+                sweep = 0.5 * dt * (ca.sqrt(x[9] ** 2 + x[10] ** 2 + 1e-6) + spin)
+                cs = cl + sweep
+                top = height + cs
+                for pt, name in ((toe, "toe"), (heel, "heel")):
+                    rows.append((smax([x0 - cs - pt[0], pt[0] - (x0 + ob.length + cs),
+                                       pt[1] - top], k), 0.0, inf, f"clearance {name}"))
+                for cx, name in ((x0, "near"), (x0 + ob.length, "far")):
+                    ys = yf + (cx - xf) * sn / c
+                    rows.append((smax([heel[0] - cx - cs, cx - toe[0] - cs, ys - top], k),
+                                 0.0, inf, f"clearance sole over the {name} edge"))
+        return self._interval("flight", m.f_flight, 12, n, path, 4)
 
     # ----------------------------------------------------------------- guess
     def guess(self, init: "Solution | None" = None):
@@ -587,13 +638,41 @@ class HopToRest:
                     h_td=min(0.008, 0.5 * T), use=1.0)
 
     # ----------------------------------------------------------------- solve
+    # Continuity and the other equalities are always "active"; these are the limits.
+    LIMITS = ("drive", "motor current", "range", "body angle band", "knee straight",
+              "normal force", "friction", "CoP", "toe above", "heel above", "clearance",
+              "impact pushes", "impact friction", "impact CoP", "landing heel",
+              "take-off toe", "rest COG", "rest in range", "lift-off in", "touchdown in")
+
+    def active_limits(self, lam_g: np.ndarray, top: int = 6) -> list[tuple[str, float]]:
+        """The limits with the largest multipliers at a point (name, largest |lambda|),
+        largest first: what holds the optimum where it is. A multiplier is the
+        objective's rate of change with its limit, so within one limit it ranks
+        where it binds most; across limits of different units it only says which
+        are active."""
+        best: dict[str, float] = {}
+        for name, lam in zip(self.names, np.abs(lam_g)):
+            if name.startswith(self.LIMITS) and lam > best.get(name, 0.0):
+                best[name] = float(lam)
+        ranked = sorted(best.items(), key=lambda kv: -kv[1])
+        return [(k, v) for k, v in ranked[:top] if v > 1e-6]
+
     def solve(self, init: "Solution | None" = None, max_iter: int = 3000,
-              verbose: bool = False) -> Solution:
+              verbose: bool = False, ipopt_options: dict | None = None) -> Solution:
         self.guess(init)
-        opts = {"expand": True, "print_time": False,
-                "ipopt": {"max_iter": max_iter, "print_level": 5 if verbose else 0, "sb": "yes",
-                          "tol": 1e-6, "acceptable_tol": 1e-4, "mu_strategy": "adaptive",
-                          "linear_solver": "mumps", "mumps_mem_percent": 4000}}
+        ipopt = {"max_iter": max_iter, "print_level": 5 if verbose else 0, "sb": "yes",
+                 "tol": 1e-6, "acceptable_tol": 1e-4, "mu_strategy": "adaptive",
+                 "linear_solver": "mumps", "mumps_mem_percent": 4000}
+        if init is not None and init.lam_g is not None and init.lam_g.size == self.opti.ng:
+            # The same constraints as the start's (a later stage, a neighbouring
+            # obstacle): start from its multipliers with a small barrier, so IPOPT
+            # does not push the start off its active limits first.
+            self.opti.set_initial(self.opti.lam_g, init.lam_g)
+            ipopt.update(warm_start_init_point="yes", mu_init=1e-4,
+                         warm_start_bound_push=1e-6, warm_start_slack_bound_push=1e-6,
+                         warm_start_mult_bound_push=1e-6)
+        ipopt.update(ipopt_options or {})
+        opts = {"expand": False, "print_time": False, "ipopt": ipopt}
         self.opti.solver("ipopt", opts)
         t0 = time.perf_counter()
         try:
@@ -605,14 +684,16 @@ class HopToRest:
             val = self.opti.debug.value
         dt = time.perf_counter() - t0
         v = self.v
+        lam_g = np.array(val(self.opti.lam_g)).ravel()
         return Solution(ok=ok, status=stats.get("return_status", "?"),
                         targets=np.array(val(v["U"])).T, u_rest=np.array(val(v["u_rest"])).ravel(),
                         theta_rest=np.array(val(v["th_rest"])).ravel(),
                         h_lo=float(val(v["h_lo"])), h_td=float(val(v["h_td"])), layout=self.lay,
                         peak_use=float(val(v["use"])), x_push=np.array(val(v["XP"])).T,
                         x_flight=np.array(val(v["XF"])).T, x_land=np.array(val(v["XL"])).T,
-                        solve_time=dt,
-                        values={"hop": float(val(self.x_td[3])),
+                        solve_time=dt, lam_g=lam_g,
+                        values={"active": self.active_limits(lam_g),
+                                "hop": float(val(self.x_td[3])),
                                 "obstacle_x": float(val(self.obstacle_x)),
                                 "iterations": stats.get("iter_count"),
                                 "phase_use": np.array(val(self.uses)).ravel().tolist(),
@@ -628,11 +709,16 @@ DEADBAND_PATH = (0.5, 1.0)      # fractions of the servo's deadband, stage by st
 def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | None = None,
                  margins: Margins = Margins(), layout: Layout = Layout(),
                  use_cap: float = 3.0, verbose: bool = False,
-                 saturate: bool = False, objective: str = "use") -> list[Solution]:
+                 saturate: bool = False, objective: str = "use",
+                 seed: "Solution | None" = None) -> list[Solution]:
     """Least peak servo drive, in warm-started stages (one Solution each); with
     ``objective="height"`` a last stage raises the obstacle as far as the
     servos clear it within ``margins.use`` (the servos' drive then binds).
 
+    With a ``seed`` (a stored solution of a neighbouring problem of the same
+    layout, :func:`load_seed`) the whole problem is solved from it at once,
+    primal and dual; only if that fails do the stages run from the start:
+    0. from the seed (if any);
     1. no obstacle, servo without deadband and gear friction (smooth);
     2. the obstacle added;
     with ``saturate``: the drive's clip brought down from 3x the line to
@@ -651,10 +737,18 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
     stages += [(replace(servo, deadband_us=servo.deadband_us * f), True,
                 1.0 if saturate else 0.0) for f in DEADBAND_PATH]
     out: list[Solution] = []
+    if seed is not None:
+        sv, _, lev = stages[-1]
+        nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap, saturate=lev)
+        sol = nlp.solve(seed, verbose=verbose)
+        out.append(replace(sol, values={**sol.values, "stage": "from the stored seed, "
+                                        + _stage_name(True, lev, sv)}))
+        if sol.ok:
+            stages = []
     for sv, with_ob, lev in stages:
         nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap,
                         with_obstacle=with_ob, saturate=lev)
-        sol = nlp.solve(out[-1] if out else None, verbose=verbose)
+        sol = nlp.solve(out[-1] if out and out[-1].ok else None, verbose=verbose)
         out.append(replace(sol, values={**sol.values, "stage": _stage_name(with_ob, lev, sv)}))
         if not sol.ok:
             break
@@ -809,19 +903,80 @@ def write_study(path: str, robot: Robot) -> None:
     Path(path).write_text(head + study_markdown(study_rows(robot)) + tail)
 
 
+SOLUTION_FORMAT = "hopbot-hoprest-solution"
+SOLUTION_VERSION = 2     # 2: the layout's substeps and the constraints' multipliers
+
+
 def solution_to_dict(sol: Solution, servo: Servo, obstacle: Obstacle) -> dict:
-    """A solution as JSON: per-frame targets (rad, servo time) and the shooting nodes."""
-    return {"format": "hopbot-hoprest-solution", "version": 1, "ok": sol.ok,
+    """A solution as JSON: per-frame targets (rad, servo time), the shooting nodes and
+    the multipliers (so it can seed a neighbouring problem, :func:`load_seed`)."""
+    lay = sol.layout
+    return {"format": SOLUTION_FORMAT, "version": SOLUTION_VERSION, "ok": sol.ok,
             "status": sol.status, "frame": servo.frame, "peak_drive": sol.peak_use,
             "phase_drive": sol.values.get("phase_use"),
             "obstacle": {"height": obstacle.height, "length": obstacle.length,
                          "near_edge_x": sol.values.get("obstacle_x")},
-            "layout": {"push": sol.layout.n_push, "flight": sol.layout.n_flight,
-                       "land": sol.layout.n_land},
+            "layout": {"push": lay.n_push, "flight": lay.n_flight, "land": lay.n_land,
+                       "sub_stance": lay.sub_stance, "sub_flight": lay.sub_flight},
             "liftoff_in_frame": sol.h_lo, "touchdown_in_frame": sol.h_td,
             "hop_length": sol.values.get("hop"),
             "rest": {"theta": sol.theta_rest.tolist(), "targets": sol.u_rest.tolist()},
             "targets": sol.targets.tolist(),
             "nodes": {"push": sol.x_push.tolist(), "flight": sol.x_flight.tolist(),
                       "land": sol.x_land.tolist()},
+            "multipliers": None if sol.lam_g is None else sol.lam_g.tolist(),
             "solve_seconds": sol.solve_time}
+
+
+def solution_from_dict(d: dict) -> Solution:
+    """The inverse of :func:`solution_to_dict` (ValueError names what is wrong)."""
+    if d.get("format") != SOLUTION_FORMAT or d.get("version") != SOLUTION_VERSION:
+        raise ValueError(f"not a {SOLUTION_FORMAT} version {SOLUTION_VERSION} file "
+                         f"(format {d.get('format')!r}, version {d.get('version')!r})")
+    try:
+        lay, n = d["layout"], d["nodes"]
+        layout = Layout(n_push=int(lay["push"]), n_flight=int(lay["flight"]),
+                        n_land=int(lay["land"]), sub_stance=int(lay["sub_stance"]),
+                        sub_flight=int(lay["sub_flight"]))
+        lam = d.get("multipliers")
+        return Solution(ok=bool(d["ok"]), status=str(d["status"]),
+                        targets=np.array(d["targets"], float),
+                        u_rest=np.array(d["rest"]["targets"], float),
+                        theta_rest=np.array(d["rest"]["theta"], float),
+                        h_lo=float(d["liftoff_in_frame"]), h_td=float(d["touchdown_in_frame"]),
+                        layout=layout, peak_use=float(d["peak_drive"]),
+                        x_push=np.array(n["push"], float), x_flight=np.array(n["flight"], float),
+                        x_land=np.array(n["land"], float),
+                        solve_time=float(d.get("solve_seconds", 0.0)),
+                        values={"hop": d.get("hop_length"),
+                                "obstacle_x": d["obstacle"].get("near_edge_x"),
+                                "phase_use": d.get("phase_drive"),
+                                "height": d["obstacle"]["height"]},
+                        lam_g=None if lam is None else np.array(lam, float))
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"solution file lacks or mangles {exc}") from None
+
+
+SEEDS = "seeds"     # hopbot/data/seeds/*.json: stored cycles to start from (`make seeds`)
+
+
+def load_seed(servo: Servo, layout: Layout, paths=None) -> Solution | None:
+    """A stored solution to start from: the first of ``paths`` (default: the stored
+    seeds) solved on the same frame grid (frame period and layout); None if none
+    is, and the stages start from scratch. A seed is only a start: the problem
+    (robot, servo, obstacle, margins) may differ from the seed's."""
+    import json
+    from importlib.resources import files
+    if paths is None:
+        folder = files("hopbot.data") / SEEDS
+        paths = sorted((f for f in folder.iterdir() if f.name.endswith(".json")),
+                       key=lambda f: f.name) if folder.is_dir() else []
+    for source in paths:
+        try:
+            d = json.loads(source.read_text())
+            sol = solution_from_dict(d)
+        except (OSError, ValueError):
+            continue
+        if sol.ok and sol.layout == layout and abs(float(d["frame"]) - servo.frame) < 1e-12:
+            return sol
+    return None

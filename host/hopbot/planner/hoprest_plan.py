@@ -317,7 +317,8 @@ def quantize(servo: Servo, angles: np.ndarray, step_us: float) -> np.ndarray:
 
 def make_plan(robot: Robot, servo: Servo, sol: hr.Solution, obstacle: hr.Obstacle,
               margins: hr.Margins = hr.Margins(), rest: float = REST,
-              saturate: float = 0.0, pulse_step_us: float | None = None) -> HopRestPlan:
+              saturate: float = 0.0, pulse_step_us: float | None = None,
+              best_attempt: bool = False) -> HopRestPlan:
     """The plan of a solution: its phases, prediction and checks.
 
     With ``pulse_step_us`` (the firmware's timer tick) every target is first
@@ -325,9 +326,10 @@ def make_plan(robot: Robot, servo: Servo, sol: hr.Solution, obstacle: hr.Obstacl
     within 0.4 of that step of it, so that the table, which rounds the
     pieces to whole ticks, sends exactly those pulses (within 0.5 tick of
     the optimizer's targets). Without it the pieces pass exactly through
-    the targets, seven frames a piece.
+    the targets, seven frames a piece. A solution IPOPT did not finish makes a
+    plan only as the ``best_attempt`` (its checks say what it breaks).
     """
-    if not sol.ok:
+    if not sol.ok and not best_attempt:
         raise ValueError("the optimizer found no cycle: there is no plan to write")
     lay = sol.layout
     nP, nF = lay.n_push, lay.n_flight
@@ -354,3 +356,90 @@ def make_plan(robot: Robot, servo: Servo, sol: hr.Solution, obstacle: hr.Obstacl
                        stance=stance, stand=np.asarray(sol.u_rest, float),
                        stand_theta=np.asarray(sol.theta_rest, float), prediction=pred,
                        checks=checks, pieces=pieces)
+
+
+@dataclass(frozen=True)
+class CycleOptions:
+    """How to plan a hop-to-rest cycle (the CLI's `hopbot plan` options).
+
+    The servo is the robot's, changed by ``frame_rate`` (the phases keep their
+    durations: more frames), ``servo_scale`` (stall torque, no-load speed and
+    gain together), ``gain`` and ``rotor_inertia`` when given.
+    """
+
+    margins: hr.Margins = hr.Margins()
+    frame_rate: float | None = None
+    servo_scale: float = 1.0
+    gain: float | None = None
+    rotor_inertia: float | None = None
+    rest: float = REST
+    saturate: bool = False          # plan through the drive's clip at the line (no margin)
+    objective: str = "use"          # hr.OBJECTIVES
+    cold: bool = False              # ignore the stored seeds: every stage from scratch
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """A planned cycle: the optimizer's stages, the plan of the last (if it has
+    one), where the drive peaks, and what keeps the cycle from the margins."""
+
+    robot: Robot                    # with the servo planned for
+    servo: Servo
+    obstacle: hr.Obstacle           # the highest obstacle with objective "height"
+    stages: tuple[hr.Solution, ...]
+    plan: HopRestPlan | None
+    peak: hr.Peak | None
+    binding: str                    # '' when every margin holds
+
+    @property
+    def solution(self) -> hr.Solution:
+        return self.stages[-1]
+
+
+def cycle_servo(robot: Robot, options: CycleOptions) -> tuple[Servo, hr.Layout]:
+    """The servo and frame layout ``options`` ask for (``hr.case_servo``)."""
+    base = robot.servo
+    if options.rotor_inertia is not None:
+        base = replace(base, rotor_inertia=options.rotor_inertia)
+    case = hr.Case(label="plan", frame_rate=options.frame_rate, scale=options.servo_scale,
+                   kp=options.gain)
+    return hr.case_servo(case, base)
+
+
+def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = CycleOptions(),
+               pulse_step_us: float | None = None) -> Cycle:
+    """Plan the hop-to-rest cycle: least servo drive (or the highest obstacle
+    within the drive cap), from a stored seed when one fits, else in stages.
+
+    ``binding`` names the limit that keeps the cycle from the margins and by how
+    much (the drive's peak over its cap, or IPOPT's failure and the checks the
+    best attempt breaks); the plan is made of the last stage, feasible or not,
+    so that it can be inspected.
+    """
+    servo, layout = cycle_servo(robot, options)
+    seed = None if options.cold else hr.load_seed(servo, layout)
+    stages = hr.solve_staged(robot, obstacle, servo, options.margins, layout,
+                             saturate=options.saturate, objective=options.objective, seed=seed)
+    sol = stages[-1]
+    if options.objective == "height" and sol.ok:
+        obstacle = replace(obstacle, height=float(sol.values["height"]))
+    planned = replace(robot, servo=servo)
+    plan = make_plan(planned, servo, sol, obstacle, options.margins, rest=options.rest,
+                     saturate=1.0 if options.saturate else 0.0, pulse_step_us=pulse_step_us,
+                     best_attempt=True)
+    peak = hr.peak_of(robot, servo, sol)
+    failed = [c for c in plan.checks if not c.ok]
+    cap = options.margins.use
+    if not sol.ok:
+        binding = (f"IPOPT found no cycle ({sol.status}); its last point breaks "
+                   + (", ".join(c.describe() for c in failed[:3]) if failed else "no check"))
+    elif not options.saturate and sol.peak_use > cap + 1e-6:
+        binding = (f"servo drive: {sol.peak_use:.2f} of the DC line needed at the "
+                   f"{peak.joint} in the {peak.phase} (t = {peak.time:.3f} s), "
+                   f"{cap:g} allowed ({sol.peak_use - cap:+.2f})")
+    elif failed:
+        binding = "the predicted motion breaks " + ", ".join(c.describe() for c in failed[:3])
+    else:
+        binding = ""
+    return Cycle(robot=planned, servo=servo, obstacle=obstacle, stages=tuple(stages),
+                 plan=plan, peak=peak, binding=binding)

@@ -1,4 +1,4 @@
-"""A plan and its options: what both planning methods share.
+"""A steady-cycle plan and its options (the paper method).
 
 ``PlanOptions`` holds a user's choices, ``Plan`` the result (postures,
 phases, checks), ``PlanError`` a failure that names the binding limit. The
@@ -40,33 +40,25 @@ class PlanError(ValueError):
 
 @dataclass(frozen=True)
 class PlanOptions:
-    method: str = "optimal"
+    """The paper method's choices (the hop-to-rest cycle has its own: hoprest_plan)."""
+
+    method: str = "paper"
     touchdown: tuple[float, float, float] = PAPER_TOUCHDOWN
-    # paper: a given take-off posture (absolute angles, rad) instead of eq 13's; its
-    # jumping angle then fixes the landing (the paper's own scenario, docs/reproduction.md)
+    # a given take-off posture (absolute angles, rad) instead of eq 13's; its jumping
+    # angle then fixes the landing (the paper's own scenario, docs/reproduction.md)
     takeoff: tuple[float, float, float] | None = None
     takeoff_band: float = 0.10     # eq 13: theta3 within this of pi/2
-    body_band: float = 0.50        # optimal: theta3 at take-off within this of pi/2
-    touchdown_band: float = 0.50
-    stance_segments: int = 3
-    launch_segments: int = 2
     k: tuple[float, float, float, float] = (0.0, 0.2, 0.0, 0.0)
     margin: float = 0.005
     interpretation: Interpretation = Interpretation()
     obstacle_distance: float | None = None
-    seed: tuple[float, ...] | None = None   # optimizer start (a previous solution)
-    warm_start: bool = True        # start from the stored nominal cycle if it fits
 
     def __post_init__(self) -> None:
-        if self.method not in ("optimal", "paper"):
-            raise ValueError(f"method must be 'optimal' or 'paper', got {self.method!r}")
-        if self.takeoff is not None and self.method != "paper":
-            raise ValueError("a given take-off posture needs the paper method (the optimal "
-                             "method chooses its own)")
+        if self.method != "paper":
+            raise ValueError(f"method must be 'paper' (the steady cycle; the hop-to-rest "
+                             f"cycle is planned by hoprest_plan.plan_cycle), got {self.method!r}")
         if self.margin < 0:
             raise ValueError(f"clearance margin must be >= 0, got {self.margin}")
-        if self.stance_segments < 1 or self.launch_segments < 1:
-            raise ValueError("stance and launch need at least one polynomial segment")
 
 
 @dataclass(frozen=True)

@@ -1,22 +1,18 @@
-"""The planner: from robot and obstacle to a complete, checked hop cycle.
+"""The steady-cycle planner: robot and obstacle in, a checked hop cycle out.
 
-Two methods share every model:
-- ``paper`` follows the paper literally: the COG rises H_o + margin (eq 15),
-  the landing is the nearest one past the obstacle, the take-off posture is
-  the eq 13 optimum at the resulting jumping angle, the flight uses the
-  quintic plus the foot-lift correction of eqs 25-28, and the stance time
-  comes from eq 36 (or, without a root, the time that comes closest to it).
-  Violated limits are reported, not repaired.
-- ``optimal`` keeps the eq 13 take-off posture and chooses the flight time,
-  the touchdown posture (in a band around the requested one), the flight
-  and stance shape coefficients and the stance time so that every limit
-  holds with the least peak servo use (SLSQP, epigraph form).
+``paper`` follows the paper literally: the COG rises H_o + margin (eq 15),
+the landing is the nearest one past the obstacle, the take-off posture is
+the eq 13 optimum at the resulting jumping angle, the flight uses the
+quintic plus the foot-lift correction of eqs 25-28, and the stance time
+comes from eq 36 (or, without a root, the time that comes closest to it).
+Violated limits are reported, not repaired. The steady cycle needs attitude
+feedback the robot lacks (docs/hop-to-rest.md); the default method is the
+hop-to-rest cycle through the servo model (hoprest.py, hoprest_plan.py).
 """
 
 from __future__ import annotations
 
 from hopbot.model.robot import Robot
-from hopbot.planner.optimal import plan_optimal
 from hopbot.planner.paper import plan_paper
 from hopbot.planner.plan import (
     PAPER_TOUCHDOWN,
@@ -42,6 +38,4 @@ def plan_hop(robot: Robot, height: float = 0.01, length: float = 0.01,
         raise PlanError(f"obstacle distance {options.obstacle_distance} m puts it under the "
                         f"take-off foot: it must be at least toe + margin = "
                         f"{robot.toe + options.margin:.3f} m")
-    if options.method == "optimal":
-        return plan_optimal(robot, height, length, options)
     return plan_paper(robot, height, length, options)
