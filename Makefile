@@ -4,7 +4,7 @@ PY      := .venv/bin/python
 HOPBOT  := .venv/bin/hopbot
 STAMP   := .venv/.installed
 
-.PHONY: demo test test-all docs docs-all docs-loop docs-hoprest lock venv clean firmware-deps firmware default-table bench bench-link fuzz
+.PHONY: demo test test-all docs docs-all docs-hoprest seeds lock venv clean firmware-deps firmware default-table bench bench-link fuzz
 
 LOCK    := host/requirements.lock
 
@@ -19,14 +19,18 @@ $(STAMP): host/pyproject.toml $(LOCK)
 
 venv: $(STAMP)
 
+# The default robot's hop-to-rest plan (exit 3: the S777 needs more than 0.85 of
+# its line, the summary says where), the plan of a servo that hops (2 x S777 at
+# 330 Hz, replayed in MuJoCo), the paper's steady cycle (exit 1: limits broken).
 demo: $(STAMP)
 	mkdir -p out
-	# Exit 1 means "plan written, some limit broken": the summary lists them.
 	$(HOPBOT) plan -o out/plan.json; status=$$?; \
-	  if [ $$status -gt 1 ]; then exit $$status; fi
+	  if [ $$status -ne 0 ] && [ $$status -ne 3 ]; then exit $$status; fi
+	$(HOPBOT) plan --servo-scale 2 --frame-rate 330 --replay 5 -o out/plan-x2-330.json
 	$(HOPBOT) plan --method paper -o out/plan-paper.json; status=$$?; \
 	  if [ $$status -gt 1 ]; then exit $$status; fi
 	$(HOPBOT) report out/plan.json -o out/figures
+	$(HOPBOT) report out/plan-x2-330.json -o out/figures-x2-330
 	$(HOPBOT) report out/plan-paper.json -o out/figures-paper
 
 # `make test` stays within minutes on 2 cores; long searches are marked slow.
@@ -58,12 +62,22 @@ firmware-deps:
 firmware: firmware-deps
 	$(MAKE) -C firmware
 
-# Regenerate the firmware's built-in table from the default plan.
+# Regenerate the firmware's built-in table from the default plan (its best
+# attempt on the S777: exit 3 is expected, docs/hop-to-rest.md).
 default-table: $(STAMP)
 	mkdir -p out
 	$(HOPBOT) plan -o out/plan.json; status=$$?; \
-	  if [ $$status -gt 1 ]; then exit $$status; fi
+	  if [ $$status -ne 0 ] && [ $$status -ne 3 ]; then exit $$status; fi
 	$(HOPBOT) pack out/plan.json -o out/plan.hbt --c-header firmware/default_table.h
+
+# The stored solutions `hopbot plan` starts from (host/hopbot/data/seeds/): every
+# stage from scratch, for the default robot and for 2 x S777 at 330 Hz (minutes
+# and tens of minutes). After a change of the model: tests/test_planner.py says so.
+seeds: $(STAMP)
+	$(HOPBOT) plan --cold --solution-out host/hopbot/data/seeds/s777-50hz.json; \
+	  status=$$?; if [ $$status -ne 0 ] && [ $$status -ne 3 ]; then exit $$status; fi
+	$(HOPBOT) plan --cold --servo-scale 2 --frame-rate 330 \
+	  --solution-out host/hopbot/data/seeds/x2-330hz.json
 
 bench: $(STAMP) firmware-deps
 	$(PY) -m hopbot.bench
@@ -84,20 +98,14 @@ fuzz: firmware-deps
 docs: $(STAMP)
 	mkdir -p out
 	$(HOPBOT) plan -o out/plan.json; status=$$?; \
-	  if [ $$status -gt 1 ]; then exit $$status; fi
+	  if [ $$status -ne 0 ] && [ $$status -ne 3 ]; then exit $$status; fi
 	$(HOPBOT) report out/plan.json -o docs/figures
 	$(PY) -m hopbot.docsgen --write
 
-# Also the numbers of the minutes-long searches (hopbot limits, the
-# torque-speed line; tens of minutes on 2 cores); make test-all checks them.
+# Also the numbers of the runs that take minutes each (MuJoCo replays, the
+# closed loop); make test-all checks them.
 docs-all: docs
 	$(PY) -m hopbot.docsgen --write --slow
-
-# Only the closed-loop runs of docs/closed-loop.md (loop, replay, Monte Carlo;
-# ~4 min on 2 shared cores): what changes with the simulators' servo law. The limits searches
-# (~54 min) keep their committed values: they are the planner's alone.
-docs-loop: docs
-	$(PY) -m hopbot.docsgen --write --slow loop
 
 # The hop-to-rest study table of docs/hop-to-rest.md (IPOPT, several minutes).
 docs-hoprest: $(STAMP)

@@ -1,5 +1,8 @@
 """Shared fixtures: the embedded default robot and (once per session) planned hops."""
 
+import json
+from pathlib import Path
+
 import pytest
 
 from hopbot import planfile
@@ -20,8 +23,8 @@ def robot():
 
 @pytest.fixture(scope="session")
 def planned(robot):
-    """The default hop (0.01 x 0.01 m) by each method, as Plan objects."""
-    return {m: plan_hop(robot, 0.01, 0.01, PlanOptions(method=m)) for m in ("optimal", "paper")}
+    """The 0.01 x 0.01 m hop by the steady-cycle (paper) method, as Plan objects."""
+    return {m: plan_hop(robot, 0.01, 0.01, PlanOptions(method=m)) for m in ("paper",)}
 
 
 @pytest.fixture(scope="session")
@@ -32,16 +35,35 @@ def paper_scenario(robot):
     return plan_hop(robot, 0.01, 0.01, PlanOptions(method="paper", takeoff=PAPER_TAKEOFF))
 
 
+# A clean steady cycle for the steady-cycle machinery (pack, firmware, link, the
+# simulations): it keeps every limit of its planner, which the paper method's
+# does not. Written by the SLSQP method retired in issue 12, at commit cbf5db0
+# (`hopbot plan -o tests/data/steady-cycle.json`); test input, not an expected value.
+STEADY = Path(__file__).parent / "data" / "steady-cycle.json"
+
+
 @pytest.fixture(scope="session")
 def plan_dicts(planned):
-    """The same plans as their JSON objects (docs/plan-format.md)."""
-    return {m: planfile.plan_to_dict(p) for m, p in planned.items()}
+    """The paper plan's JSON object and the stored steady cycle (docs/plan-format.md)."""
+    out = {m: planfile.plan_to_dict(p) for m, p in planned.items()}
+    out["steady"] = json.loads(STEADY.read_text())
+    return out
 
 
 @pytest.fixture(scope="session")
-def plan_files(planned):
+def plan_files(plan_dicts):
     """The same plans as the downstream side reads them (planfile.PlanFile)."""
-    return {m: planfile.plan_file(p) for m, p in planned.items()}
+    return {m: planfile.plan_from_dict(d) for m, d in plan_dicts.items()}
+
+
+@pytest.fixture(scope="session")
+def default_cycle(robot):
+    """The default plan: the hop-to-rest cycle of the default robot over 10 x 10 mm,
+    from the stored seed (seconds)."""
+    from hopbot.planner import hoprest as hr
+    from hopbot.planner.hoprest_plan import plan_cycle
+    from hopbot.table import layout
+    return plan_cycle(robot, hr.Obstacle(), pulse_step_us=1e6 / layout.TIMER_HZ)
 
 
 @pytest.fixture(scope="session")

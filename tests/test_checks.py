@@ -1,11 +1,9 @@
 """checks.motor_line_use: the S777's DC-motor torque-speed line, by hand."""
 
-import dataclasses
 
 import numpy as np
 import pytest
 
-from hopbot.planner import evaluate_checks, optimal
 from hopbot.planner.checks import line_checks, motor_line_use
 
 
@@ -39,29 +37,6 @@ def test_line_checks_name_the_joint_value_and_time(robot):
     assert knee.value == pytest.approx(0.5 + 6.0 / 8.72) and knee.at_time == 0.1
     assert hip.ok and hip.value == pytest.approx(1.0)          # braking: the box
     assert ankle.ok and ankle.value == 0.0
-
-
-def test_optimizer_rows_follow_the_line_only_while_motoring(robot):
-    servo = np.full((2, 3), 1.0)
-    servo_dot = np.array([[4.36, 4.36, 4.36], [4.36, 4.36, 4.36]])
-    torque = -np.array([[2.06, 2.06, 2.06], [-2.06, -2.06, -2.06]])   # motoring, braking
-    box = optimal._servo_rows(robot, 1.0, servo, servo_dot, torque)
-    rows = optimal._servo_rows(robot, 1.0, servo, servo_dot, torque, line=True)
-    assert len(rows) == len(box) + 1
-    np.testing.assert_allclose(rows[-1].reshape(2, 3), [[0.0] * 3, [1.0] * 3], atol=1e-9)
-
-
-def test_line_checks_of_the_default_plan(robot, planned):
-    """Finding 5 of docs/closed-loop.md: the default plan's push-offs exceed the line."""
-    plan = planned["optimal"]
-    line = dataclasses.replace(robot, servo=dataclasses.replace(robot.servo, limit="line"))
-    checks = {c.name: c for c in evaluate_checks(line, plan.obstacle, plan.flight,
-                                                 plan.stance, plan.launch, 0.005)}
-    knee = checks["launch_stance_line_knee"]
-    assert not knee.ok and knee.value > 1.5
-    assert 0.0 <= knee.at_time <= plan.launch.duration
-    assert not any(n.startswith(("flight_line", "stance_line"))
-                   for n in {c.name for c in plan.checks})
 
 
 def test_footing_exactly_on_the_margin_passes(robot):

@@ -53,15 +53,14 @@ def _subst(argv, plan, out):
 
 @pytest.fixture(scope="module")
 def plan_dict(robot):
-    """The default plan (the warm-started optimal method: milliseconds)."""
+    """A steady-cycle plan (the paper method: a second)."""
     return planfile.plan_to_dict(plan_hop(robot, 0.01, 0.01, PlanOptions()))
 
 
 def test_every_subcommand_is_covered():
     """The cases below name every subcommand `hopbot --help` lists."""
     sub = next(a for a in build_parser()._actions if a.dest == "command")
-    covered = set(PLAN_COMMANDS) | {"plan", "limits", "expect", "hoprest", "status", "start",
-                                    "stop"}
+    covered = set(PLAN_COMMANDS) | {"plan", "limits", "expect", "status", "start", "stop"}
     assert set(sub.choices) == covered
 
 
@@ -192,9 +191,10 @@ def test_upload_names_a_truncated_table(good_plan, tmp_path, capsys):
 
 
 def test_output_folders_are_created(good_plan, tmp_path, capsys):
-    """`plan -o missing/dir/p.json` creates the folder, as `report` does."""
+    """`plan -o missing/dir/p.json` creates the folder, as `report` does (the paper
+    method's plan breaks limits: exit 1, written all the same)."""
     out = tmp_path / "missing" / "dir"
-    assert main(["plan", "-o", str(out / "p.json")]) == 0
+    assert main(["plan", "--method", "paper", "-o", str(out / "p.json")]) == 1
     assert main(["simulate", str(good_plan), "--hops", "1", "-o", str(out / "s.json")]) == 0
     assert main(["pack", str(good_plan), "-o", str(out / "t" / "t.hbt"),
                  "--c-header", str(out / "h" / "t.h")]) == 0
@@ -204,7 +204,7 @@ def test_output_folders_are_created(good_plan, tmp_path, capsys):
 
 def test_bad_robot_file(tmp_path, capsys):
     missing = tmp_path / "robot.toml"
-    for command in (["plan"], ["limits"], ["hoprest"]):
+    for command in (["plan"], ["limits"], ["plan", "--method", "paper"]):
         code, err = _run([*command, "--robot", str(missing)], capsys)
         _assert_one_line_error(code, err, str(missing))
     missing.write_text("[segments\n")
@@ -216,13 +216,16 @@ def test_bad_robot_file(tmp_path, capsys):
 BAD_ARGUMENTS = [
     (["plan", "--obstacle-height", "0"], "--obstacle-height"),
     (["plan", "--obstacle-length", "-1"], "--obstacle-length"),
-    (["plan", "--margin", "-0.001"], "--margin"),
+    (["plan", "--clearance", "-0.001"], "--clearance"),
+    (["plan", "--drive", "0"], "--drive"),
+    (["plan", "--servo-scale", "-2"], "--servo-scale"),
+    (["plan", "--rest", "0"], "--rest"),
+    (["plan", "--replay", "0"], "--replay"),
     (["plan", "--touchdown", "1,2"], "--touchdown"),
     (["plan", "--method", "guess"], "--method"),
     (["plan", "--obstacle-height", "high"], "--obstacle-height"),
-    (["limits", "--start", "0"], "--start"),
-    (["limits", "--tolerance", "-1"], "--tolerance"),
-    (["limits", "--margin", "x"], "--margin"),
+    (["limits", "--clearance", "x"], "--clearance"),
+    (["limits", "--frame-rate", "0"], "--frame-rate"),
     (["simulate", "PLAN", "--hops", "0"], "--hops"),
     (["simulate", "PLAN", "--hops", "-1"], "--hops"),
     (["simulate", "PLAN", "--hops", "2.5"], "--hops"),
@@ -245,11 +248,10 @@ BAD_ARGUMENTS = [
     (["robustness", "PLAN", "--require", "-0.1"], "--require"),
     (["plan", "--takeoff", "1.01,1.74,1.57"], "--takeoff"),
     (["plan", "--method", "paper", "--takeoff", "1.01,1.74"], "--takeoff"),
-    (["hoprest", "--obstacle-height", "0"], "--obstacle-height"),
-    (["hoprest", "--frame-rate", "-50"], "--frame-rate"),
-    (["hoprest", "--drive", "0"], "--drive"),
-    (["hoprest", "--replay", "-1"], "--replay"),
-    (["hoprest", "--servo-scale", "none"], "--servo-scale"),
+    (["plan", "--frame-rate", "-50"], "--frame-rate"),
+    (["plan", "--replay", "-1"], "--replay"),
+    (["plan", "--servo-scale", "none"], "--servo-scale"),
+    (["plan", "--cop-margin", "-0.001"], "--cop-margin"),
     (["upload", "T", "--port", "P", "--baud", "0"], "--baud"),
     (["upload", "T", "--port", "P", "--baud", "-9600"], "--baud"),
     (["upload", "T", "--port", "P", "--start", "-1"], "--start"),

@@ -1,16 +1,15 @@
 """The committed docs hold what the code computes now (issue: docs that cannot go stale).
 
-docs/figures/ is written by `make docs` (the default plan's `hopbot
-report`); its report.json (every number the figures show) and index.md
+docs/figures/ is written by `make docs` (the default hop-to-rest plan's
+`hopbot report`); its report.json (every number the figures show) and index.md
 (captions and key numbers) must be what this code writes today. The PNGs
 themselves are not compared byte for byte: their pixels depend on
 matplotlib's rendering, not on hopbot.
 
 The numbers of README.md and docs/*.md that the code computes are written
 between markers by host/hopbot/docsgen.py: the cheap ones by `make docs`
-(checked here, from the session's plans, a few seconds), the minutes-long
-searches and the closed-loop runs by `make docs-all` (the runs alone: `make
-docs-loop`; checked by the slow test, `make test-all`).
+(checked here, from the session's plans, seconds), the minutes-long runs
+by `make docs-all` (checked by the slow test, `make test-all`).
 """
 
 import json
@@ -26,9 +25,9 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs" / "figures"
 
 
-def test_docs_figures_numbers_are_current(planned, tmp_path):
+def test_docs_figures_numbers_are_current(default_cycle, tmp_path):
     path = tmp_path / "plan.json"
-    path.write_text(json.dumps(plan_file(planned["optimal"]).to_dict()))
+    path.write_text(json.dumps(plan_file(default_cycle.plan).to_dict()))
     out = tmp_path / "figures"
     assert main(["report", str(path), "-o", str(out)]) == EXIT_OK
     for name in ("report.json", "index.md"):
@@ -37,8 +36,8 @@ def test_docs_figures_numbers_are_current(planned, tmp_path):
 
 
 @pytest.fixture(scope="module")
-def cheap(robot, planned, paper_scenario):
-    plans = docsgen.Plans(planned["optimal"], planned["paper"], paper_scenario)
+def cheap(robot, planned, paper_scenario, default_cycle):
+    plans = docsgen.Plans(default_cycle, planned["paper"], paper_scenario)
     return docsgen.cheap_values(robot, plans)
 
 
@@ -68,14 +67,9 @@ def test_docs_slow_numbers_are_current(robot, cheap):
     _assert_current(cheap | slow, frozenset(), "make docs-all")
 
 
-def test_the_loop_tier_recomputes_the_loop_names_only():
-    """``--slow loop`` (make docs-loop): the closed-loop runs, not the limits searches."""
+def test_the_slow_tier_is_named_by_slow():
     assert docsgen.parse_tier(["--write"]) == (None, ["--write"])
     assert docsgen.parse_tier(["--write", "--slow"]) == ("all", ["--write"])
-    assert docsgen.parse_tier(["--slow", "loop", "--check"]) == ("loop", ["--check"])
-    assert not docsgen.LOOP_NAMES & docsgen.SEARCH_NAMES
-    assert docsgen.SLOW_NAMES == docsgen.LOOP_NAMES | docsgen.SEARCH_NAMES
-    assert all(n.startswith("loop") for n in docsgen.LOOP_NAMES)
 
 
 DOC = """a <!--v:x-->1.0<!--/v--> b <!--v:y-->7<!--/v-->

@@ -170,7 +170,7 @@ def test_pins_are_the_planned_pulses(firmware, plan_dicts, kind):
     """The pins in simavr, every frame of every phase, against the exact polynomial
     of the plan: within half a tick (the packer's rounding), and equal to hopbot
     expect bit for bit. Edges land on whole ticks (within simavr's 2 cycles)."""
-    plan = json.loads(json.dumps(plan_dicts["optimal"], default=float))
+    plan = json.loads(json.dumps(plan_dicts["steady"], default=float))
     table, _ = pack_plan(plan_from_dict(plan), PackOptions(idle=0.2, hops=HOPS))
     model, sim = check_against_model(firmware, table, encode(table), kind, seed=11)
     assert np.abs(sim.high_cycles - L.PRESCALER * sim.pulses).max() <= 2
@@ -202,7 +202,7 @@ def test_touchdown_deadline_is_the_models(firmware, plan_dicts):
     cycle by bisection in simavr and in hopbot expect, is the same cycle: for
     tables that boot through different paths (idle frames or none), debounce
     times and frame rates, at two frames each."""
-    plan = json.loads(json.dumps(plan_dicts["optimal"], default=float))
+    plan = json.loads(json.dumps(plan_dicts["steady"], default=float))
     base = decode(default_table_bytes())
     t330, _ = pack_plan(plan_from_dict(plan), PackOptions(frame_rate=330, idle=0.05,
                                                           debounce=0.003))

@@ -1,18 +1,19 @@
 """Issue 12's acceptance in MuJoCo: a hop-to-rest plan that keeps every margin makes
-five hops in a row through the servo model, as planned (minutes of IPOPT: slow).
+five hops in a row through the servo model, as planned (a 330 Hz solve and a
+MuJoCo replay of minutes: slow).
 
 The S777 at 50 Hz has no cycle within the margins (docs/hop-to-rest.md); the
 smallest servo of the study that keeps them is twice the S777's torque, speed
-and gain at 330 Hz (a digital servo), so that is the one played here.
+and gain at 330 Hz (a digital servo), so that is the one played here, planned
+as `hopbot plan --servo-scale 2 --frame-rate 330` plans it (from its stored
+seed when that fits).
 """
-
-import dataclasses
 
 import pytest
 
 from hopbot.planfile import plan_file
 from hopbot.planner import hoprest as hr
-from hopbot.planner import hoprest_plan as hp
+from hopbot.planner.hoprest_plan import CycleOptions, plan_cycle
 from hopbot.sim import servo_replay as sr
 from hopbot.table import layout
 
@@ -20,19 +21,19 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def digital_plan(robot):
-    servo, lay = hr.case_servo(hr.Case("2 x S777, 330 Hz", frame_rate=330.0, scale=2.0),
-                               robot.servo)
-    sol = hr.solve_staged(robot, hr.Obstacle(), servo, hr.Margins(), lay)[-1]
-    assert sol.ok, sol.status
-    return hp.make_plan(dataclasses.replace(robot, servo=servo), servo, sol, hr.Obstacle(),
-                        pulse_step_us=1e6 / layout.TIMER_HZ)
+def digital(robot):
+    return plan_cycle(robot, hr.Obstacle(), CycleOptions(servo_scale=2.0, frame_rate=330.0),
+                      pulse_step_us=1e6 / layout.TIMER_HZ)
 
 
-@pytest.mark.xfail(strict=True, reason="the drive cap does not yet allow for the half pulse: "
-                   "0.857 of the line with the targets rounded to whole ticks, 0.85 allowed "
-                   "(docs/hop-to-rest.md)")
-def test_the_plan_keeps_every_margin(digital_plan):
+@pytest.fixture(scope="module")
+def digital_plan(digital):
+    assert digital.solution.ok, digital.solution.status
+    return digital.plan
+
+
+def test_the_plan_keeps_every_margin(digital, digital_plan):
+    assert digital.binding == "", digital.binding
     failed = [c.describe() for c in digital_plan.checks if not c.ok]
     assert not failed, failed
 

@@ -127,7 +127,7 @@ def test_cli_end_to_end(board, tables, tmp_path, plan_dicts):
     assert re.search(r"state: (launch|flight|stance|done)", r.stdout), r.stdout
     # A plan JSON is packed on the way; it goes to the other slot.
     plan = tmp_path / "plan.json"
-    plan.write_text(json.dumps(plan_dicts["optimal"], default=float))
+    plan.write_text(json.dumps(plan_dicts["steady"], default=float))
     r = hopbot("upload", "--port", board.port, str(plan))
     assert r.returncode == 0, r.stderr
     assert "packed" in r.stderr

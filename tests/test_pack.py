@@ -162,12 +162,13 @@ def _check_guarantee(plan, table):
 
 @pytest.fixture(scope="module")
 def default_plan(plan_dicts):
-    return _json(plan_dicts["optimal"])
+    """The stored steady cycle (segmented launch and stance)."""
+    return _json(plan_dicts["steady"])
 
 
 @pytest.mark.parametrize("which", ["paper", "default"])
 def test_planner_plans_within_half_tick(paper_plan, default_plan, which):
-    """Both planner methods (the default one has a segmented launch and stance)."""
+    """Both steady-cycle plans (the stored one has a segmented launch and stance)."""
     plan = paper_plan if which == "paper" else default_plan
     for rate in (50.0, 330.0):
         table, report = pack_plan(plan_from_dict(plan), PackOptions(frame_rate=rate))
@@ -240,16 +241,19 @@ def test_timeline_parse_errors():
 TICKS_SLACK = 4    # 2 us, below a hobby servo's deadband
 
 
-def test_default_table_is_current(default_plan):
-    """firmware/default_table.h is `hopbot pack` of today's default plan.
+def test_default_table_is_current(default_cycle):
+    """firmware/default_table.h is `hopbot pack` of today's default plan (the
+    hop-to-rest cycle of the robot as specified, its best attempt).
 
     Compared by behaviour, not bytes: the plan's last float bits may differ
-    between machines, and the optimizer's stopping point with them (ftol
-    1e-7 on a flat optimum moves angles by ~1e-3 rad, under 1 tick). A stale
-    table after a planner change differs by tens of ticks.
+    between machines, and IPOPT's stopping point with them (tol 1e-6 moves a
+    target by far less than a tick, but a rounding to whole ticks may flip).
+    A stale table after a planner change differs by tens of ticks.
     """
     import re
-    fresh, _ = pack_plan(plan_from_dict(default_plan))
+
+    from hopbot.planfile import plan_file
+    fresh, _ = pack_plan(plan_file(default_cycle.plan))
     text = (REPO / "firmware" / "default_table.h").read_text()
     body = text[text.index("{"):text.rindex("}")]
     built_in = decode(bytes(int(x, 16) for x in re.findall(r"0x[0-9a-f]{2}", body)))

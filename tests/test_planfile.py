@@ -19,7 +19,7 @@ def _json(data):
     return json.loads(json.dumps(data))
 
 
-@pytest.mark.parametrize("method", ["optimal", "paper"])
+@pytest.mark.parametrize("method", ["steady", "paper"])
 def test_every_field_round_trips(plan_files, plan_dicts, method, tmp_path):
     """JSON object -> PlanFile -> JSON object is the identity, and so is the file."""
     data = _json(plan_dicts[method])
@@ -34,8 +34,8 @@ def test_every_field_round_trips(plan_files, plan_dicts, method, tmp_path):
 
 
 def test_phases_join_consecutive_entries_into_one_piecewise(plan_files, plan_dicts):
-    entries = plan_dicts["optimal"]["phases"]
-    plan = plan_files["optimal"]
+    entries = plan_dicts["steady"]["phases"]
+    plan = plan_files["steady"]
     assert [p.name for p in plan.phases] == ["launch", "flight", "stance"]
     for phase in plan.phases:
         mine = [e for e in entries if e["name"] == phase.name]
@@ -59,7 +59,7 @@ def test_reference_figures_are_the_planners_own(plan_files):
 
 
 def test_the_plan_is_read_only(plan_files):
-    plan = plan_files["optimal"]
+    plan = plan_files["steady"]
     with pytest.raises(AttributeError):
         plan.method = "other"
     with pytest.raises(ValueError):
@@ -92,14 +92,14 @@ def test_a_bad_plan_fails_once_with_the_key_named(plan_dicts, change, key):
 def test_a_core_only_plan_runs_everywhere(plan_dicts, tmp_path):
     """A method that writes only the core keys (e.g. the coming "hoprest") is packed,
     simulated and reported: durations come from the phases, not the method's sections."""
-    data = _json(plan_dicts["optimal"])
+    data = _json(plan_dicts["steady"])
     for key in METHOD_SECTIONS:
         data.pop(key)
     data["method"] = "hoprest"
     plan = plan_from_dict(data)
     assert plan.to_dict() == data
     assert plan.flight is None and plan.choices is None
-    full = plan_from_dict(_json(plan_dicts["optimal"]))
+    full = plan_from_dict(_json(plan_dicts["steady"]))
     assert plan.reference == full.reference
     np.testing.assert_allclose(plan.stand_theta, full.stand_theta, atol=1e-12)
     table, _ = pack_plan(plan)

@@ -1,67 +1,95 @@
-"""The default planner end to end: plan -> every limit holds -> the simulation clears.
+"""The default planner end to end: the hop-to-rest cycle from its stored seed,
+what it says when the robot cannot keep the margins, and the command line;
+the paper method's steady cycle where the two share machinery."""
 
-The limits are re-derived here from the plan's samples and polynomials with
-finite differences and the equations of motion, not read from the plan's
-own checks.
-"""
+import json
 
 import numpy as np
 import pytest
 
 from hopbot import cli
-from hopbot.model import dynamics as dyn
-from hopbot.model import kinematics as kin
-from hopbot.planner import PlanError, PlanOptions, optimal, plan_hop
-from hopbot.planner.limits import highest_obstacle
+from hopbot.planfile import read_plan
+from hopbot.planner import hoprest as hr
+from hopbot.planner.hoprest_plan import CycleOptions, cycle_servo, plan_cycle
 from hopbot.poly import evaluate
-from hopbot.sim.simulate import simulate_plan
 
 
-def test_default_plan_passes_every_check(planned):
-    plan = planned["optimal"]
-    assert plan.checks and not plan.failed, [c.describe() for c in plan.failed]
+def test_the_stored_seed_is_the_default_problems_solution(robot, default_cycle):
+    """Warm-started from the stored seed, IPOPT stays where the seed is: the seed is
+    this robot's optimum (after a change of the model `make seeds` rewrites it)."""
+    servo, layout = cycle_servo(robot, CycleOptions())
+    seed = hr.load_seed(servo, layout)
+    assert seed is not None
+    sol = default_cycle.solution
+    assert default_cycle.stages[0].values["stage"].startswith("from the stored seed")
+    assert len(default_cycle.stages) == 1 and sol.ok
+    assert sol.peak_use == pytest.approx(seed.peak_use, abs=2e-3)
+    assert sol.values["iterations"] <= 60
+    np.testing.assert_allclose(sol.targets, seed.targets, atol=2e-2)
 
 
-@pytest.mark.slow
-def test_cold_start_finds_a_plan_too(robot):
-    """Without the stored nominal cycle the optimizer still finds a hop."""
-    plan = plan_hop(robot, 0.01, 0.01, PlanOptions(warm_start=False))
-    assert not plan.failed, [c.describe() for c in plan.failed]
-    assert plan.choices["optimizer_iterations"] > 0
+def test_the_s777_cannot_keep_the_drive_margin_and_the_planner_says_so(default_cycle):
+    """The robot as specified: the least peak drive is far above 0.85 of the line
+    (docs/hop-to-rest.md); the planner names the drive, the joint and the excess."""
+    c = default_cycle
+    assert c.solution.peak_use > 1.5
+    assert c.binding.startswith("servo drive:")
+    assert f"{c.solution.peak_use:.2f} of the DC line" in c.binding
+    assert "0.85 allowed" in c.binding and c.peak.joint in c.binding
+    # The plan is made all the same, and its own checks break where the solution does.
+    failed = {ch.name for ch in c.plan.checks if not ch.ok}
+    assert any(name.startswith("drive_") for name in failed)
+    assert c.solution.values["active"], "the optimum's active limits are reported"
 
 
-def test_servo_limits_hold_on_the_samples(robot, plan_dicts):
-    s = plan_dicts["optimal"]["samples"]
-    t, servo = np.array(s["t"]), np.array(s["servo"])
-    speed = np.abs(np.diff(servo, axis=0) / np.diff(t)[:, None])
-    assert speed.max() <= robot.servo.no_load_speed * 1.001
-    assert np.all(servo >= robot.range_min - 1e-9) and np.all(servo <= robot.range_max + 1e-9)
-    stance = np.array(s["phase"]) == "stance"
-    th, thd, thdd = (np.array(s[k])[stance] for k in ("theta", "theta_dot", "theta_ddot"))
-    torque = dyn.stance_torques(robot, th, thd, thdd)
-    assert np.abs(torque).max() <= robot.servo.stall_torque * (1 + 1e-9)
+def test_a_seed_from_another_frame_grid_is_not_used(robot, tmp_path):
+    servo, layout = cycle_servo(robot, CycleOptions(frame_rate=100.0))
+    assert hr.load_seed(servo, layout) is None
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert hr.load_seed(*cycle_servo(robot, CycleOptions()), paths=[bad]) is None
 
 
-def test_contact_holds_in_stance(robot, plan_dicts):
-    """N >= 0, |F_x| <= mu N and the CoP -tau_F / N on the sole (eq 3 forces)."""
-    s = plan_dicts["optimal"]["samples"]
-    stance = np.array(s["phase"]) == "stance"
-    th, thd, thdd = (np.array(s[k])[stance][:-1] for k in ("theta", "theta_dot", "theta_ddot"))
-    # The GRF from Newton on the whole robot: M (a_G + g).
-    acc = (np.einsum("nij,nj->ni", kin.cog_jacobian(robot, th), thdd)
-           + np.einsum("nij,nj->ni", kin.cog_jacobian_dot(robot, th, thd), thd))
-    grf = robot.total_mass * (acc + np.array([0.0, robot.gravity]))
-    np.testing.assert_allclose(grf, np.array(s["grf"])[stance][:-1], atol=1e-9)
-    n = grf[:, 1]
-    assert n.min() >= -1e-6
-    assert np.all(np.abs(grf[:, 0]) <= robot.friction * n + 1e-6)
-    ankle = dyn.stance_torques(robot, th, thd, thdd)[:, 0]
-    assert np.all(-ankle <= robot.toe * n + 1e-6) and np.all(ankle <= robot.heel * n + 1e-6)
+def test_solution_files_round_trip_and_refuse_other_files(robot, default_cycle):
+    d = hr.solution_to_dict(default_cycle.solution, default_cycle.servo, hr.Obstacle())
+    back = hr.solution_from_dict(json.loads(json.dumps(d)))
+    np.testing.assert_array_equal(back.targets, default_cycle.solution.targets)
+    np.testing.assert_array_equal(back.lam_g, default_cycle.solution.lam_g)
+    assert back.layout == default_cycle.solution.layout
+    with pytest.raises(ValueError, match="not a hopbot-hoprest-solution version 2"):
+        hr.solution_from_dict({**d, "version": 1})
+    del d["nodes"]
+    with pytest.raises(ValueError, match="nodes"):
+        hr.solution_from_dict(d)
 
 
-def test_phases_join_smoothly(plan_dicts):
+def test_cli_plan_exits_3_naming_the_drive_and_writes_the_best_attempt(tmp_path, capsys):
+    out, sol = tmp_path / "plan.json", tmp_path / "solution.json"
+    code = cli.main(["plan", "-o", str(out), "--solution-out", str(sol)])
+    captured = capsys.readouterr()
+    assert code == cli.EXIT_INFEASIBLE
+    assert "no cycle within the margins: servo drive:" in captured.err
+    assert "from the stored seed" in captured.out
+    plan = read_plan(out)
+    assert plan.method == "hoprest"
+    assert hr.solution_from_dict(json.loads(sol.read_text())).ok
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["plan", "--takeoff", "1,2,1.5"], "--takeoff"),
+    (["plan", "--touchdown", "1.35,2.15,1.4", "--weight", "identity"], "--touchdown, --weight"),
+    (["plan", "--method", "paper", "--drive", "0.9"], "--drive"),
+    (["plan", "--method", "paper", "--cold"], "--cold"),
+])
+def test_an_option_of_the_other_method_is_refused(argv, flag, capsys):
+    assert cli.main(argv) == cli.EXIT_INPUT
+    err = capsys.readouterr().err
+    assert flag in err and "not an option of the" in err
+
+
+def test_paper_phases_join_smoothly(plan_dicts):
     """Consecutive polynomials meet in angle, rate and acceleration (steady cycle)."""
-    phases = plan_dicts["optimal"]["phases"]
+    phases = plan_dicts["paper"]["phases"]
     cycle = [p for p in phases if p["name"] != "launch"]
     order = cycle + cycle[:1]     # ... stance ends where the flight begins
     for a, b in zip(order[:-1], order[1:]):
@@ -71,49 +99,11 @@ def test_phases_join_smoothly(plan_dicts):
             end = evaluate(np.array(a["servo_coeffs"]), np.array(a["duration"]), d)
             start = evaluate(np.array(b["servo_coeffs"]), np.array(0.0), d)
             np.testing.assert_allclose(end, start, atol=1e-6 * 10 ** d)
-    launch_end = [p for p in phases if p["name"] == "launch"][-1]
-    for d in range(3):
-        np.testing.assert_allclose(
-            evaluate(np.array(launch_end["servo_coeffs"]), np.array(launch_end["duration"]), d),
-            evaluate(np.array(cycle[0]["servo_coeffs"]), np.array(0.0), d), atol=1e-6 * 10 ** d)
-
-
-def test_simulation_clears_the_obstacle(plan_files):
-    plan = plan_files["optimal"]
-    sim = simulate_plan(plan, hops=3)
-    assert sim.ok, sim.failure
-    margin = plan.obstacle.margin
-    for hop in sim.hops:
-        assert min(hop.clearance.values()) >= margin - 1e-4
-        assert hop.liftoff_time - hop.start_time == pytest.approx(
-            plan.phase("stance").duration, abs=1e-3)
-        assert hop.flight_time == pytest.approx(plan.phase("flight").duration, abs=1e-3)
-        # The planned stance starts in the simulated post-impact state (eqs 30-34).
-        assert np.abs(hop.impact.rate_jump).max() < 1e-5
 
 
 @pytest.mark.slow
-def test_too_high_an_obstacle_names_the_binding_limit(robot, capsys):
-    code = cli.main(["plan", "--obstacle-height", "0.2"])
-    err = capsys.readouterr().err
-    assert code == cli.EXIT_INFEASIBLE
-    assert "within the limits" in err and "against its limit" in err and "at t =" in err
-
-
-@pytest.mark.slow
-def test_limit_search_brackets_a_feasible_height(robot):
-    found = highest_obstacle(robot, 0.01, PlanOptions(), start=0.01, tolerance=0.01)
-    assert found.height is not None and found.plan is not None
-    assert not found.plan.failed
-    assert found.plan.obstacle.height == pytest.approx(found.height)
-    assert found.upper is not None and found.upper > found.height
-    assert [a.feasible for a in found.attempts if a.height == found.upper] == [False]
-    assert "against its limit" in found.binding
-
-
-def test_a_seed_that_builds_no_cycle_is_a_plan_error(robot):
-    """PlanOptions(seed=...) of the right size that builds no motion: PlanError naming it."""
-    size = len(optimal._Cycle(robot, 0.01, 0.01, PlanOptions(), optimal._NODES[0]).seed())
-    with np.errstate(invalid="ignore", divide="ignore"):
-        with pytest.raises(PlanError, match="start builds no hop cycle"):
-            plan_hop(robot, 0.01, 0.01, PlanOptions(seed=(0.0,) * size))
+def test_a_cold_solve_finds_the_stored_seed(robot, default_cycle):
+    """Every stage from scratch reaches the seed's optimum (minutes)."""
+    cold = plan_cycle(robot, hr.Obstacle(), CycleOptions(cold=True))
+    assert cold.solution.ok
+    assert cold.solution.peak_use == pytest.approx(default_cycle.solution.peak_use, abs=5e-3)

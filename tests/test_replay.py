@@ -17,7 +17,7 @@ from hopbot.sim import replay as rp
 
 @pytest.fixture(scope="module")
 def replayed(plan_files):
-    return rp.replay(plan_files["optimal"], rp.ReplayOptions(hops=1))
+    return rp.replay(plan_files["steady"], rp.ReplayOptions(hops=1))
 
 
 def _row(*c):
@@ -40,7 +40,7 @@ def test_phase_command_is_the_polynomial_and_holds_after_its_end():
 
 
 def test_a_plan_without_a_stance_is_refused(plan_dicts):
-    plan = dict(plan_dicts["optimal"])
+    plan = dict(plan_dicts["steady"])
     plan["phases"] = [p for p in plan["phases"] if p["name"] != "stance"]
     with pytest.raises(PlanFileError, match="plan key 'phases' has no 'stance' phase"):
         plan_from_dict(plan)
@@ -68,7 +68,7 @@ def test_torque_ankle_carries_the_stance_to_the_next_takeoff(plan_files):
     planned torque in contact, the stance after the first landing runs to
     its end and the robot takes off again when the plan says (the position
     ankle rebounds off the ground within 14 ms instead)."""
-    plan = plan_files["optimal"]
+    plan = plan_files["steady"]
     res = rp.replay(plan, rp.ReplayOptions(hops=2, ankle="torque"))
     first = res.hops[0]
     assert first.cleared and first.landed
@@ -82,7 +82,7 @@ def test_torque_ankle_carries_the_stance_to_the_next_takeoff(plan_files):
 
 def test_cli_replay(tmp_path, plan_dicts, capsys):
     plan = tmp_path / "plan.json"
-    plan.write_text(json.dumps(plan_dicts["optimal"]))
+    plan.write_text(json.dumps(plan_dicts["steady"]))
     out = tmp_path / "replay"
     assert main(["replay", str(plan), "--hops", "1", "--no-gif", "-o", str(out)]) == 0
     assert "1 consecutive hop(s) clear and land" in capsys.readouterr().out

@@ -243,7 +243,7 @@ def test_the_simulators_read_the_toml(changed, plan_files):
         assert model.dof_damping[d] == pytest.approx(5.0 / 8.72)
     assert drive.bank.servo is sv
     # the packer's frame is the servo's: 2 MHz timer / 100 Hz = 20000 ticks
-    plan = dataclasses.replace(plan_files["optimal"], robot=changed)
+    plan = dataclasses.replace(plan_files["steady"], robot=changed)
     _, report = pack_plan(plan)
     assert report.frame_ticks == 20000
 
@@ -252,14 +252,14 @@ def test_an_old_plan_file_reads_with_the_default_drive_train(robot, plan_dicts):
     """Plan files written before the servo keys hold stall_torque and max_speed only."""
     from hopbot.planfile import plan_from_dict
 
-    old = dict(plan_dicts["optimal"])
+    old = dict(plan_dicts["steady"])
     old["robot"] = {**old["robot"], "servo": {"stall_torque": 4.12, "max_speed": 8.72}}
     assert plan_from_dict(old).robot == robot
 
 
-@pytest.mark.parametrize("argv,limit", [(["plan"], "box"),
-                                        (["plan", "--servo-limit", "line"], "line"),
-                                        (["limits", "--servo-limit", "line"], "line")])
+@pytest.mark.parametrize("argv,limit", [(["plan", "--method", "paper"], "box"),
+                                        (["plan", "--method", "paper", "--servo-limit", "line"],
+                                         "line")])
 def test_the_cli_servo_limit_replaces_the_robots(argv, limit):
     from hopbot import cli
 

@@ -43,12 +43,12 @@ def loop_fw(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def default_loop(loop_fw, plan_files):
-    return sil.run_sil(plan_files["optimal"], loop_fw, sil.SilOptions(hops=HOPS))
+    return sil.run_sil(plan_files["steady"], loop_fw, sil.SilOptions(hops=HOPS))
 
 
 @pytest.fixture(scope="session")
 def compensated_loop(loop_fw, plan_files):
-    return sil.run_sil(compensate(plan_files["optimal"]), loop_fw, sil.SilOptions(hops=HOPS))
+    return sil.run_sil(compensate(plan_files["steady"]), loop_fw, sil.SilOptions(hops=HOPS))
 
 
 def _double(servo):
@@ -61,7 +61,7 @@ def _double(servo):
 @pytest.fixture(scope="session")
 def double_loops(loop_fw, plan_files):
     """The first hop, open loop and compensated, with the servo of ``_double``."""
-    plan = plan_files["optimal"]
+    plan = plan_files["steady"]
     opts = sil.SilOptions(hops=1, after=0.3, servo=_double(plan.robot.servo))
     return (sil.run_sil(plan, loop_fw, opts),
             sil.run_sil(compensate(plan, opts.servo), loop_fw, opts))
@@ -130,7 +130,7 @@ def test_standing_robot_is_static(robot, plan_files):
     explicit drive at the 0.25 ms step adds no energy."""
     import mujoco
 
-    plan = plan_files["optimal"]
+    plan = plan_files["steady"]
     model, data, stand, drive = sil.loop_model(robot, plan, sil.SilOptions())
     state = drive.bank.start(stand)
     contact, speed = [], []
@@ -165,7 +165,7 @@ def test_the_loops_hinges_carry_the_drive_train(robot, plan_files):
     replay's 1e-4 kg m^2 on the ankle), the back-EMF as damping and the gear friction
     as friction loss on the ankle, knee and hip, and nowhere else."""
     sv = dataclasses.replace(robot.servo, rotor_inertia=0.02, friction=0.3)
-    model, data, _, _ = sil.loop_model(robot, plan_files["optimal"], sil.SilOptions(servo=sv))
+    model, data, _, _ = sil.loop_model(robot, plan_files["steady"], sil.SilOptions(servo=sv))
     dofs = mm.servo_dofs(model)
     others = np.setdiff1d(np.arange(model.nv), dofs)
     np.testing.assert_array_equal(model.dof_armature[dofs], 0.02)
@@ -183,7 +183,7 @@ def test_sil_and_servo_replay_apply_the_same_hinge_torque(robot, plan_files):
     on the hinges and MuJoCo the same back-EMF damping and friction on top of it."""
     import mujoco
 
-    sil_model, sil_data, _, sil_drive = sil.loop_model(robot, plan_files["optimal"],
+    sil_model, sil_data, _, sil_drive = sil.loop_model(robot, plan_files["steady"],
                                                        sil.SilOptions())
     rep_model, rep_data, rep_drive = servo_replay.build(robot, robot.servo)
     theta, ankle = np.array([1.2, 2.3, 1.4]), 0.9
@@ -211,7 +211,7 @@ def test_an_analog_servo_in_the_loop_goes_limp(robot, plan_files, kind):
     """When the pulses stop, the loop's analog servos neither drive nor brake (their
     motors float: no back-EMF damping); digital ones hold their last target."""
     sv = dataclasses.replace(robot.servo, kind=kind)
-    model, data, stand, drive = sil.loop_model(robot, plan_files["optimal"],
+    model, data, stand, drive = sil.loop_model(robot, plan_files["steady"],
                                                sil.SilOptions(servo=sv))
     state = drive.bank.command(drive.bank.start(stand), stand + 0.2)
     dofs, ctrl = mm.servo_dofs(model), mm.servo_actuators(model)
@@ -227,7 +227,7 @@ def test_an_analog_servo_in_the_loop_goes_limp(robot, plan_files, kind):
 
 
 def test_pulse_to_angle_inverts_the_packed_calibration(plan_files):
-    plan = plan_files["optimal"]
+    plan = plan_files["steady"]
     table, _ = pack_plan(plan)
     robot = load_robot()
     for j, cal in enumerate(robot.servo.calibration):
@@ -240,7 +240,7 @@ def test_pulse_to_angle_inverts_the_packed_calibration(plan_files):
 
 def test_lockstep_pulses_bit_exact(loop_fw, plan_files):
     """Driven with a contact timeline, the library latches exactly what hopbot expect says."""
-    table, _ = pack_plan(plan_files["optimal"], PackOptions(hops=3))
+    table, _ = pack_plan(plan_files["steady"], PackOptions(hops=3))
     data = encode(table)
     timeline = fs.make_timeline(table, "on_time", np.random.default_rng(5))
     model = fm.simulate(table, timeline)
@@ -282,7 +282,7 @@ def test_loop_runs_faster_than_real_time_and_the_s777_cannot_push_off(default_lo
     r = default_loop
     assert r.realtime_factor > 1.0
     assert (r.series.phase == L.KIND_LAUNCH).any() and (r.series.phase == L.KIND_FLIGHT).any()
-    ref, launch = plan_files["optimal"].reference, plan_files["optimal"].phase("launch")
+    ref, launch = plan_files["steady"].reference, plan_files["steady"].phase("launch")
     t0 = sil.launch_time(r)
     i = int(np.searchsorted(r.series.t, t0 + ref.launch_time))
     # knee (servo 1): measured 0.58 rad behind (1.69 against the plan's 1.11 rad)
@@ -323,14 +323,14 @@ def test_feedforward_brings_the_lift_off_closer_to_the_plan(double_loops):
 
 
 def test_tuning_in_the_loop_does_not_get_worse(loop_fw, plan_files):
-    tuning = tune_first_hop(plan_files["optimal"], loop_fw, evaluations=6)
+    tuning = tune_first_hop(plan_files["steady"], loop_fw, evaluations=6)
     assert tuning.cost <= tuning.start_cost
     assert tuning.evaluations >= 6
     assert {name for name, _ in tuning.compensation.phase_scale} == {"launch", "flight"}
 
 
 def test_robustness_small_run(loop_fw, plan_files):
-    res = monte_carlo(plan_files["optimal"], loop_fw, trials=4, hops=1, seed=11, workers=4)
+    res = monte_carlo(plan_files["steady"], loop_fw, trials=4, hops=1, seed=11, workers=4)
     assert len(res.trials) == 4
     s = Spread()
     speeds = [t["servo_speed"] for t in res.trials]
@@ -350,7 +350,7 @@ def test_robustness_small_run(loop_fw, plan_files):
 
 def test_cli_sil_writes_figures_and_gif(tmp_path, plan_dicts, loop_fw, capsys):
     path = tmp_path / "plan.json"
-    path.write_text(json.dumps(plan_dicts["optimal"]))
+    path.write_text(json.dumps(plan_dicts["steady"]))
     out = tmp_path / "sil"
     code = main(["sil", str(path), "--hops", "1", "--build-dir", str(loop_fw.elf.parent),
                  "-o", str(out)])
@@ -373,7 +373,7 @@ def test_cli_sil_writes_figures_and_gif(tmp_path, plan_dicts, loop_fw, capsys):
 
 def test_simavr_loader_prints_nothing(loop_fw, plan_files, capfd):
     """simavr's "Loaded ... .text" lines (C stdout) do not reach the user's output."""
-    table = sil.table_for(plan_files["optimal"], sil.SilOptions(hops=1))
+    table = sil.table_for(plan_files["steady"], sil.SilOptions(hops=1))
     for _ in range(2):
         with sil.Avr(loop_fw, table) as avr:
             avr.run_to(1000)
@@ -390,13 +390,13 @@ def _hop(planned, phase_start):
 
 def test_summary_without_a_push_off_says_so(plan_files, robot):
     """replay times no push-off (no firmware phases): no "push -, error +nan ms"."""
-    ref = plan_files["optimal"].reference
-    result = sil.SilResult(robot=robot, obstacle=plan_files["optimal"].obstacle.box,
+    ref = plan_files["steady"].reference
+    result = sil.SilResult(robot=robot, obstacle=plan_files["steady"].obstacle.box,
                            requested=1, hops=(_hop(ref, None),), series=None, fell=False,
                            sim_time=2.0, wall_time=1.0)
     text = sil.summary(result)
     assert "no push-off measured" in text and "nan" not in text
-    timed = sil.SilResult(robot=robot, obstacle=plan_files["optimal"].obstacle.box,
+    timed = sil.SilResult(robot=robot, obstacle=plan_files["steady"].obstacle.box,
                           requested=1, hops=(_hop(ref, 0.7),), series=None, fell=False,
                           sim_time=2.0, wall_time=1.0)
     want = f"push 300.0 ms, error {(0.3 - ref.launch_time) * 1000:+.1f} ms"
@@ -405,10 +405,10 @@ def test_summary_without_a_push_off_says_so(plan_files, robot):
 
 def test_summary_times_are_from_the_launch(plan_files, robot):
     """The text gives the same time base as the plots: seconds from the launch phase's start."""
-    ref = plan_files["optimal"].reference
+    ref = plan_files["steady"].reference
     series = SimpleNamespace(phase=np.array([0, L.KIND_LAUNCH, L.KIND_FLIGHT]),
                              frame_t=np.array([0.0, 0.7, 0.98]))
-    result = sil.SilResult(robot=robot, obstacle=plan_files["optimal"].obstacle.box,
+    result = sil.SilResult(robot=robot, obstacle=plan_files["steady"].obstacle.box,
                            requested=1, hops=(_hop(ref, 0.7),), series=series, fell=False,
                            sim_time=2.0, wall_time=1.0)
     text = sil.summary(result)
@@ -421,14 +421,14 @@ def test_summary_times_are_from_the_launch(plan_files, robot):
 
 @pytest.fixture(scope="module")
 def replayed(plan_files):
-    plan = plan_files["optimal"]
+    plan = plan_files["steady"]
     return (replay(plan, ReplayOptions(hops=2)),
             simulate.simulate_plan(plan, hops=2, start="launch"))
 
 
 def test_stick_gif_frame_has_title_mm_axes_solid_obstacles_and_hop_labels(replayed, plan_files):
     result, ideal = replayed
-    ob = plan_files["optimal"].obstacle
+    ob = plan_files["steady"].obstacle
     fig, draw, frames = figures.stick_animation(result, ideal)
     draw(frames // 2)
     (ax,) = fig.axes

@@ -27,7 +27,7 @@ FLIGHT_TOL = 1e-6
 @pytest.fixture(scope="module")
 def plans(plan_dicts):
     return {m: plan_dicts[m]
-            for m in ("paper", "optimal")}
+            for m in ("paper", "steady")}
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +51,7 @@ def _sim_flight(sim, hop):
             s.foot[m][keep] - [h.takeoff_x, 0.0], s.cog[m][keep])
 
 
-@pytest.mark.parametrize("method", ["paper", "optimal"])
+@pytest.mark.parametrize("method", ["paper", "steady"])
 def test_flight_matches_plan(plans, sims, method):
     """theta and the foot path equal the planned flight up to the simulated touchdown."""
     t_p, theta_p, foot_p = _plan_flight(plans[method])
@@ -64,7 +64,7 @@ def test_flight_matches_plan(plans, sims, method):
                                rtol=0, atol=FLIGHT_TOL)
 
 
-@pytest.mark.parametrize("method", ["paper", "optimal"])
+@pytest.mark.parametrize("method", ["paper", "steady"])
 def test_touchdown_where_planned_foot_first_meets_ground(plans, sims, method):
     """Touchdown is the planned foot's first descent to Y_F = 0 (the paper's dips early)."""
     t_p, _, foot_p = _plan_flight(plans[method])
@@ -72,12 +72,12 @@ def test_touchdown_where_planned_foot_first_meets_ground(plans, sims, method):
     roots = [r for r in spline.roots(extrapolate=False)
              if r > 1e-3 and spline(r, 1) <= 0]
     first = min(roots + [t_p[-1]])
-    # The optimal plan lands tangentially (foot speed ~1e-7 m/s), so a 1e-9 m
+    # The steady plan lands tangentially (foot speed ~1e-7 m/s), so a 1e-9 m
     # height error moves its crossing by tens of microseconds.
     assert abs(sims[method].hops[0].flight_time - first) < 1e-4
 
 
-@pytest.mark.parametrize("method", ["paper", "optimal"])
+@pytest.mark.parametrize("method", ["paper", "steady"])
 def test_flight_is_ballistic_with_constant_momentum(sims, robot, method):
     """S^T (D q'' + H q' + G) = 0 is right: mu_G constant (eq 18), COG a parabola under g."""
     for hop in range(2):
@@ -106,7 +106,7 @@ def test_liftoff_at_stance_end_and_bounce_after_impact(plans, sims):
     # library versions (21.6 ms with the lock's, 20 ms once was the bound).
     stance = plans["paper"]["stance"]["duration"]
     assert paper.bounces[0].time - paper.start_time < 0.1 * stance
-    assert not sims["optimal"].hops[0].bounces
+    assert not sims["steady"].hops[0].bounces
 
 
 def test_launch_start(plans):
@@ -149,7 +149,7 @@ def _ankle_waved(ph):
     return ph
 
 
-@pytest.mark.parametrize("method", ["paper", "optimal"])
+@pytest.mark.parametrize("method", ["paper", "steady"])
 def test_ankle_command_only_turns_the_massless_foot(plans, sims, method):
     """Waving the flight ankle servo changes the foot angle but not the motion."""
     base = sims[method].hops[0]
@@ -168,7 +168,7 @@ def test_ankle_command_only_turns_the_massless_foot(plans, sims, method):
     assert np.abs(foot_angle(waved) - foot_angle(sims[method])).max() > 0.1
 
 
-@pytest.mark.parametrize("method", ["paper", "optimal"])
+@pytest.mark.parametrize("method", ["paper", "steady"])
 def test_stronger_gravity_lands_sooner(plans, sims, method):
     """The plan executed under 10 % more gravity: the COG falls faster, the flight is
     shorter (the attitude about the COG does not depend on g)."""
@@ -186,9 +186,9 @@ def test_hold_after_flight_polynomial_keeps_momentum(plans, robot):
         ph["duration"] = 0.7 * ph["duration"]
         return ph
 
-    sim = simulate_plan(plan_from_dict(_with_flight(plans["optimal"], cut)), hops=1)
+    sim = simulate_plan(plan_from_dict(_with_flight(plans["steady"], cut)), hops=1)
     h = sim.hops[0]
-    assert h.flight_time > 0.7 * plans["optimal"]["flight"]["duration"] + 1e-3
+    assert h.flight_time > 0.7 * plans["steady"]["flight"]["duration"] + 1e-3
     t, theta, theta_dot, _, cog = _sim_flight(sim, 0)
     mu = dyn.angular_momentum_cog(robot, theta, theta_dot)
     assert np.ptp(mu) < 1e-8 * abs(mu).max()
@@ -198,11 +198,11 @@ def test_hold_after_flight_polynomial_keeps_momentum(plans, robot):
 
 def test_clearance_of_every_hop_matches_plan_checks(plans, sims):
     """Each hop's segment clearance, in its own take-off frame, is the plan's."""
-    planned = {c["name"][len("clearance_"):]: c["value"] for c in plans["optimal"]["checks"]
+    planned = {c["name"][len("clearance_"):]: c["value"] for c in plans["steady"]["checks"]
                if c["name"].startswith("clearance_")}
     # The body's minimum is at the touchdown, which the tangential landing moves
     # by ~30 us while the body tip moves at ~2 m/s: 0.1 mm.
-    for h in sims["optimal"].hops:
+    for h in sims["steady"].hops:
         assert h.clearance == pytest.approx(planned, abs=1e-4)
 
 
@@ -214,7 +214,7 @@ def _write(tmp_path, data, name="plan.json"):
 
 def test_cli_exit_codes(plans, tmp_path, capsys):
     """0: every hop clears and lands; 1: a hop hits the obstacle; 2: bad input."""
-    low = dict(plans["optimal"], obstacle=dict(plans["optimal"]["obstacle"], height=1e-4))
+    low = dict(plans["steady"], obstacle=dict(plans["steady"]["obstacle"], height=1e-4))
     out = tmp_path / "sim.json"
     assert main(["simulate", _write(tmp_path, low), "--hops", "2", "-o", str(out)]) == EXIT_OK
     result = json.loads(out.read_text())

@@ -1,4 +1,4 @@
-"""Benchmarks for `make bench`: a full plan and the forward simulation.
+"""Benchmarks for `make bench`: planning (hop-to-rest and paper) and the forward simulation.
 
 Run ``python -m hopbot.bench [--repeat N]``; it prints a markdown table of
 median and spread (min-max) of wall time over repeated runs in one process,
@@ -15,6 +15,8 @@ from typing import Callable
 
 from hopbot import planfile
 from hopbot.model.robot import load_robot
+from hopbot.planner import hoprest as hr
+from hopbot.planner.hoprest_plan import CycleOptions, plan_cycle
 from hopbot.planner.planner import PlanOptions, plan_hop
 from hopbot.sim.simulate import simulate_plan
 
@@ -39,16 +41,21 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     robot = load_robot()
     rows = []
-    cases = [("plan (optimal, warm start from the stored nominal cycle)", PlanOptions(),
-              args.repeat),
-             ("plan (optimal, cold start from the rule-based seed)",
-              PlanOptions(warm_start=False), max(1, args.repeat // 3)),
-             ("plan (paper)", PlanOptions(method="paper"), args.repeat)]
-    for name, opts, repeat in cases:
-        rows.append(_row(f"{name}, 0.01 x 0.01 m",
-                         _times(lambda: plan_hop(robot, 0.01, 0.01, opts), repeat)))
+    # The hop-to-rest cycle of the default robot (the S777 at 50 Hz): from the stored
+    # seed (what `hopbot plan` does), a neighbouring obstacle from the same seed, and
+    # every stage from scratch (`--cold`, minutes: once).
+    cases = [("hop-to-rest plan, warm from the stored seed, 10 x 10 mm",
+              hr.Obstacle(), CycleOptions(), max(1, args.repeat // 3)),
+             ("hop-to-rest plan, warm from the stored seed, 12 x 10 mm",
+              hr.Obstacle(0.012, 0.01), CycleOptions(), max(1, args.repeat // 3)),
+             ("hop-to-rest plan, cold (every stage), 10 x 10 mm",
+              hr.Obstacle(), CycleOptions(cold=True), 1)]
+    for name, obstacle, opts, repeat in cases:
+        rows.append(_row(name, _times(lambda: plan_cycle(robot, obstacle, opts), repeat)))
+    rows.append(_row("plan (paper), 0.01 x 0.01 m",
+                     _times(lambda: plan_hop(robot, 0.01, 0.01, PlanOptions()), args.repeat)))
     plan = planfile.plan_file(plan_hop(robot, 0.01, 0.01, PlanOptions()))
-    rows.append(_row("simulate 3 hops (optimal plan)",
+    rows.append(_row("simulate 3 hops (paper plan)",
                      _times(lambda: simulate_plan(plan, hops=3), args.repeat)))
     print(f"Python {platform.python_version()}, {platform.machine()}, "
           f"{platform.processor() or 'cpu'}\n")

@@ -204,10 +204,9 @@ def _reject(args: argparse.Namespace, options: dict[str, str], method: str) -> N
     given = [flag for key, flag in options.items() if getattr(args, key, None) not in
              (None, False)]
     if given:
-        raise ValueError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} not an "
-                         f"option of the {method} method: drop {'it' if len(given) == 1 else 'them'}"
-                         f" or choose the method {'paper' if method == 'hoprest' else 'hoprest'}"
-                         " (`hopbot plan --help`)")
+        other = "paper" if method == "hoprest" else "hoprest"
+        raise ValueError(f"{', '.join(given)}: not an option of the {method} method; drop "
+                         f"it or choose --method {other} (`hopbot plan --help`)")
 
 
 def _robot(args: argparse.Namespace) -> Robot:

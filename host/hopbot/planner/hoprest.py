@@ -315,7 +315,8 @@ class HopToRest:
         # rest: equilibrium with u_rest, COG over the sole
         con(m.f_stance(x_rest, u_rest)[3:] == 0, "rest equilibrium")
         cog_rest = m.f_cog(th_rest)
-        con(opti.bounded(-r.heel + mg.stand_cog, cog_rest[0], r.toe - mg.stand_cog), "rest COG over the sole")
+        con(opti.bounded(-r.heel + mg.stand_cog, cog_rest[0], r.toe - mg.stand_cog),
+            "rest COG over the sole")
         con(XP[:, 0] == x_rest, "push-off from rest")
         con(opti.bounded(r.range_min + mg.range, S @ th_rest, r.range_max - mg.range),
             "rest in range")
