@@ -1,17 +1,15 @@
-"""Progress and Ctrl-C of the long commands (limits, robustness, sil --tune).
+"""Progress and Ctrl-C of the long commands (plan, limits, robustness, sil --tune).
 
 The optimizers and the loop are replaced by stand-ins: what is under test is
 the display and that a KeyboardInterrupt keeps what was found so far.
 """
 
 import io
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from hopbot.cli import EXIT_INTERRUPTED, main
-from hopbot.planner import PlanError, limits
 from hopbot.progress import Progress
 
 
@@ -47,40 +45,42 @@ def test_terminal_progress_is_a_tqdm_bar():
     assert "run/s" in text or "s/run" in text
 
 
-def _fake_planner(feasible_below: float, interrupt_at: int):
-    """plan_hop stand-in: a plan below ``feasible_below`` m; Ctrl-C at call ``interrupt_at``."""
-    calls = []
+@pytest.mark.parametrize("argv", [["plan"], ["limits"]])
+def test_ctrl_c_in_the_optimizer_exits_130_and_writes_nothing(argv, monkeypatch, capsys,
+                                                               tmp_path):
+    """IPOPT interrupted: no traceback, no plan file, exit 130."""
+    from hopbot.planner import hoprest_plan
 
-    def plan_hop(robot, height, length, opts):
-        calls.append(height)
-        if len(calls) == interrupt_at:
-            raise KeyboardInterrupt
-        if height >= feasible_below:
-            raise PlanError(f"stance_cop broken at {height}")
-        return SimpleNamespace(choices={"peak_servo_use": 0.9, "solution": [height]})
-    return plan_hop, calls
-
-
-def test_limits_search_keeps_what_it_found_on_ctrl_c(monkeypatch, robot):
-    plan_hop, calls = _fake_planner(0.03, interrupt_at=4)
-    monkeypatch.setattr(limits, "plan_hop", plan_hop)
-    seen = []
-    found = limits.highest_obstacle(robot, 0.01, start=0.01, tolerance=0.001,
-                                    on_attempt=seen.append)
-    # 10 mm and 20 mm plan, 40 mm does not, the bisection's 30 mm is interrupted.
-    assert calls == [0.01, 0.02, 0.04, 0.03]
-    assert found.interrupted and found.height == 0.02 and found.upper == 0.04
-    assert [a.feasible for a in seen] == [True, True, False]
-    assert found.plan.choices["solution"] == [0.02]
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(hoprest_plan, "plan_cycle", interrupted)
+    out = tmp_path / "plan.json"
+    assert main([*argv, "-o", str(out)]) == EXIT_INTERRUPTED
+    assert "interrupted" in capsys.readouterr().err
+    assert not out.exists()
 
 
-def test_limits_cli_prints_the_best_so_far_and_exits_130(monkeypatch, capsys):
-    plan_hop, _ = _fake_planner(0.03, interrupt_at=4)
-    monkeypatch.setattr(limits, "plan_hop", plan_hop)
-    assert main(["limits"]) == EXIT_INTERRUPTED
-    captured = capsys.readouterr()
-    assert "highest obstacle so far 20.0 mm, none at 40.0 mm" in captured.out
-    assert "limits: plan 3: 40.0 mm: no plan" in captured.err   # piped: one line a plan
+def test_an_interrupted_ipopt_is_an_interrupt_not_a_failed_stage(robot, monkeypatch):
+    """CasADi reports Ctrl-C inside IPOPT as a failed solve (a RuntimeError); the
+    solve turns it back into KeyboardInterrupt, so the stages stop instead of
+    going on from a failure."""
+    import signal
+
+    import casadi
+
+    from hopbot.planner import hoprest as hr
+
+    nlp = hr.HopToRest(robot, with_obstacle=False, use_cap=3.0)
+
+    def ctrl_c_inside_ipopt(self):
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            raise RuntimeError("nlpsol process failed") from None
+    monkeypatch.setattr(casadi.Opti, "solve", ctrl_c_inside_ipopt)
+    with pytest.raises(KeyboardInterrupt):
+        nlp.solve(max_iter=1)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def _trial(plan, fw, trial, hops, base):

@@ -358,7 +358,8 @@ def _plan_paper(args: argparse.Namespace) -> int:
 
 
 def _solve_cycle(args: argparse.Namespace, height: float, objective: str):
-    """The cycle of the command line, its solution written with --solution-out."""
+    """The cycle of the command line, its solution written with --solution-out; None
+    when Ctrl-C stopped the optimizer."""
     import json
 
     from hopbot.model.robot import load_robot
@@ -368,8 +369,13 @@ def _solve_cycle(args: argparse.Namespace, height: float, objective: str):
 
     robot = load_robot(args.robot)
     obstacle = hr.Obstacle(height=height, length=args.obstacle_length)
-    cycle = plan_cycle(robot, obstacle, _cycle_options(args, objective),
-                       pulse_step_us=1e6 / layout.TIMER_HZ)
+    try:
+        cycle = plan_cycle(robot, obstacle, _cycle_options(args, objective),
+                           pulse_step_us=1e6 / layout.TIMER_HZ)
+    except KeyboardInterrupt:
+        print("hopbot: interrupted: the optimizer was stopped, nothing written",
+              file=sys.stderr)
+        return None
     print(cycle_summary(cycle))
     if args.solution_out:
         _output_file(args.solution_out).write_text(json.dumps(
@@ -385,6 +391,8 @@ def _plan_cycle(args: argparse.Namespace) -> int:
     from hopbot.planfile import plan_file, write_plan
 
     cycle = _solve_cycle(args, args.obstacle_height, "use")
+    if cycle is None:
+        return EXIT_INTERRUPTED
     if args.output:
         write_plan(cycle.plan, _output_file(args.output))
         print(f"{'best attempt' if cycle.binding else 'plan'} written to {args.output}")
@@ -408,6 +416,8 @@ def _cmd_limits(args: argparse.Namespace) -> int:
     from hopbot.planfile import write_plan
 
     cycle = _solve_cycle(args, 0.01, "height")
+    if cycle is None:
+        return EXIT_INTERRUPTED
     length = args.obstacle_length * 1e3
     if cycle.binding:
         print(f"hopbot: no {length:g} mm-long obstacle is within the margins: "
@@ -832,11 +842,13 @@ EXIT_CODES: dict[str, tuple[tuple[int, str], ...]] = {
                                "a --replay hop fails"),
              _BAD_INPUT,
              (EXIT_INFEASIBLE, "no plan within the limits: the binding limit and by how much "
-                               "are named; -o still writes the best attempt")),
+                               "are named; -o still writes the best attempt"),
+             (EXIT_INTERRUPTED, "interrupted (Ctrl-C) in the optimizer: nothing written")),
     "limits": ((EXIT_OK, "the highest obstacle found, the limits binding above it named"),
                _BAD_INPUT,
                (EXIT_INFEASIBLE, "no obstacle of that length within the margins (what binds "
-                                 "is named)")),
+                                 "is named)"),
+               (EXIT_INTERRUPTED, "interrupted (Ctrl-C) in the optimizer: nothing written")),
     "report": ((EXIT_OK, "figures written"), _BAD_INPUT),
     "simulate": ((EXIT_OK, "every hop clears the obstacle and lands"),
                  (EXIT_VIOLATIONS, "a hop hits the obstacle or does not land"), _BAD_INPUT),

@@ -28,7 +28,10 @@ The firmware plays it as launch (push-off) -> flight (ends on touchdown)
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
 import casadi as ca
@@ -211,6 +214,27 @@ class Model:
         k3 = f(x + h / 2 * k2, u)
         k4 = f(x + h * k3, u)
         return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+@contextmanager
+def _interrupts():
+    """Notes a Ctrl-C during the block (a callable tells whether one came). CasADi
+    turns the KeyboardInterrupt inside IPOPT into a failed solve
+    ("NonIpopt_Exception_Thrown"); the flag tells the user's stop from a failure,
+    so that the stages do not go on from it."""
+    seen = []
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+
+    def note(signum, frame):
+        seen.append(signum)
+        raise KeyboardInterrupt
+    old = signal.signal(signal.SIGINT, note)
+    try:
+        yield lambda: bool(seen)
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def smax(vals, k):
@@ -676,13 +700,16 @@ class HopToRest:
         opts = {"expand": False, "print_time": False, "ipopt": ipopt}
         self.opti.solver("ipopt", opts)
         t0 = time.perf_counter()
-        try:
-            sol = self.opti.solve()
-            ok, stats = True, self.opti.stats()
-            val = sol.value
-        except RuntimeError:
-            ok, stats = False, self.opti.stats()
-            val = self.opti.debug.value
+        with _interrupts() as stopped:
+            try:
+                sol = self.opti.solve()
+                ok, stats = True, self.opti.stats()
+                val = sol.value
+            except RuntimeError:
+                if stopped():
+                    raise KeyboardInterrupt from None
+                ok, stats = False, self.opti.stats()
+                val = self.opti.debug.value
         dt = time.perf_counter() - t0
         v = self.v
         lam_g = np.array(val(self.opti.lam_g)).ravel()
