@@ -464,14 +464,17 @@ class HopToRest:
         # resolution off: the drive cap holds for the rounded targets the table
         # sends, not only for the exact ones.
         cap = pulse_torque_error(self.sv, mg) / self.sv.stall_torque
+        # The servo follows the rounded target, up to half a pulse off the exact one:
+        # the ranges keep that much more room.
+        off = pulse_torque_error(self.sv, mg) / self.sv.kp
         for j in range(3):
             name = JOINTS[j]
             rows += [(volt[j] + cap[j] - pu, -inf, 0.0, f"drive {name}"),
                      (volt[j] - cap[j] + pu, 0.0, inf, f"drive {name}"),
                      (mot[j] - mot_cap, -inf, 0.0, f"motor current {name}"),
                      (mot[j] + mot_cap, 0.0, inf, f"motor current {name}"),
-                     (s[j], r.range_min[j] + mg.range, r.range_max[j] - mg.range,
-                      f"range {name}")]
+                     (s[j], r.range_min[j] + mg.range + off[j],
+                      r.range_max[j] - mg.range - off[j], f"range {name}")]
         rows += [(body, BODY_BAND[0], BODY_BAND[1], "body angle band"),
                  (knee, -inf, math.pi - 0.05, "knee straight")]
 
