@@ -225,10 +225,11 @@ def test_mujoco_pushes_off_as_the_optimizer_predicts(robot, shuffle_plan):
     strong = dataclasses.replace(sv, stall_torque=3 * sv.stall_torque)
     rep = replay(plan_file(plan), ReplayOptions(hops=1), servo=strong)
     start = ReplayOptions().settle_first
+    tr = rep.track
     for k in range(sol.layout.n_push - 2):
-        i = np.argmin(abs(rep.t - (start + k * sv.frame)))
+        i = np.argmin(abs(tr.t - (start + k * sv.frame)))
         planned = kin.cog(robot, sol.x_push[k, :3])
-        np.testing.assert_allclose(rep.cog[i] - [rep.foot[0][0], 0.0], planned, atol=1e-3)
+        np.testing.assert_allclose(tr.cog[i] - [tr.foot[0][0], 0.0], planned, atol=1e-3)
 
 
 def _piecewise(pieces):

@@ -13,6 +13,7 @@ import pytest
 from hopbot.planfile import plan_file
 from hopbot.planner import hoprest as hr
 from hopbot.planner import hoprest_plan as hp
+from hopbot.sim import judge
 from hopbot.sim import servo_replay as sr
 from hopbot.table import layout
 
@@ -43,8 +44,8 @@ def test_five_hops_to_rest_in_mujoco_as_planned(digital_plan):
     landing within 5 mm of the plan (issue 12)."""
     pf = plan_file(digital_plan)
     rep = sr.replay(pf, sr.ReplayOptions(hops=5))
-    assert rep.good_hops == 5, [h.why(rep.options) for h in rep.hops]
-    planned = sr.planned_figures(pf)
+    assert rep.good_hops == 5, [h.why for h in rep.hops]
+    planned = judge.planned_figures(pf)
     for h in rep.hops:
         assert abs(h.liftoff - planned["liftoff"]) <= 0.005
         assert abs(h.apex - planned["apex"]) <= 0.003

@@ -528,16 +528,12 @@ def _cmd_hoprest(args: argparse.Namespace) -> int:
 
 def _print_servo_replay(plan, rep) -> None:
     """A hop-to-rest replay, hop by hop, against the plan's own figures."""
-    from hopbot.sim.servo_replay import planned_figures
+    from hopbot.sim.judge import describe, planned_figures
     f = planned_figures(plan)
     print(f"plan : lift-off {f['liftoff'] * 1e3:.1f} ms, touchdown {f['touchdown'] * 1e3:.1f} "
           f"ms, apex {f['apex'] * 1e3:.1f} mm, landing {f['landing_x'] * 1e3:.1f} mm")
-    for i, h in enumerate(rep.hops):
-        why = h.why(rep.options)
-        print(f"hop {i + 1}: lift-off {h.liftoff * 1e3:.1f} ms, touchdown "
-              f"{h.touchdown * 1e3:.1f} ms, apex {h.apex * 1e3:.1f} mm, landing "
-              f"{h.landing_x * 1e3:.1f} mm, clearance {h.clearance * 1e3:.1f} mm: "
-              + (f"fails ({why})" if why else "counts"))
+    for h in rep.hops:
+        print(describe(h, f))
     print(f"{rep.good_hops} of {len(rep.hops)} hops counted in a row")
 
 

@@ -228,6 +228,21 @@ def paper_state(data) -> tuple[np.ndarray, np.ndarray, float]:
     return theta, np.array([q[0], q[1]]), ankle
 
 
+def paper_rates(data) -> tuple[np.ndarray, np.ndarray]:
+    """(theta_dot, foot velocity) from MjData: the rates of :func:`paper_state`'s
+    theta and F (the joint map is linear)."""
+    v = np.asarray(data.qvel)
+    return joints.theta_from_servo(v[2:5]), np.array([v[0], v[1]])
+
+
+def floor_contacts(model, data) -> tuple[bool, bool]:
+    """(heel, toe): which sole sphere touches the floor (the only geoms that collide)."""
+    if not data.ncon:
+        return False, False
+    geoms = set(data.contact.geom.ravel()[:2 * data.ncon].tolist())
+    return model.geom("heel").id in geoms, model.geom("toe").id in geoms
+
+
 def mass_matrix(model, data) -> np.ndarray:
     """The full joint-space mass matrix at the state in ``data``."""
     import mujoco
