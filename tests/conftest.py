@@ -1,4 +1,7 @@
-"""Shared fixtures: the embedded default robot and (once per session) planned hops."""
+"""Shared fixtures: the embedded default robot, (once per session) planned hops and the
+firmware built for the closed loop."""
+
+from pathlib import Path
 
 import pytest
 
@@ -69,3 +72,14 @@ def shuffle_plan(robot, shuffle):
     plan = hp.make_plan(dataclasses.replace(robot, servo=sv), sv, sol, hr.Obstacle(),
                         rest=0.3, pulse_step_us=1e6 / layout.TIMER_HZ)
     return plan, sol, sv
+
+
+@pytest.fixture(scope="session")
+def loop_fw(tmp_path_factory):
+    """The firmware ELF and the lockstep library (sim/sil.py), built once per session."""
+    from hopbot.sim import sil
+    try:
+        return sil.build_firmware(tmp_path_factory.mktemp("lockstep"),
+                                  Path(__file__).resolve().parents[1] / "firmware")
+    except sil.SilError as exc:
+        pytest.fail(str(exc))

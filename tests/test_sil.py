@@ -34,14 +34,6 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="session")
-def loop_fw(tmp_path_factory):
-    try:
-        return sil.build_firmware(tmp_path_factory.mktemp("lockstep"), REPO / "firmware")
-    except sil.SilError as exc:
-        pytest.fail(str(exc))
-
-
-@pytest.fixture(scope="session")
 def default_loop(loop_fw, plan_files):
     return sil.run_sil(plan_files["optimal"], loop_fw, sil.SilOptions(hops=HOPS))
 

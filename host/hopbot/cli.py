@@ -361,6 +361,11 @@ def _cmd_limits(args: argparse.Namespace) -> int:
 def _sil_plan(args: argparse.Namespace, data: PlanFile, fw=None) -> PlanFile | None:
     """The plan, servo-compensated with --compensate or --tune (servocomp.py); None when
     Ctrl-C stopped the tuning (its best compensation so far is printed)."""
+    if data.method == "hoprest" and (args.tune or args.compensate):
+        from hopbot.planfile import PlanFileError
+        raise PlanFileError(f"{args.plan} is a hop-to-rest plan: its targets are planned "
+                            "through the servo law already; --compensate and --tune are "
+                            "for steady-cycle plans")
     if args.tune:
         from hopbot.progress import Progress
         from hopbot.sim.servocomp import compensate, tune_first_hop
@@ -404,8 +409,10 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     print(sil.summary(result))
     if output:
         from hopbot.sim.figures import write_outputs
-        # The reference: the plan as planned (not its compensated commands), ideal servos.
-        ideal = simulate.simulate_plan(plan, hops=args.hops, start="launch")
+        # The reference: the plan as planned (not its compensated commands), ideal servos;
+        # a hop-to-rest plan has no steady cycle to simulate.
+        ideal = (None if plan.method == "hoprest"
+                 else simulate.simulate_plan(plan, hops=args.hops, start="launch"))
         files = write_outputs(result, ideal, output, gif=not args.no_gif)
         print(f"{len(files)} files written to {args.output}")
     return EXIT_OK if result.ok else EXIT_VIOLATIONS
@@ -591,9 +598,11 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
 
 
 def _add_sil_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
+    p.add_argument("plan", help="plan JSON written by `hopbot plan -o` or `hopbot hoprest "
+                   "--plan-out`")
     p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
-                   help="hops after the launch (the table's hop count; default 3)")
+                   help="hops after the launch (a steady cycle: the table's hop count; a "
+                        "hop-to-rest plan: the hops judged, each with its rest; default 3)")
     p.add_argument("--compensate", action="store_true",
                    help="add the servo lead and torque feedforward (servocomp.py)")
     p.add_argument("--lead-ms", type=_nonnegative, default=0.0, metavar="MS",
@@ -769,7 +778,8 @@ EXIT_CODES: dict[str, tuple[tuple[int, str], ...]] = {
                  (EXIT_VIOLATIONS, "a hop hits the obstacle or does not land"), _BAD_INPUT),
     "pack": ((EXIT_OK, "table written"), _BAD_INPUT),
     "expect": ((EXIT_OK, "pulses written"), _BAD_INPUT),
-    "sil": ((EXIT_OK, "the requested hops clear and land in the loop"),
+    "sil": ((EXIT_OK, "the requested hops clear and land in the loop (a hop-to-rest plan: "
+                      "every hop counts by the hop-to-rest judgement)"),
             (EXIT_VIOLATIONS, "they do not"),
             (EXIT_INPUT, _BAD_INPUT[1] + ", or the firmware cannot be built"),
             (EXIT_INTERRUPTED, "interrupted (Ctrl-C) during --tune: the best compensation "

@@ -19,6 +19,17 @@ Time 0 is the AVR's reset. Before the first pulse the servos hold the
 plan's standing posture (on the bench: the robot is held until it stands).
 Hops are read off the contact itself (not the switch): a flight is contact
 lost for at least ``MIN_FLIGHT``.
+
+A hop-to-rest plan (method ``hoprest``: launch, flight, stance = landing,
+rest and push-off) is also judged hop by hop by the one hop-to-rest
+judgement (judge.py), each hop from its push-off start to the next one, as
+the firmware's phases put them: hop 1 pushes off at the launch phase's first
+frame, every later hop at the stance frame that ends the landing and rest.
+Its table is packed to hop on (``hops`` 0) and the loop stops where the
+N-th hop's next push-off would start, so every hop, the last included,
+lands and rests through the plan's own frames: the firmware's end of a run,
+the landing posture held from the N-th touchdown, skips that hop's landing
+frames (docs/closed-loop.md).
 """
 
 from __future__ import annotations
@@ -44,8 +55,11 @@ from hopbot.model.servo import Servo
 from hopbot.planfile import PlanFile, Reference
 from hopbot.planner import checks as chk
 from hopbot.sim import mjmodel as mm
+from hopbot.sim.judge import HopResult as JudgedHop
+from hopbot.sim.judge import JudgeOptions, Track, consecutive, describe, judge, planned_figures
+from hopbot.sim.servo_replay import Frames
 from hopbot.table import layout as L
-from hopbot.table.codec import encode
+from hopbot.table.codec import TableError, encode
 from hopbot.table.elf import symbol_address
 from hopbot.table.pack import PackOptions, pack_plan
 
@@ -202,12 +216,15 @@ class SilOptions:
     hops: int = 3
     servo: Servo | None = None                  # default: the plan robot's
     model: mm.ModelOptions = field(default_factory=mm.ModelOptions)
-    pack: PackOptions | None = None             # default: PackOptions(hops=hops)
+    pack: PackOptions | None = None             # default: pack_options
     switch_delay: float = 0.0                   # s, contact -> PE4 edge
     mass_scale: tuple[float, float, float] = (1.0, 1.0, 1.0)      # per segment
     inertia_scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    after: float = 0.6                          # s simulated after the last planned hop
+    # s simulated after the last planned hop (a hop-to-rest run stops sooner: at the
+    # N-th hop's next push-off)
+    after: float = 0.6
     stop_on_fall: bool = True
+    judge: JudgeOptions = field(default_factory=JudgeOptions)   # hop-to-rest plans
 
 
 @dataclass(frozen=True)
@@ -277,12 +294,18 @@ class SilResult:
     fell: bool
     sim_time: float
     wall_time: float
+    judged: tuple[JudgedHop, ...] | None = None       # a hop-to-rest plan's hops (judge.py)
+    planned_figures: Mapping[str, float] | None = None   # what they are held against
 
     @property
     def realtime_factor(self) -> float:
         return self.sim_time / self.wall_time
 
     def consecutive_ok(self) -> int:
+        """Hops in a row from the first that count: by the hop-to-rest judgement for
+        a hop-to-rest plan, else those that clear and land."""
+        if self.judged is not None:
+            return consecutive(self.judged)
         n = 0
         for h in self.hops:
             if not (h.cleared and h.landed):
@@ -295,9 +318,20 @@ class SilResult:
         return self.consecutive_ok() >= self.requested
 
 
+def pack_options(plan: PlanFile, options: SilOptions) -> PackOptions:
+    """``options.pack``, else the table's hops: ``options.hops`` for a steady cycle, 0
+    (hop on) for a hop-to-rest plan, whose run the loop stops (see the module doc)."""
+    if options.pack is not None:
+        return options.pack
+    return PackOptions(hops=0 if plan.method == "hoprest" else options.hops)
+
+
 def table_for(plan: PlanFile, options: SilOptions) -> bytes:
-    pack = options.pack or PackOptions(hops=options.hops)
-    table, _ = pack_plan(plan, pack)
+    try:
+        table, _ = pack_plan(plan, pack_options(plan, options))
+    except TableError as exc:
+        raise SilError(f"the plan's table does not fit the firmware's flash table area "
+                       f"(hb_table): {exc}") from exc
     return encode(table)
 
 
@@ -330,7 +364,16 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
     obstacle = plan.obstacle.box
     planned = plan.reference
     data_table = table if table is not None else table_for(plan, options)
-    pack = options.pack or PackOptions(hops=options.hops)
+    if len(data_table) > L.CAPACITY:
+        raise SilError(f"the table is {len(data_table)} bytes, the firmware's flash table "
+                       f"area (hb_table) holds {L.CAPACITY}")
+    pack = pack_options(plan, options)
+    # A hop-to-rest run ends at the N-th stance's push-off frame (the landing and rest
+    # frames after its start); a steady cycle runs to t_end.
+    hoprest = plan.method == "hoprest"
+    n_rest = len(Frames.of(plan).landing) if hoprest else 0
+    t_stop = np.inf
+    stances = 0
     model, data, stand, drive = loop_model(robot, plan, options)
     bank = drive.bank
     dt = model.opt.timestep
@@ -341,7 +384,8 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
     n_steps = int(np.ceil(t_end / dt))
     cpu = float(L.CPU_HZ)
     rec: dict[str, list] = {k: [] for k in ("t", "theta", "servo", "setpoint", "torque",
-                                            "foot", "foot_angle", "contact")}
+                                            "foot", "foot_angle", "contact", "theta_dot",
+                                            "foot_v", "heel", "toe")}
     frame_t: list[float] = []
     pulses: list[tuple[int, int, int]] = []
     phases: list[int] = []
@@ -372,6 +416,10 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
                 frame_t.append(start)
                 pulses.append(p)
                 phases.append(avr.phase_id())
+                if phases[-1] == L.KIND_STANCE and (len(phases) < 2 or phases[-2] != L.KIND_STANCE):
+                    stances += 1
+                    if hoprest and stances == options.hops:
+                        t_stop = start + n_rest * avr.period / cpu
                 for j in range(3):
                     us = p[j] * 1e6 / L.TIMER_HZ
                     arrivals.append((start + us * 1e-6, j, us))
@@ -392,9 +440,16 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
             if contact != contact_prev:
                 switch_queue.append((t + dt + options.switch_delay, contact))
                 contact_prev = contact
-            if k % SAMPLE_EVERY == 0 or contact != (rec["contact"][-1] if rec["contact"]
-                                                    else True):
+            last = t + dt >= t_stop
+            if last or k % SAMPLE_EVERY == 0 or contact != (rec["contact"][-1] if rec["contact"]
+                                                            else True):
                 theta, foot, ankle = mm.paper_state(data)
+                theta_dot, foot_v = mm.paper_rates(data)
+                heel, toe = mm.floor_contacts(model, data)
+                rec["theta_dot"].append(theta_dot)
+                rec["foot_v"].append(foot_v)
+                rec["heel"].append(heel)
+                rec["toe"].append(toe)
                 rec["t"].append(t + dt)
                 rec["theta"].append(theta)
                 foot_angle = float(joints.foot_angle(theta, (ankle,)))
@@ -408,6 +463,8 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
                 if options.stop_on_fall and hip < FALLEN_HIP:
                     fell = True
                     break
+            if last:
+                break
     wall = time.perf_counter() - wall0
     arr = {k: np.asarray(v) for k, v in rec.items()}
     cog = arr["foot"] + kin.cog(robot, arr["theta"])
@@ -417,8 +474,32 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
                        frame_t=np.asarray(frame_t), pulses=np.asarray(pulses, int).reshape(-1, 3),
                        phase=np.asarray(phases, int))
     hops = hops_of(robot, series, obstacle, planned, fell)
+    judged = figures = None
+    if hoprest:
+        track = Track.of(robot, arr["t"], arr["theta"], arr["theta_dot"], arr["foot"],
+                         arr["foot_v"], arr["foot_angle"], arr["heel"], arr["toe"])
+        judged = judge(track, *hoprest_windows(series, n_rest, options.hops), obstacle,
+                       options.judge)
+        figures = planned_figures(plan)
     return SilResult(robot=robot, obstacle=obstacle, requested=options.hops, hops=hops,
-                     series=series, fell=fell, sim_time=float(series.t[-1]), wall_time=wall)
+                     series=series, fell=fell, sim_time=float(series.t[-1]), wall_time=wall,
+                     judged=judged, planned_figures=figures)
+
+
+def hoprest_windows(s: SilSeries, n_rest: int, hops: int) -> tuple[list[float], list[float]]:
+    """Push-off start and end of each of the first ``hops`` hops of a hop-to-rest run,
+    from the firmware's phases: hop 1 pushes off at the launch phase's first frame,
+    hop k + 1 at frame ``n_rest`` of the k-th stance (its landing and rest come first);
+    a hop ends where the next one pushes off, the last at the end of the run."""
+    ph, ft = s.phase, s.frame_t
+    launch = np.nonzero(ph == L.KIND_LAUNCH)[0]
+    if not launch.size:
+        return [], []
+    stance = np.nonzero((ph == L.KIND_STANCE) & np.r_[True, ph[:-1] != L.KIND_STANCE])[0]
+    period = float(ft[1] - ft[0])
+    pushes = [float(ft[launch[0]])] + [float(ft[i]) + n_rest * period for i in stance]
+    ends = pushes[1:] + [float(s.t[-1])]
+    return pushes[:hops], ends[:hops]
 
 
 def _flights(t: np.ndarray, contact: np.ndarray) -> list[tuple[int, int]]:
@@ -493,6 +574,8 @@ def launch_time(result: SilResult) -> float:
 
 
 def summary(result: SilResult) -> str:
+    if result.judged is not None and result.planned_figures is not None:
+        return _hoprest_summary(result, result.judged, result.planned_figures)
     t0 = launch_time(result)
     lines = [f"{len(result.hops)} flight(s) in {result.sim_time:.3f} s simulated, "
              f"{result.wall_time:.2f} s wall ({result.realtime_factor:.1f}x real time)"
@@ -515,7 +598,28 @@ def summary(result: SilResult) -> str:
     return "\n".join(lines)
 
 
+def _hoprest_summary(result: SilResult, judged: tuple[JudgedHop, ...],
+                     f: Mapping[str, float]) -> str:
+    """A hop-to-rest run: every hop as judged (judge.py), against the plan's figures."""
+    lines = [f"{len(result.judged)} hop(s) in {result.sim_time:.3f} s simulated, "
+             f"{result.wall_time:.2f} s wall ({result.realtime_factor:.1f}x real time)"
+             + ("; the robot FELL" if result.fell else "")
+             + "; times from each hop's push-off start",
+             f"plan : lift-off {f['liftoff'] * 1e3:.1f} ms, touchdown "
+             f"{f['touchdown'] * 1e3:.1f} ms, apex {f['apex'] * 1e3:.1f} mm, landing "
+             f"{f['landing_x'] * 1e3:.1f} mm"]
+    lines += [describe(h, f) for h in judged]
+    lines.append(f"{result.consecutive_ok()} of {result.requested} requested hops count "
+                 "in a row")
+    return "\n".join(lines)
+
+
 def result_to_dict(result: SilResult) -> dict[str, Any]:
+    judged = None
+    if result.judged is not None and result.planned_figures is not None:
+        f = result.planned_figures
+        judged = {"planned": dict(f),
+                  "hops": [dict(h.to_dict(), errors=h.errors(f)) for h in result.judged]}
     return {
         "requested": result.requested, "ok": result.ok, "fell": result.fell,
         "consecutive_ok": result.consecutive_ok(), "sim_time": result.sim_time,
@@ -528,4 +632,5 @@ def result_to_dict(result: SilResult) -> dict[str, Any]:
                   "clearance": h.clearance, "cleared": h.cleared, "landed": h.landed,
                   "errors": h.errors()} for h in result.hops],
         "planned": result.hops[0].planned.to_dict() if result.hops else None,
+        "hoprest": judged,
     }

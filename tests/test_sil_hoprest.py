@@ -1,0 +1,136 @@
+"""A hop-to-rest plan in the closed loop: the firmware plays its table in simavr, the robot
+hops in MuJoCo and every hop is judged by the one judgement (sim/judge.py).
+
+The plan is the session's quick first-stage plan (conftest ``shuffle_plan``: 50 Hz,
+push-off 16 frames, flight 8, landing 50, rest 0.3 s, no obstacle in the NLP).
+It asks ~1.9 of the S777's line, so the loop runs it on a servo with three times
+the stall torque (the gain and damping kept, as tests/test_hoprest.py replays it).
+"""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from hopbot.cli import EXIT_INPUT, EXIT_VIOLATIONS, main
+from hopbot.planfile import plan_file, plan_from_dict, write_plan
+from hopbot.sim import sil
+from hopbot.table import layout as L
+
+HOPS = 2
+
+
+@pytest.fixture(scope="module")
+def shuffle_file(shuffle_plan):
+    return plan_file(shuffle_plan[0])
+
+
+@pytest.fixture(scope="module")
+def shuffle_loop(loop_fw, shuffle_plan, shuffle_file):
+    _, _, sv = shuffle_plan
+    strong = dataclasses.replace(sv, stall_torque=3 * sv.stall_torque)
+    return sil.run_sil(shuffle_file, loop_fw, sil.SilOptions(hops=HOPS, servo=strong))
+
+
+def _runs(phase: np.ndarray) -> tuple[list[int], list[int]]:
+    """The firmware's phase ids frame by frame as (id, frames) runs."""
+    edges = np.r_[0, np.nonzero(np.diff(phase))[0] + 1, len(phase)]
+    return [int(phase[i]) for i in edges[:-1]], np.diff(edges).tolist()
+
+
+def test_the_firmware_plays_launch_flight_stance_with_the_plans_rest(shuffle_loop,
+                                                                      shuffle_file):
+    """Idle, launch (the 16 push-off frames), flight, a whole stance (50 landing frames,
+    0.3 s = 15 rest frames, 16 push-off frames: 81), flight, and the last stance up to
+    where its push-off would start (the loop stops there: 65 frames after its start)."""
+    r = shuffle_loop
+    kinds, lengths = _runs(r.series.phase)
+    assert kinds == [L.STATE_IDLE, L.KIND_LAUNCH, L.KIND_FLIGHT, L.KIND_STANCE,
+                     L.KIND_FLIGHT, L.KIND_STANCE]
+    sec = shuffle_file.extra["hoprest"]
+    n_push, n_land = sec["frames"]["push"], sec["frames"]["land"]
+    n_rest = round(sec["rest"] * sec["frame_rate"])
+    assert (n_push, n_land, n_rest) == (16, 50, 15)
+    assert lengths[1] == n_push and lengths[3] == n_land + n_rest + n_push
+    period = float(np.diff(r.series.frame_t).mean())
+    last_stance = float(r.series.frame_t[sum(lengths[:5])])
+    assert r.series.t[-1] == pytest.approx(last_stance + (n_land + n_rest) * period, abs=1e-3)
+
+
+def test_every_requested_hop_is_judged_from_its_push_off(shuffle_loop):
+    """Two hops, the second pushing off where the first stance's rest ends; both fly
+    as planned (lift-off within 5 ms, apex within 3 mm) and none counts: this plan
+    ignores the obstacle (the sole passes through it) and rests 0.3 s, less than the
+    0.5 s at rest the judgement asks."""
+    r = shuffle_loop
+    assert r.requested == HOPS and len(r.judged) == HOPS
+    kinds, lengths = _runs(r.series.phase)
+    period = float(np.diff(r.series.frame_t).mean())
+    first_stance = float(r.series.frame_t[sum(lengths[:3])])
+    assert r.judged[0].start == pytest.approx(float(r.series.frame_t[lengths[0]]))
+    assert r.judged[1].start == pytest.approx(first_stance + 65 * period)
+    for h in r.judged:
+        e = h.errors(r.planned_figures)
+        assert abs(e["liftoff"]) < 0.005 and abs(e["apex"]) < 0.003
+        assert "clearance" in h.reasons and "not at rest" in h.reasons
+        assert h.rest_time < 0.5
+    assert r.consecutive_ok() == 0 and not r.ok
+    text = sil.summary(r)
+    assert "hop 1: lift-off" in text and "hop 2: lift-off" in text and "fails (clearance" in text
+    data = sil.result_to_dict(r)
+    assert [h["why"] for h in data["hoprest"]["hops"]] == [h.why for h in r.judged]
+    assert set(data["hoprest"]["hops"][0]["errors"]) == {"liftoff", "touchdown", "apex",
+                                                         "landing_x"}
+
+
+def test_a_hop_to_rest_table_hops_on_and_a_steady_one_stops(shuffle_file, plan_files):
+    """The hop-to-rest table is packed to hop on (the loop stops it after the N-th
+    rest); a steady cycle's table holds after its N touchdowns, as before."""
+    assert sil.pack_options(shuffle_file, sil.SilOptions(hops=4)).hops == 0
+    assert sil.pack_options(plan_files["optimal"], sil.SilOptions(hops=4)).hops == 4
+
+
+def _too_big(plan):
+    """The plan with 300 one-frame stance pieces more: a segment each per joint."""
+    data = plan.to_dict()
+    stand = np.array(plan.stand)
+    for k in range(300):
+        coeffs = np.zeros((3, 7))
+        coeffs[:, 0] = stand + 0.01 * (k % 2)
+        data["phases"].append({"name": "stance", "duration": 0.02, "ends_on": "time",
+                               "servo_coeffs": coeffs.tolist()})
+    return plan_from_dict(json.loads(json.dumps(data)))
+
+
+def test_a_table_too_big_for_the_flash_area_is_refused_by_size(loop_fw, shuffle_file, tmp_path,
+                                                               capsys):
+    with pytest.raises(sil.SilError, match=f"9000 bytes, .* holds {L.CAPACITY}"):
+        sil.run_sil(shuffle_file, loop_fw, sil.SilOptions(hops=1), table=bytes(9000))
+    path = tmp_path / "big.json"
+    write_plan(_too_big(shuffle_file), path)
+    code = main(["sil", str(path), "--hops", "1", "--build-dir", str(loop_fw.elf.parent)])
+    err = capsys.readouterr().err
+    assert code == EXIT_INPUT
+    assert "flash table area" in err and f"the firmware holds {L.CAPACITY}" in err
+    assert "Traceback" not in err
+
+
+def test_cli_sil_on_a_hop_to_rest_plan(loop_fw, shuffle_file, tmp_path, capsys):
+    """`hopbot sil PLAN --hops 1`: the plan's figures, the hop judged with why it fails
+    (the robot's own S777 cannot carry this plan), exit 1; -o writes the judged hops
+    into sil.json; --compensate is refused (exit 2)."""
+    path = tmp_path / "plan.json"
+    write_plan(shuffle_file, path)
+    build = ["--build-dir", str(loop_fw.elf.parent)]
+    out = tmp_path / "out"
+    code = main(["sil", str(path), "--hops", "1", *build, "-o", str(out), "--no-gif"])
+    text = capsys.readouterr().out
+    assert code == EXIT_VIOLATIONS
+    assert "plan : lift-off" in text and "hop 1:" in text and "fails (" in text
+    assert "0 of 1 requested hops count in a row" in text
+    summary = json.loads((out / "sil.json").read_text())
+    assert summary["consecutive_ok"] == 0 and len(summary["hoprest"]["hops"]) == 1
+    assert summary["hoprest"]["hops"][0]["why"]
+    assert main(["sil", str(path), "--hops", "1", "--compensate", *build]) == EXIT_INPUT
+    assert "hop-to-rest plan" in capsys.readouterr().err
