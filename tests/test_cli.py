@@ -120,11 +120,14 @@ class _FakeResult:
         self.hops = hops
         self.trials = tuple(
             {"index": i, "servo_gain": 1.0, "deadband_us": 4.0, "servo_speed": 1.0,
-             "rotor_inertia": 1e-2, "friction": 0.2, "switch_delay": 0.0, "requested": hops,
-             "ok_hops": hops if i < ok_trials else 0, "fell": i >= ok_trials}
+             "rotor_inertia": 1e-2, "friction": 0.2, "switch_delay": 0.0,
+             "contact_time": 0.005, "requested": hops,
+             "ok_hops": hops if i < ok_trials else 0, "fell": i >= ok_trials,
+             "why": [""] * hops if i < ok_trials else ["does not land"] + [""] * (hops - 1)}
             for i in range(trials))
         self.share = ok_trials / trials
         self.all_ok_share = ok_trials / trials
+        self.failure_modes = {"does not land": trials - ok_trials} if ok_trials < trials else {}
 
 
 @pytest.mark.parametrize("ok, trials, require, code", [
@@ -145,6 +148,9 @@ def test_robustness_exits_1_below_the_required_share(ok, trials, require, code, 
     assert main(argv + (["--require", require] if require else [])) == code
     out = capsys.readouterr().out
     assert f"{100 * ok / trials:.1f} % of trials do all 3" in out
+    assert ("failure modes (trials, by their first hop that fails): does not land: "
+            f"{trials - ok}" in out) == (ok < trials)
+    assert "contact 5.0 ms" in out
 
 
 HEAVY = ("scipy", "matplotlib", "mujoco", "casadi")

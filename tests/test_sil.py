@@ -335,6 +335,7 @@ def test_robustness_small_run(loop_fw, plan_files):
         assert s.deadband_us[0] <= t["deadband_us"] <= s.deadband_us[1]
         assert s.rotor_inertia[0] <= t["rotor_inertia"] <= s.rotor_inertia[1]
         assert s.friction[0] <= t["friction"] <= s.friction[1]
+        assert s.contact_time[0] <= t["contact_time"] <= s.contact_time[1]
         assert t["requested"] == 1 and t["ok_hops"] in (0, 1)
     assert 0.0 <= res.share <= 1.0
     assert res.share == sum(t["ok_hops"] for t in res.trials) / 4

@@ -565,26 +565,33 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
             base=_sil_options(args, data),
             on_trial=lambda t: bar.step(
                 f"trial {t['index']}: {t['ok_hops']}/{t['requested']} hops"))
+    # A hop-to-rest plan's hops count by the hop-to-rest judgement (judge.py).
+    counted = "count" if data.method == "hoprest" else "clear and land"
     for t in res.trials:
+        why = next((w for w in t["why"] if w), "")
         print(f"  trial {t['index']}: gain x{t['servo_gain']:.2f}, deadband "
               f"{t['deadband_us']:.1f} us, speed x{t['servo_speed']:.3f}, rotor "
               f"{t['rotor_inertia']:.1e} kg m^2, friction {t['friction']:.2f} N m, delay "
-              f"{t['switch_delay'] * 1000:.2f} ms: {t['ok_hops']}/{t['requested']} hops clear "
-              f"and land{' (fell)' if t['fell'] else ''}")
+              f"{t['switch_delay'] * 1000:.2f} ms, contact {t['contact_time'] * 1000:.1f} ms: "
+              f"{t['ok_hops']}/{t['requested']} hops {counted}{' (fell)' if t['fell'] else ''}"
+              + (f"; first failure: {why}" if why else ""))
+    modes = "; ".join(f"{reason}: {n}" for reason, n in res.failure_modes.items())
     if res.interrupted:
         print(f"interrupted after {len(res.trials)} of {args.trials} trials: "
-              f"{res.share * 100:.1f} % of their hops clear the obstacle and land; "
+              f"{res.share * 100:.1f} % of their hops {counted}; "
               f"{res.all_ok_share * 100:.1f} % of them do all {args.hops} (nothing written)")
         return EXIT_INTERRUPTED
-    print(f"{res.share * 100:.1f} % of {args.trials * args.hops} hops clear the obstacle and "
-          f"land; {res.all_ok_share * 100:.1f} % of trials do all {args.hops} "
+    print(f"{res.share * 100:.1f} % of {args.trials * args.hops} hops {counted}; "
+          f"{res.all_ok_share * 100:.1f} % of trials do all {args.hops} "
           f"(required: {args.require * 100:.1f} %)")
+    if modes:
+        print(f"failure modes (trials, by their first hop that fails): {modes}")
     if out:
         from hopbot.sim.figures import plot_robustness, write_index
         (out / "robustness.json").write_text(json.dumps(
             {"share": res.share, "all_ok_share": res.all_ok_share, "hops": res.hops,
-             "trials": list(res.trials)}, indent=1))
-        plot_robustness(res.trials, out / "robustness.png")
+             "failure_modes": res.failure_modes, "trials": list(res.trials)}, indent=1))
+        plot_robustness(res.trials, out / "robustness.png", res.failure_modes)
         write_index(out, [out / "robustness.png", out / "robustness.json"],
                     f"robustness: {len(res.trials)} closed-loop trials of {args.hops} hop(s)",
                     timed=False)

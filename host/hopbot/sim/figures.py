@@ -13,7 +13,7 @@ from __future__ import annotations
 import csv
 import json
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
@@ -227,8 +227,9 @@ CAPTIONS = {
     "series.csv": "Every recorded sample of the run (time in s of simulation)",
     "sil.json": "The run's hops and their errors against the plan",
     "replay.json": "The replay's hops and their errors against the plan",
-    "robustness.png": "Hops that clear and land per trial against the sampled servo speed "
-                      "(colour: foot-switch delay), and their histogram",
+    "robustness.png": "Hops that clear and land (a hop-to-rest plan: that count) per trial "
+                      "against the sampled servo speed (colour: foot-switch delay), their "
+                      "histogram, and the trials by the reasons their first failing hop fails",
     "robustness.json": "Every trial's sampled errors and its hops",
 }
 
@@ -270,9 +271,11 @@ def write_outputs(result: SilResult, ideal: Simulation | None, out: str | Path,
     return files
 
 
-def robustness_figure(trials: Sequence[dict[str, Any]]) -> Figure:
-    """Per trial: hops that cleared and landed, against the sampled servo speed factor."""
-    fig, axes = _fig(1, 2, (11, 4.5))
+def robustness_figure(trials: Sequence[dict[str, Any]],
+                      modes: Mapping[str, int] | None = None) -> Figure:
+    """Per trial: hops that cleared and landed, against the sampled servo speed factor;
+    their histogram; and the failure modes (``Robustness.failure_modes``) when given."""
+    fig, axes = _fig(1, 3 if modes is not None else 2, (16 if modes is not None else 11, 4.5))
     speed = np.array([t["servo_speed"] for t in trials], float)
     ok = np.array([t["ok_hops"] for t in trials], float)
     delay = np.array([t["switch_delay"] for t in trials], float) * 1000
@@ -296,11 +299,20 @@ def robustness_figure(trials: Sequence[dict[str, Any]]) -> Figure:
     ax.set_xlabel("hops that clear and land, per trial")
     ax.set_ylabel("trials")
     ax.set_ylim(0, max(1, len(trials)) * 1.05)
+    if modes is not None:
+        ax = axes[0, 2]
+        names = list(modes)
+        ax.barh(np.arange(len(names)), [modes[n] for n in names])
+        ax.set_yticks(np.arange(len(names)), names)
+        ax.invert_yaxis()
+        ax.set_xlabel("trials (by the reasons of their first hop that fails)")
+        ax.set_title("failure modes" if names else "failure modes: none", fontsize=10)
     every = float(np.mean(ok >= req) * 100) if ok.size else 0.0
     fig.suptitle(f"Robustness: {len(trials)} trial(s) of {req} hop(s) with sampled servo, "
                  f"foot-switch and mass errors; {every:.0f} % make every hop")
     return fig
 
 
-def plot_robustness(trials: Sequence[dict[str, Any]], path: Path) -> None:
-    robustness_figure(trials).savefig(path)
+def plot_robustness(trials: Sequence[dict[str, Any]], path: Path,
+                    modes: Mapping[str, int] | None = None) -> None:
+    robustness_figure(trials, modes).savefig(path)

@@ -7,10 +7,24 @@ the position gain within +-``gain``, the deadband in ``deadband_us``, the
 speed within +-``speed``, the reflected rotor inertia in ``rotor_inertia``
 (log-uniform: the estimate spans a decade around its ~1e-2 kg m^2 centre)
 and the gear friction in ``friction``; a foot-switch delay in
-[0, ``max_delay``]. All uniform but the rotor inertia. The servo is the
-plan robot's with these values (``dataclasses.replace``): the speed scales
-the no-load speed and, through the back-EMF damping stall / no-load, the
-speed the law reaches at full drive. Trials run in separate processes (each has its own
+[0, ``max_delay``]; and the soft contact's time constant (MuJoCo's
+solref[0], how fast the floor pushes a penetration back) in
+``contact_time``, log-uniform like the rotor inertia: it spans a decade (2-20
+ms, issue 13), over which a stiffness-like parameter matters by its ratio,
+so each factor of it gets the same share of trials (uniform would put three
+quarters of them above 6 ms). All uniform but the rotor inertia and the
+contact time. The contact time is drawn from a stream of its own
+(seed, 1), so that a seed draws the other values it drew before the contact
+time was added. The servo is the plan robot's with these values
+(``dataclasses.replace``): the speed scales the no-load speed and, through
+the back-EMF damping stall / no-load, the speed the law reaches at full
+drive.
+
+A steady-cycle plan's hop counts when it clears the obstacle and lands
+(sil.py); a hop-to-rest plan's by the one hop-to-rest judgement (judge.py),
+each trial recording why each hop failed; the report counts the trials by
+the reasons of their first hop that does not count (``failure_modes``).
+Trials run in separate processes (each has its own
 simavr and MuJoCo instance). Ctrl-C (KeyboardInterrupt) in the parent
 stops the run: the trials already finished are kept
 (``Robustness.interrupted``), the ones not started are cancelled.
@@ -19,6 +33,7 @@ stops the run: the trials already finished are kept
 from __future__ import annotations
 
 import signal
+from collections import Counter
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, replace
@@ -41,6 +56,7 @@ class Spread:
     rotor_inertia: tuple[float, float] = (3e-3, 3e-2)       # kg m^2
     friction: tuple[float, float] = (0.1, 0.4)              # N m
     max_delay: float = 0.005     # s
+    contact_time: tuple[float, float] = (0.002, 0.020)      # s, MuJoCo solref[0]
 
 
 @dataclass(frozen=True)
@@ -54,10 +70,12 @@ class Trial:
     rotor_inertia: float         # kg m^2
     friction: float              # N m
     switch_delay: float
+    contact_time: float          # s: the soft contact's time constant (solref[0])
 
 
 def draw_trials(n: int, seed: int = 0, spread: Spread = Spread()) -> list[Trial]:
     rng = np.random.default_rng(seed)
+    contact = np.exp(np.random.default_rng((seed, 1)).uniform(*np.log(spread.contact_time), n))
     out = []
     for i in range(n):
         out.append(Trial(
@@ -70,7 +88,8 @@ def draw_trials(n: int, seed: int = 0, spread: Spread = Spread()) -> list[Trial]
             servo_speed=float(rng.uniform(1 - spread.speed, 1 + spread.speed)),
             rotor_inertia=float(np.exp(rng.uniform(*np.log(spread.rotor_inertia)))),
             friction=float(rng.uniform(*spread.friction)),
-            switch_delay=float(rng.uniform(0.0, spread.max_delay))))
+            switch_delay=float(rng.uniform(0.0, spread.max_delay)),
+            contact_time=float(contact[i])))
     return out  # type: ignore[return-value]
 
 
@@ -83,19 +102,37 @@ def trial_servo(servo: Servo, trial: Trial) -> Servo:
                    rotor_inertia=trial.rotor_inertia, friction=trial.friction)
 
 
+def trial_options(plan: PlanFile, trial: Trial, hops: int,
+                  base: SilOptions = SilOptions()) -> SilOptions:
+    """The loop's options of one trial: ``base`` with the trial's servo, masses,
+    inertias, switch delay and contact time constant (its damping ratio kept)."""
+    return replace(base, hops=hops, servo=trial_servo(base.servo or plan.robot.servo, trial),
+                   mass_scale=trial.mass_scale, inertia_scale=trial.inertia_scale,
+                   switch_delay=trial.switch_delay,
+                   model=replace(base.model, solref=(trial.contact_time, base.model.solref[1])))
+
+
 def run_trial(plan: PlanFile, fw: FirmwareFiles, trial: Trial, hops: int,
               base: SilOptions = SilOptions()) -> dict[str, Any]:
-    servo = trial_servo(base.servo or plan.robot.servo, trial)
-    opts = replace(base, hops=hops, servo=servo, mass_scale=trial.mass_scale,
-                   inertia_scale=trial.inertia_scale, switch_delay=trial.switch_delay)
-    r = run_sil(plan, fw, opts)
+    r = run_sil(plan, fw, trial_options(plan, trial, hops, base))
+    out = dict(asdict(trial), requested=hops, consecutive_ok=r.consecutive_ok(), fell=r.fell,
+               realtime_factor=r.realtime_factor)
+    if r.judged is not None:
+        judged = r.judged[:hops]
+        # hops the run never started (it fell, or a flight never landed) do not count
+        why = [h.why for h in judged] + ["not made"] * (hops - len(judged))
+        reasons = [list(h.reasons) for h in judged] + [["not made"]] * (hops - len(judged))
+        return dict(out, ok_hops=sum(h.ok for h in judged), why=why, reasons=reasons,
+                    min_clearance=[h.clearance for h in judged])
     first = r.hops[:hops]
     good = [bool(h.cleared and h.landed) for h in first]
-    return dict(asdict(trial), requested=hops, ok_hops=int(sum(good)),
-                consecutive_ok=r.consecutive_ok(), cleared=[h.cleared for h in first],
-                landed=[h.landed for h in first], fell=r.fell,
-                min_clearance=[h.min_clearance for h in first],
-                realtime_factor=r.realtime_factor)
+    reasons = [[name for name, bad in (("hits the obstacle", not h.cleared),
+                                       ("does not land", not h.landed)) if bad]
+               for h in first] + [["not made"]] * (hops - len(first))
+    return dict(out, ok_hops=int(sum(good)), cleared=[h.cleared for h in first],
+                landed=[h.landed for h in first], reasons=reasons,
+                why=[", ".join(r) for r in reasons],
+                min_clearance=[h.min_clearance for h in first])
 
 
 @dataclass(frozen=True)
@@ -114,6 +151,17 @@ class Robustness:
     def all_ok_share(self) -> float:
         return (sum(t["consecutive_ok"] >= self.hops for t in self.trials) / len(self.trials)
                 if self.trials else 0.0)
+
+    @property
+    def failure_modes(self) -> dict[str, int]:
+        """Trials that did not make every hop, counted by each reason of their first hop
+        that does not count (a hop may fail for several), most frequent first."""
+        counts: Counter[str] = Counter()
+        for t in self.trials:
+            failed = [r for r in t["reasons"] if r]
+            if t["consecutive_ok"] < self.hops and failed:
+                counts.update(failed[0])
+        return dict(counts.most_common())
 
 
 def monte_carlo(plan: PlanFile, fw: FirmwareFiles, trials: int, hops: int = 3,

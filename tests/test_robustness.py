@@ -1,0 +1,84 @@
+"""The Monte Carlo's draws (sim/robustness.py) and a hop-to-rest plan's trials.
+
+The steady cycle's small run is in tests/test_sil.py (test_robustness_small_run).
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hopbot.planfile import plan_file
+from hopbot.sim import robustness as rb
+from hopbot.sim import sil
+
+
+def test_the_contact_time_constant_is_drawn_log_uniform_in_its_range():
+    """2-20 ms, log-uniform: the median of many draws is near the geometric mean
+    sqrt(2 x 20) = 6.3 ms (a uniform draw's would be 11 ms); a tenth of the decade's
+    log width lies below 2 x 10^0.1 = 2.5 ms."""
+    trials = rb.draw_trials(400, seed=3)
+    c = np.array([t.contact_time for t in trials])
+    assert c.min() >= 0.002 and c.max() <= 0.020
+    assert 0.0053 < float(np.median(c)) < 0.0075
+    assert 0.06 < float(np.mean(c < 0.002 * 10 ** 0.1)) < 0.14
+
+
+def test_adding_the_contact_time_keeps_a_seeds_other_draws():
+    """The contact time has its own stream: the other values of a seed are those a
+    generator of that seed draws in the order they always were drawn."""
+    (t,) = rb.draw_trials(1, seed=5)
+    rng = np.random.default_rng(5)
+    assert t.mass_scale == tuple(rng.uniform(0.9, 1.1, 3))
+    assert t.inertia_scale == tuple(rng.uniform(0.9, 1.1, 3))
+    assert t.servo_gain == rng.uniform(0.7, 1.3)
+
+
+def test_the_trials_contact_time_reaches_the_mujoco_model(robot, plan_files):
+    """The loop of a trial has the drawn time constant as solref[0] on the heel and
+    toe spheres (the contacts' damping ratio unchanged)."""
+    trial = dataclasses.replace(rb.draw_trials(1, seed=2)[0], contact_time=0.0137)
+    plan = plan_files["optimal"]
+    opts = rb.trial_options(plan, trial, hops=1)
+    model, _, _, _ = sil.loop_model(robot, plan, opts)
+    for name in ("heel", "toe"):
+        np.testing.assert_array_equal(model.geom_solref[model.geom(name).id], [0.0137, 1.0])
+
+
+def test_hop_to_rest_trials_are_judged_and_their_failures_counted(loop_fw, shuffle_plan):
+    """Two trials of the quick hop-to-rest plan (a servo of three times the stall
+    torque): it ignores the obstacle, so every trial fails its first hop on the
+    clearance, and the report counts both trials under it."""
+    plan, _, sv = shuffle_plan
+    strong = dataclasses.replace(sv, stall_torque=3 * sv.stall_torque)
+    res = rb.monte_carlo(plan_file(plan), loop_fw, trials=2, hops=1, seed=4, workers=2,
+                         base=sil.SilOptions(servo=strong))
+    assert len(res.trials) == 2
+    for t in res.trials:
+        assert 0.002 <= t["contact_time"] <= 0.020
+        assert t["ok_hops"] == 0 and t["consecutive_ok"] == 0
+        assert "clearance" in t["reasons"][0] and t["why"][0].startswith("clearance")
+    assert res.all_ok_share == 0.0
+    assert res.failure_modes["clearance"] == 2
+
+
+@pytest.mark.parametrize("reasons, consecutive, want", [
+    ([["heel short"], []], 0, {"heel short": 1}),
+    ([[], ["contact lost", "not at rest"]], 1, {"contact lost": 1, "not at rest": 1}),
+    ([[], []], 2, {}),
+])
+def test_failure_modes_count_the_first_failing_hop_of_each_trial(reasons, consecutive, want):
+    trial = {"reasons": reasons, "consecutive_ok": consecutive}
+    res = rb.Robustness(trials=(trial, dict(trial)), hops=2)
+    assert res.failure_modes == {k: 2 * n for k, n in want.items()}
+
+
+def test_the_plot_shows_the_failure_modes():
+    """A third panel: one bar per failure mode, the trials counted under it."""
+    from hopbot.sim.figures import robustness_figure
+    trials = [{"servo_speed": s, "ok_hops": 0, "switch_delay": 0.001, "requested": 2}
+              for s in (0.9, 1.1)]
+    fig = robustness_figure(trials, {"clearance": 2, "not at rest": 1})
+    panel = next(ax for ax in fig.axes if ax.get_title().startswith("failure modes"))
+    assert [t.get_text() for t in panel.get_yticklabels()] == ["clearance", "not at rest"]
+    assert [p.get_width() for p in panel.patches] == [2, 1]
