@@ -111,6 +111,19 @@ def test_a_touch_shorter_than_the_hold_is_not_the_touchdown():
     assert h.ok
 
 
+def test_a_sole_skipping_before_the_flight_is_not_the_lift_off():
+    """Off the floor 20 ms from 0.1 s, 3 ms at 0.15 s, 1 ms at 0.17 s (a flight lasts
+    30 ms at least): the lift-off is the flight's, at 0.2 s, and the hop counts; a
+    30 ms loss from 0.1 s is the lift-off, so the hop lands at 0.13 s where it left;
+    with no loss at all there is no lift-off."""
+    h = _one(_track(off=[(0.1, 0.12), (0.15, 0.153), (0.17, 0.171)]))
+    assert h.liftoff == pytest.approx(0.2) and h.ok
+    h = _one(_track(off=[(0.1, 0.13)]))
+    assert h.liftoff == pytest.approx(0.1) and h.touchdown == pytest.approx(0.13)
+    assert h.landing_x == 0.0 and "heel short" in h.reasons
+    assert _one(_track(blips=np.arange(0.2, 0.4, DT))).reasons == ("no lift-off",)
+
+
 def test_a_flight_that_never_lands():
     h = _one(_track(lands=False))
     assert h.reasons == ("no touchdown",) and not h.ok

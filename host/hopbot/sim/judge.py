@@ -17,11 +17,14 @@ item 3). A hop counts when
   loaded, for the last ``rest_window`` (0.5 s) before the next push-off (the
   last hop: before the time its next push-off would start).
 
-Lift-off is the first sample after the push-off start with neither heel nor
-toe down; touchdown is the start of the first contact after it that lasts
-``touchdown_hold`` (2 ms, the firmware's debounce): a shorter touch is
-chatter, not a landing. A track that stops before a hop's end (a fall) is
-judged on what it holds.
+Lift-off is the start of the first loss of contact (heel and toe both off)
+after the push-off start that lasts ``min_flight`` (30 ms): a shorter one
+lifts the COG by g t^2 / 8 = 1.1 mm at most, so it carries nothing over an
+obstacle; it is a sole chattering or skipping at the end of the push-off,
+not a flight. Touchdown is the start of the first contact after the
+lift-off that lasts ``touchdown_hold`` (2 ms, the firmware's debounce): a
+shorter touch is chatter, not a landing. A track that stops before a hop's
+end (a fall) is judged on what it holds.
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ class JudgeOptions:
     rest_window: float = 0.5        # s at rest before the next push-off
     rest_speed: float = 0.01        # m/s of the COG that counts as at rest
     touchdown_hold: float = 0.002   # s a contact must last to be the touchdown
+    min_flight: float = 0.030       # s a loss of contact must last to be the lift-off
 
 
 @dataclass(frozen=True)
@@ -218,10 +222,11 @@ def _hop(tr: Track, index: int, i0: int, i1: int, t0: float, t1: float,
     blank = dict(index=index, start=t0, end=t1, touchdown=nan, apex=nan, landing_x=nan,
                  clearance=nan, clearance_part="", clearance_time=nan, heel_past=nan,
                  contact_gap=nan, rest_time=0.0, options=o)
-    up = np.nonzero(~down)[0]
-    if not up.size:
+    up_s, up_e = _runs(~down)
+    flights = np.nonzero(_run_lengths(t, up_s, up_e) >= o.min_flight * (1 - 1e-9))[0]
+    if not flights.size:
         return HopResult(liftoff=nan, **blank)
-    lo = int(up[0])
+    lo = int(up_s[flights[0]])
     run_s, run_e = _runs(down[lo:])
     long_enough = _run_lengths(t[lo:], run_s, run_e) >= o.touchdown_hold * (1 - 1e-9)
     # a contact still going when the window ends counts only if it has lasted the hold
