@@ -307,6 +307,7 @@ def robustness_figure(trials: Sequence[dict[str, Any]],
         ax.invert_yaxis()
         ax.set_xlabel("trials (by the reasons of their first hop that fails)")
         ax.set_title("failure modes" if names else "failure modes: none", fontsize=10)
+        fig.subplots_adjust(wspace=0.45)    # room for the reasons left of the bars
     every = float(np.mean(ok >= req) * 100) if ok.size else 0.0
     fig.suptitle(f"Robustness: {len(trials)} trial(s) of {req} hop(s) with sampled servo, "
                  f"foot-switch and mass errors; {every:.0f} % make every hop")
