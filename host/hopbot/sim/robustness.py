@@ -131,7 +131,7 @@ def run_trial(plan: PlanFile, fw: FirmwareFiles, trial: Trial, hops: int,
                for h in first] + [["not made"]] * (hops - len(first))
     return dict(out, ok_hops=int(sum(good)), cleared=[h.cleared for h in first],
                 landed=[h.landed for h in first], reasons=reasons,
-                why=[", ".join(r) for r in reasons],
+                why=[", ".join(rs) for rs in reasons],
                 min_clearance=[h.min_clearance for h in first])
 
 

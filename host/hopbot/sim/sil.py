@@ -601,7 +601,7 @@ def summary(result: SilResult) -> str:
 def _hoprest_summary(result: SilResult, judged: tuple[JudgedHop, ...],
                      f: Mapping[str, float]) -> str:
     """A hop-to-rest run: every hop as judged (judge.py), against the plan's figures."""
-    lines = [f"{len(result.judged)} hop(s) in {result.sim_time:.3f} s simulated, "
+    lines = [f"{len(judged)} hop(s) in {result.sim_time:.3f} s simulated, "
              f"{result.wall_time:.2f} s wall ({result.realtime_factor:.1f}x real time)"
              + ("; the robot FELL" if result.fell else "")
              + "; times from each hop's push-off start",
