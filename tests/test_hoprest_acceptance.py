@@ -1,5 +1,6 @@
-"""Issue 12's acceptance in MuJoCo: a hop-to-rest plan that keeps every margin makes
-five hops in a row through the servo model, as planned (minutes of IPOPT: slow).
+"""Issue 12's acceptance in MuJoCo, and issue 13's in the loop (the firmware in simavr):
+a hop-to-rest plan that keeps every margin makes five hops in a row through the
+servo model, as planned (minutes of IPOPT: slow).
 
 The S777 at 50 Hz has no cycle within the margins (docs/hop-to-rest.md); the
 smallest servo of the study that keeps them is twice the S777's torque, speed
@@ -13,7 +14,7 @@ import pytest
 from hopbot.planfile import plan_file
 from hopbot.planner import hoprest as hr
 from hopbot.planner import hoprest_plan as hp
-from hopbot.sim import judge
+from hopbot.sim import judge, sil
 from hopbot.sim import servo_replay as sr
 from hopbot.table import layout
 
@@ -50,3 +51,18 @@ def test_five_hops_to_rest_in_mujoco_as_planned(digital_plan):
         assert abs(h.liftoff - planned["liftoff"]) <= 0.005
         assert abs(h.apex - planned["apex"]) <= 0.003
         assert abs(h.landing_x - planned["landing_x"]) <= 0.005
+
+
+def test_five_hops_to_rest_in_the_loop_as_planned(digital_plan, loop_fw):
+    """The firmware plays the plan's table in simavr, the robot hops in MuJoCo with the
+    plan robot's servo and the nominal model: five hops in a row count, lift-off
+    within 5 ms, apex within 3 mm, landing x within 5 mm of the plan, faster than
+    real time (issue 13)."""
+    pf = plan_file(digital_plan)
+    r = sil.run_sil(pf, loop_fw, sil.SilOptions(hops=5))
+    assert r.consecutive_ok() == 5, sil.summary(r)
+    for h in r.judged:
+        e = h.errors(r.planned_figures)
+        assert abs(e["liftoff"]) <= 0.005 and abs(e["apex"]) <= 0.003
+        assert abs(e["landing_x"]) <= 0.005
+    assert r.realtime_factor > 1.0
