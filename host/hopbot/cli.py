@@ -511,6 +511,11 @@ def _cmd_expect(args: argparse.Namespace) -> int:
 def _sil_plan(args: argparse.Namespace, data: PlanFile, fw=None) -> PlanFile | None:
     """The plan, servo-compensated with --compensate or --tune (servocomp.py); None when
     Ctrl-C stopped the tuning (its best compensation so far is printed)."""
+    if data.method == "hoprest" and (args.tune or args.compensate):
+        from hopbot.planfile import PlanFileError
+        raise PlanFileError(f"{args.plan} is a hop-to-rest plan: its targets are planned "
+                            "through the servo law already; --compensate and --tune are "
+                            "for steady-cycle plans")
     if args.tune:
         from hopbot.progress import Progress
         from hopbot.sim.servocomp import compensate, tune_first_hop
@@ -554,8 +559,10 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     print(sil.summary(result))
     if output:
         from hopbot.sim.figures import write_outputs
-        # The reference: the plan as planned (not its compensated commands), ideal servos.
-        ideal = simulate.simulate_plan(plan, hops=args.hops, start="launch")
+        # The reference: the plan as planned (not its compensated commands), ideal servos;
+        # a hop-to-rest plan has no steady cycle to simulate.
+        ideal = (None if plan.method == "hoprest"
+                 else simulate.simulate_plan(plan, hops=args.hops, start="launch"))
         files = write_outputs(result, ideal, output, gif=not args.no_gif)
         print(f"{len(files)} files written to {args.output}")
     return EXIT_OK if result.ok else EXIT_VIOLATIONS
@@ -604,16 +611,12 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 def _print_servo_replay(plan, rep) -> None:
     """A hop-to-rest replay, hop by hop, against the plan's own figures."""
-    from hopbot.sim.servo_replay import planned_figures
+    from hopbot.sim.judge import describe, planned_figures
     f = planned_figures(plan)
     print(f"plan : lift-off {f['liftoff'] * 1e3:.1f} ms, touchdown {f['touchdown'] * 1e3:.1f} "
           f"ms, apex {f['apex'] * 1e3:.1f} mm, landing {f['landing_x'] * 1e3:.1f} mm")
-    for i, h in enumerate(rep.hops):
-        why = h.why(rep.options)
-        print(f"hop {i + 1}: lift-off {h.liftoff * 1e3:.1f} ms, touchdown "
-              f"{h.touchdown * 1e3:.1f} ms, apex {h.apex * 1e3:.1f} mm, landing "
-              f"{h.landing_x * 1e3:.1f} mm, clearance {h.clearance * 1e3:.1f} mm: "
-              + (f"fails ({why})" if why else "counts"))
+    for h in rep.hops:
+        print(describe(h, f))
     print(f"{rep.good_hops} of {len(rep.hops)} hops counted in a row")
 
 
@@ -638,26 +641,33 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
             base=_sil_options(args, data),
             on_trial=lambda t: bar.step(
                 f"trial {t['index']}: {t['ok_hops']}/{t['requested']} hops"))
+    # A hop-to-rest plan's hops count by the hop-to-rest judgement (judge.py).
+    counted = "count" if data.method == "hoprest" else "clear and land"
     for t in res.trials:
+        why = next((w for w in t["why"] if w), "")
         print(f"  trial {t['index']}: gain x{t['servo_gain']:.2f}, deadband "
               f"{t['deadband_us']:.1f} us, speed x{t['servo_speed']:.3f}, rotor "
               f"{t['rotor_inertia']:.1e} kg m^2, friction {t['friction']:.2f} N m, delay "
-              f"{t['switch_delay'] * 1000:.2f} ms: {t['ok_hops']}/{t['requested']} hops clear "
-              f"and land{' (fell)' if t['fell'] else ''}")
+              f"{t['switch_delay'] * 1000:.2f} ms, contact {t['contact_time'] * 1000:.1f} ms: "
+              f"{t['ok_hops']}/{t['requested']} hops {counted}{' (fell)' if t['fell'] else ''}"
+              + (f"; first failure: {why}" if why else ""))
+    modes = "; ".join(f"{reason}: {n}" for reason, n in res.failure_modes.items())
     if res.interrupted:
         print(f"interrupted after {len(res.trials)} of {args.trials} trials: "
-              f"{res.share * 100:.1f} % of their hops clear the obstacle and land; "
+              f"{res.share * 100:.1f} % of their hops {counted}; "
               f"{res.all_ok_share * 100:.1f} % of them do all {args.hops} (nothing written)")
         return EXIT_INTERRUPTED
-    print(f"{res.share * 100:.1f} % of {args.trials * args.hops} hops clear the obstacle and "
-          f"land; {res.all_ok_share * 100:.1f} % of trials do all {args.hops} "
+    print(f"{res.share * 100:.1f} % of {args.trials * args.hops} hops {counted}; "
+          f"{res.all_ok_share * 100:.1f} % of trials do all {args.hops} "
           f"(required: {args.require * 100:.1f} %)")
+    if modes:
+        print(f"failure modes (trials, by their first hop that fails): {modes}")
     if out:
         from hopbot.sim.figures import plot_robustness, write_index
         (out / "robustness.json").write_text(json.dumps(
             {"share": res.share, "all_ok_share": res.all_ok_share, "hops": res.hops,
-             "trials": list(res.trials)}, indent=1))
-        plot_robustness(res.trials, out / "robustness.png")
+             "failure_modes": res.failure_modes, "trials": list(res.trials)}, indent=1))
+        plot_robustness(res.trials, out / "robustness.png", res.failure_modes)
         write_index(out, [out / "robustness.png", out / "robustness.json"],
                     f"robustness: {len(res.trials)} closed-loop trials of {args.hops} hop(s)",
                     timed=False)
@@ -671,9 +681,11 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
 
 
 def _add_sil_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
+    p.add_argument("plan", help="plan JSON written by `hopbot plan -o` or `hopbot hoprest "
+                   "--plan-out`")
     p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
-                   help="hops after the launch (the table's hop count; default 3)")
+                   help="hops after the launch (a steady cycle: the table's hop count; a "
+                        "hop-to-rest plan: the hops judged, each with its rest; default 3)")
     p.add_argument("--compensate", action="store_true",
                    help="add the servo lead and torque feedforward (servocomp.py)")
     p.add_argument("--lead-ms", type=_nonnegative, default=0.0, metavar="MS",
@@ -854,7 +866,8 @@ EXIT_CODES: dict[str, tuple[tuple[int, str], ...]] = {
                  (EXIT_VIOLATIONS, "a hop hits the obstacle or does not land"), _BAD_INPUT),
     "pack": ((EXIT_OK, "table written"), _BAD_INPUT),
     "expect": ((EXIT_OK, "pulses written"), _BAD_INPUT),
-    "sil": ((EXIT_OK, "the requested hops clear and land in the loop"),
+    "sil": ((EXIT_OK, "the requested hops clear and land in the loop (a hop-to-rest plan: "
+                      "every hop counts by the hop-to-rest judgement)"),
             (EXIT_VIOLATIONS, "they do not"),
             (EXIT_INPUT, _BAD_INPUT[1] + ", or the firmware cannot be built"),
             (EXIT_INTERRUPTED, "interrupted (Ctrl-C) during --tune: the best compensation "

@@ -335,52 +335,76 @@ def default_plans(robot: Robot) -> Plans:
 # A servo that hops: 2 x the S777 (torque, speed, gain), digital at 330 Hz.
 STRONG = dict(servo_scale=2.0, frame_rate=330.0)
 STRONG_COMMAND = "hopbot plan --servo-scale 2 --frame-rate 330 --replay 5"
-SLOW_NAMES = frozenset({"replay-s777", "replay-x2", "x2.drive", "x2.joint", "x2.phase",
-                        "x2.failed", "x2.checks", "x2.hops", "x2.table_bytes"})
+MONTE_CARLO = (50, 5, 0)   # trials, hops, seed (issue 13's acceptance run)
+SLOW_NAMES = frozenset({"replay-s777", "replay-x2", "loop-s777", "loop-x2", "mc-x2",
+                        "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks",
+                        "x2.hops", "x2.loop_hops", "x2.mc_share", "x2.table_bytes"})
 
 
-def replay_table(cycle: Cycle, hops: int, command: str) -> tuple[str, int]:
-    """A plan replayed in MuJoCo through the servo model (servo_replay), hop by hop
-    against the plan, and the number of hops that count in a row."""
-    from hopbot.planfile import plan_file
-    from hopbot.sim.servo_replay import ReplayOptions, planned_figures, replay
-
-    data = plan_file(cycle.plan)
-    rep = replay(data, ReplayOptions(hops=hops))
-    f = planned_figures(data)
+def hops_table(hops, planned, head: str, good: int, n: int) -> str:
+    """Hop by hop against the plan (judge.py's figures), and how many count in a row."""
     rows = ["| hop | lift-off (ms) | apex (mm) | landing x (mm) | least clearance (mm) "
             "| counts |", "| --- | --- | --- | --- | --- | --- |",
-            _row("plan", f"{f['liftoff'] * 1e3:.1f}", f"{f['apex'] * 1e3:.1f}",
-                 f"{f['landing_x'] * 1e3:.1f}", "", "")]
-    for i, h in enumerate(rep.hops):
-        why = h.why(rep.options)
-        rows.append(_row(f"{i + 1}", f"{h.liftoff * 1e3:.1f}", f"{h.apex * 1e3:.1f}",
+            _row("plan", f"{planned['liftoff'] * 1e3:.1f}", f"{planned['apex'] * 1e3:.1f}",
+                 f"{planned['landing_x'] * 1e3:.1f}", "", "")]
+    for h in hops:
+        rows.append(_row(f"{h.index + 1}", f"{h.liftoff * 1e3:.1f}", f"{h.apex * 1e3:.1f}",
                          f"{h.landing_x * 1e3:.1f}", f"{h.clearance * 1e3:.1f}",
-                         "yes" if not why else f"no: {why}"))
-    text = (f"`{command}`:\n\n" + "\n".join(rows) + f"\n\n{rep.good_hops} of {hops} hops "
-            "count in a row.\n\n" + _footer(SLOW_COMMAND))
-    return text, rep.good_hops
+                         "yes" if h.ok else f"no: {h.why}"))
+    return (f"{head}:\n\n" + "\n".join(rows) + f"\n\n{good} of {n} hops count in a "
+            "row.\n\n" + _footer(SLOW_COMMAND))
 
 
 def slow_values(root: Path, robot: Robot) -> dict[str, str]:
     """The numbers of runs that take minutes each (``make docs-all``): the default
-    plan and the strong servo's replayed in MuJoCo through the servo model."""
+    plan and the strong servo's, replayed in MuJoCo through the servo model and
+    played by the firmware in the loop, and the loop's Monte Carlo."""
     from hopbot.planfile import plan_file
     from hopbot.planner import hoprest as hr
     from hopbot.planner.hoprest_plan import CycleOptions, plan_cycle
+    from hopbot.sim import sil
+    from hopbot.sim.judge import planned_figures
+    from hopbot.sim.robustness import monte_carlo
+    from hopbot.sim.servo_replay import ReplayOptions, replay
     from hopbot.table.layout import TIMER_HZ
     from hopbot.table.pack import pack_plan
 
     step = 1e6 / TIMER_HZ
-    s777 = plan_cycle(robot, hr.Obstacle(), pulse_step_us=step)
-    strong = plan_cycle(robot, hr.Obstacle(), CycleOptions(**STRONG), pulse_step_us=step)
-    v = {"replay-s777": replay_table(s777, 1, "hopbot replay out/plan.json --hops 1")[0]}
-    v["replay-x2"], good = replay_table(strong, 5, STRONG_COMMAND)
-    failed = [c for c in strong.plan.checks if not c.ok]
-    v |= {"x2.drive": f"{strong.solution.peak_use:.3f}", "x2.joint": strong.peak.joint,
-          "x2.phase": strong.peak.phase, "x2.failed": f"{len(failed)}",
-          "x2.checks": f"{len(strong.plan.checks)}", "x2.hops": f"{good}",
-          "x2.table_bytes": f"{pack_plan(plan_file(strong.plan))[1].table_bytes}"}
+    s777 = plan_file(plan_cycle(robot, hr.Obstacle(), pulse_step_us=step).plan)
+    cycle = plan_cycle(robot, hr.Obstacle(), CycleOptions(**STRONG), pulse_step_us=step)
+    strong = plan_file(cycle.plan)
+    fw = sil.build_firmware(source_dir=root / "firmware")
+    v: dict[str, str] = {}
+    good = {}
+    for name, data, n, command in (
+            ("replay-s777", s777, 1, "hopbot replay out/plan.json --hops 1"),
+            ("replay-x2", strong, 5, STRONG_COMMAND)):
+        rep = replay(data, ReplayOptions(hops=n))
+        good[name] = rep.good_hops
+        v[name] = hops_table(rep.hops, planned_figures(data), f"`{command}`", rep.good_hops, n)
+    for name, data, n, command in (
+            ("loop-s777", s777, 1, "hopbot sil out/plan.json --hops 1"),
+            ("loop-x2", strong, 5, "hopbot sil plan.json --hops 5")):
+        res = sil.run_sil(data, fw, sil.SilOptions(hops=n, servo=data.robot.servo))
+        good[name] = res.consecutive_ok()
+        v[name] = hops_table(res.judged, res.planned_figures,
+                             f"`{command}` ({res.realtime_factor:.1f}x real time)",
+                             good[name], n)
+    trials, hops, seed = MONTE_CARLO
+    mc = monte_carlo(strong, fw, trials, hops=hops, seed=seed,
+                     base=sil.SilOptions(servo=strong.robot.servo))
+    modes = ", ".join(f"{k} {n}" for k, n in mc.failure_modes.items()) or "none"
+    v["mc-x2"] = (f"`hopbot robustness plan.json --trials {trials} --hops {hops} --seed {seed}`: "
+                  f"**{mc.all_ok_share * 100:.0f} % of the trials make all {hops} hops**, "
+                  f"{mc.share * 100:.1f} % of the {trials * hops} hops count; the trials that do "
+                  f"not, by the reasons of their first failing hop: {modes}.\n\n"
+                  + _footer(SLOW_COMMAND))
+    failed = [c for c in cycle.plan.checks if not c.ok]
+    v |= {"x2.drive": f"{cycle.solution.peak_use:.3f}", "x2.joint": cycle.peak.joint,
+          "x2.phase": cycle.peak.phase, "x2.failed": f"{len(failed)}",
+          "x2.checks": f"{len(cycle.plan.checks)}", "x2.hops": f"{good['replay-x2']}",
+          "x2.loop_hops": f"{good['loop-x2']}", "x2.mc_share": f"{mc.all_ok_share * 100:.0f}",
+          "x2.table_bytes": f"{pack_plan(strong)[1].table_bytes}"}
     return v
 
 
