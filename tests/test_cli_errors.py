@@ -13,7 +13,6 @@ import pytest
 
 from hopbot import planfile
 from hopbot.cli import EXIT_INPUT, build_parser, main
-from hopbot.planner import PlanOptions, plan_hop
 
 # Every subcommand and the arguments that make it read a plan at PLAN (the plan is
 # read before anything slow runs, so a bad plan is refused at once).
@@ -52,9 +51,9 @@ def _subst(argv, plan, out):
 
 
 @pytest.fixture(scope="module")
-def plan_dict(robot):
-    """A steady-cycle plan (the paper method: a second)."""
-    return planfile.plan_to_dict(plan_hop(robot, 0.01, 0.01, PlanOptions()))
+def plan_dict(plan_dicts):
+    """A steady-cycle plan that keeps its limits (the stored one)."""
+    return plan_dicts["steady"]
 
 
 def test_every_subcommand_is_covered():

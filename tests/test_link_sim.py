@@ -25,7 +25,7 @@ from test_link_host import _mutate, upload_stream
 
 from hopbot import link
 from hopbot.table import layout as L
-from hopbot.table.codec import decode, encode
+from hopbot.table.codec import encode
 
 SIM_CORRUPT = 40
 SIM_POWER_CUTS = 200
@@ -43,11 +43,16 @@ def fw(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def tables():
-    base = lh.default_table_bytes()
-    t = decode(base)
-    return [base] + [encode(replace(t, idle_frames=i, hops=h))
-                     for i, h in ((25, 3), (60, 0), (10, 7))]
+def tables(plan_dicts):
+    """The built-in table, then three uploads: the stored steady cycle packed (678
+    bytes, the size these timings and scripts are written for) with other idle
+    times and hop counts."""
+    from hopbot.planfile import plan_from_dict
+    from hopbot.table.pack import pack_plan
+
+    t, _ = pack_plan(plan_from_dict(plan_dicts["steady"]))
+    return [lh.default_table_bytes()] + [encode(replace(t, idle_frames=i, hops=h))
+                                         for i, h in ((25, 3), (60, 0), (10, 7))]
 
 
 class PtyBoard:
@@ -206,21 +211,23 @@ def _image(fw, tmp: Path, table: bytes | None) -> Path:
 
 def test_sim_damaged_uploads(fw, tables, tmp_path):
     """Damaged upload sessions in simavr: the board keeps the old table or
-    takes the new one whole; a clean upload right after always goes through."""
+    takes the new one whole; a clean upload right after always goes through.
+    The old table is an EEPROM slot's (the scripts read 678 bytes back); with
+    only the built-in table to keep, the host build's 1200 damaged uploads
+    cover it (tests/test_link_host.py)."""
     rng = np.random.default_rng(5)
-    blank = _image(fw, tmp_path, None)
-    img_a = _image(fw, tmp_path, tables[1])
+    images = {1: _image(fw, tmp_path, tables[1]), 3: _image(fw, tmp_path, tables[3])}
 
     def case(n: int) -> tuple[int, str]:
         with tempfile.TemporaryDirectory() as d:
             d = Path(d)
-            old = 0 if n % 2 else 1
+            old = 3 if n % 2 else 1
             new = 2
             stream, kinds = _mutate(upload_stream(tables[new], int(rng.integers(200))), rng)
             script = stream + FILLER + _requests(200, 678) + FILLER + \
                 b"".join(upload_stream(tables[3], 210)) + _requests(230, 678)
             (d / "in.bin").write_bytes(script)
-            _sim(fw, "--eeprom-in", str(img_a if old else blank), "--script",
+            _sim(fw, "--eeprom-in", str(images[old]), "--script",
                  str(d / "in.bin"), "--cycles", "6000000", "--tx-out", str(d / "out.bin"))
             out = (d / "out.bin").read_bytes()
             st, mid = _answers(out, 200, 678)
@@ -243,10 +250,13 @@ def test_sim_power_cuts_during_eeprom_saves(fw, tables, tmp_path):
     background, each byte write taking the ATmega128's 8.5 ms (half uniformly
     over the save, half right at an EEPROM byte write): every boot plays a
     complete valid table, the old or the new, never a mix; a cut before the
-    save's last write (the slot header's CRC byte) boots the old one."""
+    save's last write (the slot header's CRC byte) boots the old one. The old
+    table is an EEPROM slot's, in the other slot or in the slot being written
+    (the host build's 1000 power cuts cover the built-in one,
+    tests/test_link_host.py)."""
     rng = np.random.default_rng(11)
     img_a = _image(fw, tmp_path, tables[1])
-    blank = _image(fw, tmp_path, None)
+    images = {1: img_a, 3: _image(fw, tmp_path, tables[3])}
     (tmp_path / "up.bin").write_bytes(b"".join(upload_stream(tables[2], 0)))
     (tmp_path / "after.bin").write_bytes(_requests(100, 678))
     ee = ("--ee-write-cycles", str(lh.EE_WRITE_CYCLES))
@@ -274,10 +284,10 @@ def test_sim_power_cuts_during_eeprom_saves(fw, tables, tmp_path):
 
     def case(item: tuple[int, int]) -> str:
         n, at = item
-        old = 1 if n % 4 else 0              # a quarter start from a blank EEPROM
+        old = 1 if n % 4 else 3              # a quarter start from another table
         with tempfile.TemporaryDirectory() as d:
             out = Path(d) / "out.bin"
-            _sim(fw, "--eeprom-in", str(img_a if old else blank), "--script",
+            _sim(fw, "--eeprom-in", str(images[old]), "--script",
                  str(tmp_path / "up.bin"), "--reset-at", str(at), "--after-reset",
                  str(tmp_path / "after.bin"), "--cycles", str(at + 2_500_000),
                  "--tx-out", str(out), *ee)

@@ -53,9 +53,9 @@ def test_the_cog_rises_obstacle_height_plus_margin(robot, scenario):
     assert HEIGHT + MARGIN - drop - 1e-9 <= cog.max() - cog[0] <= HEIGHT + MARGIN + 1e-9
 
 
-def test_only_the_paper_method_takes_a_posture():
-    with pytest.raises(ValueError, match="paper method"):
-        PlanOptions(takeoff=PAPER_TAKEOFF)
+def test_the_steady_cycle_options_are_the_paper_methods():
+    with pytest.raises(ValueError, match="method must be 'paper'"):
+        PlanOptions(method="optimal", takeoff=PAPER_TAKEOFF)
 
 
 def test_cli_takeoff(tmp_path, capsys):
@@ -65,4 +65,4 @@ def test_cli_takeoff(tmp_path, capsys):
     assert main(argv) == EXIT_VIOLATIONS    # the paper's scenario breaks limits (reported)
     assert tuple(json.loads(out.read_text())["takeoff"]["theta"]) == PAPER_TAKEOFF
     assert main(["plan", "--takeoff", "1.01,1.74,1.57"]) == EXIT_INPUT
-    assert "--takeoff needs --method paper" in capsys.readouterr().err
+    assert "--takeoff: not an option of the hoprest method" in capsys.readouterr().err

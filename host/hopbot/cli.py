@@ -369,6 +369,10 @@ def _solve_cycle(args: argparse.Namespace, height: float, objective: str):
 
     robot = load_robot(args.robot)
     obstacle = hr.Obstacle(height=height, length=args.obstacle_length)
+    # The output folders first: a path that cannot be written fails before minutes of IPOPT.
+    for path in (args.output, args.solution_out):
+        if path:
+            _output_file(path)
     try:
         cycle = plan_cycle(robot, obstacle, _cycle_options(args, objective),
                            pulse_step_us=1e6 / layout.TIMER_HZ)
