@@ -298,8 +298,9 @@ def _firmware_pulses(segments):
 
 def test_the_table_sends_exactly_the_planned_pulses(shuffle_plan, tmp_path):
     """Packed at 50 Hz, every frame's pulse is the optimizer's target rounded to a
-    whole tick (so within 0.5 tick of it), and the table fits the EEPROM's
-    halves (2040 bytes)."""
+    whole tick (so within 0.5 tick of it), the flight holding its last target
+    FLIGHT_HOLD (20 ms: one frame) past the planned touchdown, and the table fits
+    the EEPROM's halves (2040 bytes)."""
     plan, sol, sv = shuffle_plan
     path = tmp_path / "plan.json"
     write_plan(plan, path)
@@ -310,7 +311,8 @@ def test_the_table_sends_exactly_the_planned_pulses(shuffle_plan, tmp_path):
     lay = sol.layout
     nP, nF = lay.n_push, lay.n_flight
     n_rest = round(plan.rest / sv.frame)
-    planned = {"launch": sol.targets[:nP], "flight": sol.targets[nP:nP + nF],
+    flight = sol.targets[nP:nP + nF]
+    planned = {"launch": sol.targets[:nP], "flight": np.vstack([flight, flight[-1:]]),
                "stance": np.vstack([sol.targets[nP + nF:], np.tile(sol.u_rest, (n_rest, 1)),
                                     sol.targets[:nP]])}
     for phase, name in zip(table.phases, ("launch", "flight", "stance")):

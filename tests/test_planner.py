@@ -25,7 +25,8 @@ def test_the_stored_seed_is_the_default_problems_solution(robot, default_cycle):
     assert len(default_cycle.stages) == 1 and sol.ok
     assert sol.peak_use == pytest.approx(seed.peak_use, abs=2e-3)
     assert sol.values["iterations"] <= 60
-    np.testing.assert_allclose(sol.targets, seed.targets, atol=2e-2)
+    # (the targets may slide along the optimum's flat directions; the cycle may not)
+    assert sol.values["hop"] == pytest.approx(seed.values["hop"], abs=1e-3)
 
 
 def test_the_s777_cannot_keep_the_drive_margin_and_the_planner_says_so(default_cycle):

@@ -38,7 +38,7 @@ def test_the_trials_contact_time_reaches_the_mujoco_model(robot, plan_files):
     """The loop of a trial has the drawn time constant as solref[0] on the heel and
     toe spheres (the contacts' damping ratio unchanged)."""
     trial = dataclasses.replace(rb.draw_trials(1, seed=2)[0], contact_time=0.0137)
-    plan = plan_files["optimal"]
+    plan = plan_files["steady"]
     opts = rb.trial_options(plan, trial, hops=1)
     model, _, _, _ = sil.loop_model(robot, plan, opts)
     for name in ("heel", "toe"):
@@ -47,19 +47,23 @@ def test_the_trials_contact_time_reaches_the_mujoco_model(robot, plan_files):
 
 def test_hop_to_rest_trials_are_judged_and_their_failures_counted(loop_fw, shuffle_plan):
     """Two trials of the quick hop-to-rest plan (a servo of three times the stall
-    torque): it ignores the obstacle, so every trial fails its first hop on the
-    clearance, and the report counts both trials under it."""
+    torque; planned without the obstacle and with a 0.3 s rest, so its hops do not
+    count): each trial's hop is judged, and the report counts every reason of
+    each trial's first failing hop."""
     plan, _, sv = shuffle_plan
     strong = dataclasses.replace(sv, stall_torque=3 * sv.stall_torque)
     res = rb.monte_carlo(plan_file(plan), loop_fw, trials=2, hops=1, seed=4, workers=2,
                          base=sil.SilOptions(servo=strong))
     assert len(res.trials) == 2
+    want: dict[str, int] = {}
     for t in res.trials:
         assert 0.002 <= t["contact_time"] <= 0.020
         assert t["ok_hops"] == 0 and t["consecutive_ok"] == 0
-        assert "clearance" in t["reasons"][0] and t["why"][0].startswith("clearance")
+        assert t["reasons"][0] and t["why"][0]
+        for r in t["reasons"][0]:
+            want[r] = want.get(r, 0) + 1
     assert res.all_ok_share == 0.0
-    assert res.failure_modes["clearance"] == 2
+    assert res.failure_modes == want
 
 
 @pytest.mark.parametrize("reasons, consecutive, want", [

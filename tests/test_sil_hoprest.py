@@ -88,7 +88,7 @@ def test_a_hop_to_rest_table_hops_on_and_a_steady_one_stops(shuffle_file, plan_f
     """The hop-to-rest table is packed to hop on (the loop stops it after the N-th
     rest); a steady cycle's table holds after its N touchdowns, as before."""
     assert sil.pack_options(shuffle_file, sil.SilOptions(hops=4)).hops == 0
-    assert sil.pack_options(plan_files["optimal"], sil.SilOptions(hops=4)).hops == 4
+    assert sil.pack_options(plan_files["steady"], sil.SilOptions(hops=4)).hops == 4
 
 
 def _too_big(plan):

@@ -43,6 +43,11 @@ PIECE_FRAMES = 7            # a sextic through 7 frame values is exact
 # on its servos (~0.2 s period, decaying); after 1 s it still moves at ~1 cm/s,
 # after 2 s it is at rest (docs/hop-to-rest.md, replay of 2 x S777 at 330 Hz).
 REST = 2.0
+# s the flight phase goes on holding its last target after the planned
+# touchdown: the firmware leaves the flight at the debounced touchdown, up to a
+# frame and the 2 ms debounce after it, and a phase that ran out first would
+# hand it the hold posture for those frames (measured at 330 Hz: 1-2 frames).
+FLIGHT_HOLD = 0.02
 
 
 @dataclass(frozen=True)
@@ -339,7 +344,8 @@ def make_plan(robot: Robot, servo: Servo, sol: hr.Solution, obstacle: hr.Obstacl
         sol = replace(sol, targets=U, u_rest=quantize(servo, sol.u_rest, pulse_step_us))
     n_rest = round(rest / servo.frame)
     launch = U[:nP]
-    flight = U[nP:nP + nF]
+    flight = np.vstack([U[nP:nP + nF],
+                        np.tile(U[nP + nF - 1], (math.ceil(FLIGHT_HOLD / servo.frame - 1e-9), 1))])
     stance = np.vstack([U[nP + nF:], np.tile(sol.u_rest, (n_rest, 1)), U[:nP]])
     model = hr.Model(robot, servo, saturate)
     pred = predict(model, sol, rest, margins=margins)
