@@ -685,8 +685,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
 
 
 def _add_sil_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("plan", help="plan JSON written by `hopbot plan -o` or `hopbot hoprest "
-                   "--plan-out`")
+    p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
     p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
                    help="hops after the launch (a steady cycle: the table's hop count; a "
                         "hop-to-rest plan: the hops judged, each with its rest; default 3)")

@@ -70,7 +70,7 @@ class Frames:
         section = plan.extra.get("hoprest")
         if plan.method != "hoprest" or section is None:
             raise PlanFileError(f"plan method is {plan.method!r}: the servo replay plays "
-                                "hop-to-rest plans (`hopbot hoprest --plan-out`)")
+                                "hop-to-rest plans (`hopbot plan -o`)")
         T = 1.0 / float(section["frame_rate"])
 
         def frames(name: str) -> np.ndarray:
