@@ -73,6 +73,8 @@ default-table: $(STAMP)
 # The stored solutions `hopbot plan` starts from (host/hopbot/data/seeds/): every
 # stage from scratch, for the default robot and for 2 x S777 at 330 Hz (minutes
 # and tens of minutes). After a change of the model: tests/test_planner.py says so.
+# A cold solve may end in a worse local optimum than the committed seed: compare
+# the peak drives before committing (docs/hop-to-rest.md, "Stored seeds").
 seeds: $(STAMP)
 	$(HOPBOT) plan --cold --solution-out host/hopbot/data/seeds/s777-50hz.json; \
 	  status=$$?; if [ $$status -ne 0 ] && [ $$status -ne 3 ]; then exit $$status; fi
