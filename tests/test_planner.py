@@ -108,3 +108,23 @@ def test_a_cold_solve_finds_the_stored_seed(robot, default_cycle):
     cold = plan_cycle(robot, hr.Obstacle(), CycleOptions(cold=True))
     assert cold.solution.ok
     assert cold.solution.peak_use == pytest.approx(default_cycle.solution.peak_use, abs=5e-3)
+
+
+def test_the_height_objective_runs_after_the_seed_stage(robot, monkeypatch):
+    """`hopbot limits` from a seed: the least-drive stage from the seed, then the
+    height stage with the drive capped at the margin (IPOPT replaced by a stand-in
+    that returns its start: what is under test is the sequence of problems)."""
+    servo, layout = cycle_servo(robot, CycleOptions())
+    seed = hr.load_seed(servo, layout)
+    posed = []
+
+    def solve(self, init=None, max_iter=3000, verbose=False, ipopt_options=None):
+        posed.append((self.objective, self.use_cap, self.with_obstacle, init is seed))
+        return init
+    monkeypatch.setattr(hr.HopToRest, "solve", solve)
+    margins = hr.Margins()
+    stages = hr.solve_staged(robot, hr.Obstacle(), servo, margins, layout,
+                             objective="height", seed=seed)
+    assert posed == [("use", 3.0, True, True), ("height", margins.use, True, False)]
+    assert stages[0].values["stage"].startswith("from the stored seed")
+    assert stages[1].values["stage"] == "highest obstacle within 0.85 of the line"

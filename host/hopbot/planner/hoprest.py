@@ -768,8 +768,9 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
     stages += [(replace(servo, deadband_us=servo.deadband_us * f), True,
                 1.0 if saturate else 0.0) for f in DEADBAND_PATH]
     out: list[Solution] = []
+    whole = stages[-1]          # the last stage's servo and clip: the problem as posed
     if seed is not None:
-        sv, _, lev = stages[-1]
+        sv, _, lev = whole
         nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap, saturate=lev)
         sol = nlp.solve(seed, verbose=verbose)
         out.append(replace(sol, values={**sol.values, "stage": "from the stored seed, "
@@ -784,7 +785,7 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         if not sol.ok:
             break
     if objective == "height" and out[-1].ok:
-        sv, _, lev = stages[-1]
+        sv, _, lev = whole
         nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=margins.use,
                         saturate=lev, objective="height")
         sol = nlp.solve(out[-1], verbose=verbose)
