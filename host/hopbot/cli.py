@@ -130,8 +130,9 @@ def _add_common_args(p: argparse.ArgumentParser) -> None:
                    help="least distance of the robot to the obstacle (default 0.005 m)")
 
 
-def _add_cycle_args(p: argparse.ArgumentParser) -> None:
-    """The hop-to-rest cycle's servo and margins (planner/hoprest_plan.CycleOptions)."""
+def _add_cycle_args(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
+    """The hop-to-rest cycle's servo and margins (planner/hoprest_plan.CycleOptions);
+    returns their group, for the options only `plan` has."""
     g = p.add_argument_group("hop-to-rest cycle (the default method)")
     g.add_argument("--frame-rate", type=_positive, default=None, metavar="HZ",
                    help="servo pulse rate: 50 analog, up to ~330 digital (default: the "
@@ -163,6 +164,7 @@ def _add_cycle_args(p: argparse.ArgumentParser) -> None:
                         "(minutes; `make seeds` writes the seeds this way)")
     g.add_argument("--solution-out", metavar="FILE",
                    help="also write the optimizer's solution (nodes, multipliers): a seed")
+    return g
 
 
 def _add_plan_args(p: argparse.ArgumentParser) -> None:
@@ -170,8 +172,7 @@ def _add_plan_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=("hoprest", "paper"), default="hoprest",
                    help="hoprest: the hop-to-rest cycle through the servo model, CasADi + "
                         "IPOPT (default); paper: the paper's steady cycle as published")
-    _add_cycle_args(p)
-    g = p._action_groups[-1]
+    g = _add_cycle_args(p)
     g.add_argument("--rest", type=_positive, default=None, metavar="S",
                    help="time the stand is held between landing and the next push-off "
                         "(default 2 s: the landed robot sways on its servos for about 1 s)")
