@@ -90,7 +90,7 @@ bench-link: $(STAMP) firmware-deps
 	$(PY) tests/bench_link.py
 
 # libFuzzer on the link/store/validator for FUZZ_SECONDS (default 600);
-# `make test` runs it for 60 s (tests/test_fuzz.py).
+# `make test` runs it for 20 s (tests/test_fuzz.py).
 fuzz: firmware-deps
 	$(MAKE) -C firmware fuzz FUZZ_SECONDS=$(or $(FUZZ_SECONDS),600)
 

@@ -12,9 +12,15 @@ from hopbot.model import dynamics as dyn
 
 
 @pytest.fixture(scope="module")
-def paper_plan(tmp_path_factory):
+def paper_plan(tmp_path_factory, planned):
+    """`hopbot plan --method paper -o` on the session's paper plan (the planner is
+    what the other files test; here the command's output)."""
+    from hopbot.planner import planner
+
     out = tmp_path_factory.mktemp("plan") / "plan.json"
-    code = main(["plan", "--method", "paper", "-o", str(out)])
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(planner, "plan_hop", lambda *args: planned["paper"])
+        code = main(["plan", "--method", "paper", "-o", str(out)])
     return code, json.loads(out.read_text())
 
 

@@ -189,9 +189,12 @@ def test_upload_names_a_truncated_table(good_plan, tmp_path, capsys):
     _assert_one_line_error(code, err, str(short))
 
 
-def test_output_folders_are_created(good_plan, tmp_path, capsys):
+def test_output_folders_are_created(good_plan, planned, tmp_path, capsys, monkeypatch):
     """`plan -o missing/dir/p.json` creates the folder, as `report` does (the paper
-    method's plan breaks limits: exit 1, written all the same)."""
+    method's plan, the session's, breaks limits: exit 1, written all the same)."""
+    from hopbot.planner import planner
+
+    monkeypatch.setattr(planner, "plan_hop", lambda *args: planned["paper"])
     out = tmp_path / "missing" / "dir"
     assert main(["plan", "--method", "paper", "-o", str(out / "p.json")]) == 1
     assert main(["simulate", str(good_plan), "--hops", "1", "-o", str(out / "s.json")]) == 0

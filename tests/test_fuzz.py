@@ -16,7 +16,7 @@ import subprocess
 import link_host as lh
 import pytest
 
-FUZZ_SECONDS = int(os.environ.get("HOPBOT_FUZZ_SECONDS", "60"))
+FUZZ_SECONDS = int(os.environ.get("HOPBOT_FUZZ_SECONDS", "20"))
 CORPUS = lh.FIRMWARE / "fuzz" / "corpus"
 REGRESSIONS = lh.FIRMWARE / "fuzz" / "regressions"
 

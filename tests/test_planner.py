@@ -64,9 +64,21 @@ def test_solution_files_round_trip_and_refuse_other_files(robot, default_cycle):
         hr.solution_from_dict(d)
 
 
-def test_cli_plan_exits_3_naming_the_drive_and_writes_the_best_attempt(tmp_path, capsys):
+def test_cli_plan_exits_3_naming_the_drive_and_writes_the_best_attempt(
+        robot, default_cycle, tmp_path, capsys, monkeypatch):
+    """The command line on the default cycle (the session's, not solved again: the
+    options it passes are checked instead)."""
+    from hopbot.planner import hoprest_plan
+
+    asked = []
+
+    def plan_cycle(r, obstacle, options, pulse_step_us=None):
+        asked.append((r == robot, obstacle, options, pulse_step_us))
+        return default_cycle
+    monkeypatch.setattr(hoprest_plan, "plan_cycle", plan_cycle)
     out, sol = tmp_path / "plan.json", tmp_path / "solution.json"
     code = cli.main(["plan", "-o", str(out), "--solution-out", str(sol)])
+    assert asked == [(True, hr.Obstacle(), CycleOptions(), 0.5)]
     captured = capsys.readouterr()
     assert code == cli.EXIT_INFEASIBLE
     assert "no cycle within the margins: servo drive:" in captured.err

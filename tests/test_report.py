@@ -15,14 +15,14 @@ from hopbot import poly, report
 from hopbot.cli import EXIT_INPUT, EXIT_OK, main
 from hopbot.model import kinematics as kin
 from hopbot.planfile import plan_file
-from hopbot.planner import PlanOptions, plan_hop, posture
+from hopbot.planner import posture
 
 PAPER_FIGURES = {3, 4, 6, 7, 9, 10, 11, 12, 13}
 
 
 @pytest.fixture(scope="module")
-def plan(robot):
-    return plan_file(plan_hop(robot, 0.01, 0.01, PlanOptions(method="paper")))
+def plan(planned):
+    return plan_file(planned["paper"])
 
 
 @pytest.fixture(scope="module")
