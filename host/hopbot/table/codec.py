@@ -171,7 +171,8 @@ def encode(t: Table) -> bytes:
     length = seg_start + len(seg_bytes) + L.SIZES["trailer"]
     if length > L.CAPACITY:
         raise TableError(f"table needs {length} bytes, the firmware holds {L.CAPACITY}: "
-                         "use a lower --frame-rate or shorter phases")
+                         "pack at a lower frame rate, or plan shorter phases (a "
+                         "hop-to-rest plan: a shorter `hopbot plan --rest`)")
     header = _pack("header", {"magic": L.MAGIC, "version": L.VERSION, "length": length,
                               "timer_hz": t.timer_hz, "frame_ticks": t.frame_ticks,
                               "idle_frames": t.idle_frames, "hops": t.hops,
