@@ -302,18 +302,8 @@ def cycle_values(cycle: Cycle) -> dict[str, str]:
     return {"cycle.drive": f"{sol.peak_use:.2f}", "cycle.joint": pk.joint,
             "cycle.phase": pk.phase, "cycle.cap": f"{cycle.plan.margins.use:g}",
             "cycle.checks": f"{len(cycle.plan.checks)}", "cycle.failed": f"{len(failed)}",
-            "cycle.variables": f"{cycle_size(cycle)[0]}",
-            "cycle.constraints": f"{cycle_size(cycle)[1]}"}
-
-
-def cycle_size(cycle: Cycle) -> tuple[int, int]:
-    """The NLP's numbers of variables and constraints (as IPOPT sees them)."""
-    from hopbot.planner import hoprest as hr
-
-    sol = cycle.solution
-    nlp = hr.HopToRest(cycle.robot, cycle.obstacle, cycle.servo, cycle.plan.margins,
-                       sol.layout, use_cap=3.0)
-    return int(nlp.opti.nx), int(nlp.opti.ng)
+            "cycle.variables": f"{sol.values['variables']}",
+            "cycle.constraints": f"{sol.values['constraints']}"}
 
 
 def default_plans(robot: Robot) -> Plans:

@@ -463,10 +463,11 @@ class HopToRest:
         # A target can only be sent to the nearest pulse, up to half the pulse
         # resolution off: the drive cap holds for the rounded targets the table
         # sends, not only for the exact ones.
-        cap = pulse_torque_error(self.sv, mg) / self.sv.stall_torque
+        dtau = pulse_torque_error(self.sv, mg)
+        cap = dtau / self.sv.stall_torque
         # The servo follows the rounded target, up to half a pulse off the exact one:
         # the ranges keep that much more room.
-        off = pulse_torque_error(self.sv, mg) / self.sv.kp
+        off = dtau / self.sv.kp
         for j in range(3):
             name = JOINTS[j]
             rows += [(volt[j] + cap[j] - pu, -inf, 0.0, f"drive {name}"),
@@ -724,6 +725,8 @@ class HopToRest:
                         x_flight=np.array(val(v["XF"])).T, x_land=np.array(val(v["XL"])).T,
                         solve_time=dt, lam_g=lam_g,
                         values={"active": self.active_limits(lam_g),
+                                "variables": int(self.opti.nx),
+                                "constraints": int(self.opti.ng),
                                 "hop": float(val(self.x_td[3])),
                                 "obstacle_x": float(val(self.obstacle_x)),
                                 "iterations": stats.get("iter_count"),
