@@ -22,7 +22,8 @@ from hopbot.model.servo import drive_torque, pulse_to_angle
 from hopbot.sim import figures, servo_replay, sil, simulate
 from hopbot.sim import mjmodel as mm
 from hopbot.sim.replay import ReplayOptions, replay
-from hopbot.sim.robustness import Spread, monte_carlo
+from hopbot.model.spread import Spread
+from hopbot.sim.robustness import monte_carlo
 from hopbot.sim.servocomp import compensate, tune_first_hop
 from hopbot.table import expect as fm
 from hopbot.table import layout as L

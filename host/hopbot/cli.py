@@ -162,6 +162,10 @@ def _add_cycle_args(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
     g.add_argument("--cold", action="store_true",
                    help="solve every stage from scratch, not from the stored seeds "
                         "(minutes; `make seeds` writes the seeds this way)")
+    g.add_argument("--robust", action="store_true",
+                   help="also carry the robot's spread: the same targets must clear, land "
+                        "and settle for its weak and strong corners too (scenario NLP, "
+                        "docs/hop-to-rest.md; several minutes more)")
     g.add_argument("--solution-out", metavar="FILE",
                    help="also write the optimizer's solution (nodes, multipliers): a seed")
     return g
@@ -247,7 +251,8 @@ def _cycle_options(args: argparse.Namespace, objective: str = "use"):
                         servo_scale=pick(args.servo_scale, 1.0), gain=args.gain,
                         rotor_inertia=args.rotor_inertia,
                         rest=pick(getattr(args, "rest", None), REST), saturate=args.saturate,
-                        objective=objective, cold=args.cold)
+                        objective=objective, cold=args.cold,
+                        robust=("weak", "strong") if args.robust else ())
 
 
 
@@ -330,7 +335,8 @@ def cycle_summary(cycle) -> str:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     if args.method == "paper":
-        _reject(args, {**_HOPREST_ONLY, "saturate": "--saturate", "cold": "--cold"}, "paper")
+        _reject(args, {**_HOPREST_ONLY, "saturate": "--saturate", "cold": "--cold",
+                      "robust": "--robust"}, "paper")
         return _plan_paper(args)
     _reject(args, _PAPER_ONLY, "hoprest")
     return _plan_cycle(args)

@@ -208,7 +208,8 @@ class Model:
         self.f_cog = ca.Function("cog", [th], [sum((self.c[j] * _u(th[j]) for j in range(3)),
                                                   ca.DM.zeros(2, 1))])
 
-    def rk4(self, f, x, u, h):
+    @staticmethod
+    def rk4(f, x, u, h):
         k1 = f(x, u)
         k2 = f(x + h / 2 * k1, u)
         k3 = f(x + h / 2 * k2, u)
@@ -266,6 +267,40 @@ class Obstacle:
 
 
 @dataclass(frozen=True)
+class Scenario:
+    """A perturbed robot the same targets must carry over the obstacle too (the
+    scenario NLP): the robot's masses and inertias, its servo's gain, speed,
+    deadband, rotor inertia and friction as drawn, and the margins it keeps."""
+
+    name: str
+    robot: Robot
+    servo: Servo
+    margins: Margins
+
+
+# What a scenario must keep: the hop judgement's limits (clearance 2 mm, the
+# heel past the far edge) and the physical ones (the drive on its own line,
+# CoP inside the sole, friction within mu, the foot loaded), not the design
+# margins of the nominal plan, which the scenarios stand in for.
+SCENARIO_MARGINS = Margins(use=0.98, cop=0.003, friction=0.95, normal=0.03, clearance=0.002,
+                           stand_cog=0.005, range=0.0, pulse_us=0.0)
+# A scenario ends the landing within 0.01 rad of its own rest posture, each
+# angle moving at most 0.05 rad/s (the COG then at ~2 cm/s at most).
+SCENARIO_SETTLE = (0.01, 0.05)
+
+
+@dataclass(frozen=True)
+class _Body:
+    """One robot the targets drive in the NLP: the nominal one or a scenario's."""
+
+    robot: Robot
+    servo: Servo
+    m: "Model"
+    margins: Margins
+    tag: str            # appended to its constraints' names ("" for the nominal robot)
+
+
+@dataclass(frozen=True)
 class Solution:
     """Everything the optimizer found (numpy arrays, servo time from the push-off)."""
 
@@ -284,6 +319,8 @@ class Solution:
     solve_time: float
     values: dict = field(default_factory=dict)
     lam_g: np.ndarray | None = None   # the constraints' multipliers (a warm start's duals)
+    # each scenario's motion (name -> theta_rest, h_lo, h_td, x_push, x_flight, x_land)
+    scenarios: dict = field(default_factory=dict)
 
 
 class HopToRest:
@@ -293,7 +330,7 @@ class HopToRest:
                  margins: Margins = Margins(), layout: Layout = Layout(),
                  use_cap: float | None = None, with_obstacle: bool = True,
                  saturate: float = 0.0, guess: "GuessShape | None" = None,
-                 objective: str = "use"):
+                 objective: str = "use", scenarios: tuple[Scenario, ...] = ()):
         guess = GuessShape() if guess is None else guess
         servo = Servo.of(robot) if servo is None else servo
         self.robot, self.ob, self.sv, self.mg, self.lay = robot, obstacle, servo, margins, layout
@@ -306,35 +343,77 @@ class HopToRest:
         self.use_cap = margins.use if use_cap is None else use_cap
         self.with_obstacle = with_obstacle
         self.guess_shape = guess
+        self.scenarios = tuple(scenarios)
         self._build()
 
     # ----------------------------------------------------------------- build
     def _build(self):
-        r, m, lay, T = self.robot, self.m, self.lay, self.sv.frame
-        mg = self.mg
+        r, lay, mg = self.robot, self.lay, self.mg
         opti = ca.Opti()
         self.opti = opti
         self.names: list[str] = []      # what each row of g is (binding limits)
+        nU = lay.n_push + lay.n_flight + lay.n_land
+        self.nU = nU
+        U = opti.variable(3, nU)
+        u_rest = opti.variable(3)
+        use = opti.variable()
+        uses = opti.variable(3)          # peak use in push-off, flight, landing
+        if self.objective == "height":
+            height = opti.variable()
+            self._con(height >= 0, "obstacle height >= 0")
+            opti.set_initial(height, self.ob.height)
+        else:
+            height = self.ob.height
+        self.height, self.uses = height, uses
+        # The motor current stays below stall (braking included); when the
+        # drive may saturate, the drive fraction is no longer the use.
+        mot_cap = float(self.saturate) if self.saturate else use
+        body = _Body(r, self.sv, self.m, mg, "")
+        nominal = self._cycle(body, U, u_rest, uses, mot_cap, height)
+        self.v = dict(U=U, u_rest=u_rest, use=use, **nominal)
+        self.x_td, self.obstacle_x = nominal["x_td"], nominal["x0"]
+        # Each scenario: the same targets drive a perturbed robot, which must
+        # clear, land and settle too, within the scenario margins.
+        self.sv_vars = [self._cycle(_Body(sc.robot, sc.servo, Model(sc.robot, sc.servo),
+                                          sc.margins, f" ({sc.name})"),
+                                    U, u_rest, ca.DM([sc.margins.use] * 3),
+                                    sc.margins.use, height, x0=nominal["x0"])
+                        for sc in self.scenarios]
+        self._con(use <= self.use_cap, "drive cap")
+        self._con(uses <= use, "phase drive")     # each phase's drive bound is the peak's
+        dU = U[:, 1:] - U[:, :-1]
+        ddU = U[:, 2:] - 2 * U[:, 1:-1] + U[:, :-2]
+        self.reg = ca.sumsqr(dU) * 1e-2 + ca.sumsqr(ddU) * 1e-2
+        if self.objective == "height":
+            # the highest obstacle of this length the servos clear within use_cap
+            opti.minimize(-100.0 * height + self.reg)
+        else:
+            opti.minimize(use + self.reg + 0.1 * ca.sum1(uses))
+        assert len(self.names) == opti.ng
+
+    def _con(self, c, name: str) -> None:
+        self.opti.subject_to(c)
+        self.names += [name] * (self.opti.ng - len(self.names))
+
+    def _cycle(self, b: "_Body", U, u_rest, uses, mot_cap, height, x0=None) -> dict:
+        """One robot's cycle under the targets ``U``: its rest, push-off, flight, impact
+        and landing, with their limits. ``x0`` (a scenario's): the obstacle's near
+        edge, where the nominal cycle put it."""
+        r, m, mg, lay, T, opti = b.robot, b.m, b.margins, self.lay, self.sv.frame, self.opti
+        tag = b.tag
 
         def con(c, name: str) -> None:
-            opti.subject_to(c)
-            self.names += [name] * (opti.ng - len(self.names))
+            self._con(c, name + tag)
         W = r.total_mass * r.gravity
         S = ca.DM(S_MAP)
         nP, nF, nL = lay.n_push, lay.n_flight, lay.n_land
-        nU = nP + nF + nL
-        U = opti.variable(3, nU)
-        u_rest = opti.variable(3)
+        nU = self.nU
         th_rest = opti.variable(3)
         h_lo = opti.variable()
         h_td = opti.variable()
-        use = opti.variable()
-        uses = opti.variable(3)          # peak use in push-off, flight, landing
         XP = opti.variable(6, nP + 1)
         XF = opti.variable(12, nF + 2)
         XL = opti.variable(6, nL + 2)
-        self.v = dict(U=U, u_rest=u_rest, th_rest=th_rest, h_lo=h_lo, h_td=h_td, use=use,
-                      XP=XP, XF=XF, XL=XL)
         x_rest = ca.vertcat(th_rest, ca.DM.zeros(3))
         # rest: equilibrium with u_rest, COG over the sole
         con(m.f_stance(x_rest, u_rest)[3:] == 0, "rest equilibrium")
@@ -344,10 +423,8 @@ class HopToRest:
         con(XP[:, 0] == x_rest, "push-off from rest")
         con(opti.bounded(r.range_min + mg.range, S @ th_rest, r.range_max - mg.range),
             "rest in range")
-        con(U[:, nU - 1] == u_rest, "rest target")
-        # The motor current stays below stall (braking included); when the
-        # drive may saturate, the drive fraction is no longer the use.
-        mot_cap = float(self.saturate) if self.saturate else use
+        if not tag:
+            con(U[:, nU - 1] == u_rest, "rest target")
 
         def shoot(interval, X, Uk, h, p):
             """Shooting intervals of one kind at once (their Function mapped over them)."""
@@ -355,19 +432,20 @@ class HopToRest:
             n = X.shape[1]
             xe, g = F.map(n)(X, Uk, h, p)
             opti.subject_to(opti.bounded(ca.repmat(lb, 1, n), g, ca.repmat(ub, 1, n)))
-            self.names += names * n
+            self.names += [name + tag for name in names] * n
             return xe
 
         # push-off; the frames of the last `unloading` s keep the nominal contact limits
         n_robust = nP - unloading_frames(mg, T)
-        self.n_robust = n_robust
-        robust = self._stance_interval(lay.sub_stance, robust=True)
-        nominal = self._stance_interval(lay.sub_stance, robust=False)
+        if not tag:
+            self.n_robust = n_robust
+        robust = self._stance_interval(b, lay.sub_stance, robust=True)
+        nominal = self._stance_interval(b, lay.sub_stance, robust=False)
         p_push = ca.vertcat(uses[0], mot_cap, mg.normal * W)
         ends = []
-        for F, a, b in ((robust, 0, max(0, n_robust)), (nominal, max(0, n_robust), nP - 1)):
-            if b > a:
-                ends.append(shoot(F, XP[:, a:b], U[:, a:b], T, p_push))
+        for F, a, e in ((robust, 0, max(0, n_robust)), (nominal, max(0, n_robust), nP - 1)):
+            if e > a:
+                ends.append(shoot(F, XP[:, a:e], U[:, a:e], T, p_push))
         ends.append(shoot(nominal, XP[:, nP - 1], U[:, nP - 1], h_lo,
                           ca.vertcat(uses[0], mot_cap, 0.0)))
         con(XP[:, 1:] == ca.horzcat(*ends), "push-off continuity")
@@ -379,31 +457,29 @@ class HopToRest:
         x0f = ca.vertcat(xlo[:3], 0, 0, xlo[0], xlo[3:], 0, 0, xlo[3])
         con(XF[:, 0] == x0f, "flight from lift-off")
         ob, cl = self.ob, mg.clearance
-        if self.objective == "height":
-            height = opti.variable()
-            con(height >= 0, "obstacle height >= 0")
-            opti.set_initial(height, ob.height)
+        x_td = XF[:, nF + 1]
+        hop = x_td[3]
+        if x0 is None:
+            gap = (hop - r.heel - r.toe - ob.length) / 2
+            x0 = r.toe + gap
         else:
-            height = ob.height
-        self.x_td = XF[:, nF + 1]
-        hop = self.x_td[3]
-        gap = (hop - r.heel - r.toe - ob.length) / 2
-        x0 = r.toe + gap
-        self.obstacle_x = x0
+            gap = x0 - r.toe
         p_fl = ca.vertcat(uses[1], mot_cap, x0, height)
-        first = self._flight_interval(max(1, lay.sub_flight // 2))
-        whole = self._flight_interval(lay.sub_flight)
+        first = self._flight_interval(b, max(1, lay.sub_flight // 2))
+        whole = self._flight_interval(b, lay.sub_flight)
         ends = [shoot(first, XF[:, 0], U[:, nP - 1], T - h_lo, p_fl)]
         if nF > 1:
             ends.append(shoot(whole, XF[:, 1:nF], U[:, nP:nP + nF - 1], T, p_fl))
         ends.append(shoot(whole, XF[:, nF], U[:, nP + nF - 1], h_td, p_fl))
         con(XF[:, 1:] == ca.horzcat(*ends), "flight continuity")
-        con(opti.bounded(min(0.003, 0.15 * T), h_td, min(0.014, 0.7 * T)), "touchdown in its frame")
-        xtd = self.x_td
-        con(xtd[4] == 0, "touchdown on the floor")
-        con(xtd[0] - xtd[5] == 0, "touchdown foot flat")
-        con(xtd[10] <= -0.05, "touchdown descending")         # descending
-        thd_plus, lam = m.f_impact(xtd)
+        # A scenario touches down anywhere in the frame the nominal cycle does.
+        window = ((min(0.003, 0.15 * T), min(0.014, 0.7 * T)) if not tag
+                  else (0.02 * T, T))
+        con(opti.bounded(window[0], h_td, window[1]), "touchdown in its frame")
+        con(x_td[4] == 0, "touchdown on the floor")
+        con(x_td[0] - x_td[5] == 0, "touchdown foot flat")
+        con(x_td[10] <= -0.05, "touchdown descending")         # descending
+        thd_plus, lam = m.f_impact(x_td)
         mu = r.friction * mg.friction
         con(lam[1] >= 0, "impact pushes")
         con(opti.bounded(-mu * lam[1], lam[0], mu * lam[1]), "impact friction")
@@ -411,29 +487,27 @@ class HopToRest:
         con(lam[2] >= -(r.heel - mg.cop) * lam[1], "impact CoP heel")
         con(hop - r.heel >= x0 + ob.length + cl, "landing heel past the far edge")
         con(gap >= cl, "take-off toe before the near edge")
-        con(XL[:, 0] == ca.vertcat(xtd[:3], thd_plus), "impact map")
+        con(XL[:, 0] == ca.vertcat(x_td[:3], thd_plus), "impact map")
         # landing
         j = nP + nF - 1
         p_land = ca.vertcat(uses[2], mot_cap, mg.normal * W)
-        first = self._stance_interval(max(1, lay.sub_stance // 2), robust=True)
+        first = self._stance_interval(b, max(1, lay.sub_stance // 2), robust=True)
         ends = [shoot(first, XL[:, 0], U[:, j], T - h_td, p_land),
                 shoot(robust, XL[:, 1:nL + 1], U[:, j + 1:j + nL + 1], T, p_land)]
         con(XL[:, 1:] == ca.horzcat(*ends), "landing continuity")
-        con(XL[:, nL + 1] == x_rest, "settle to rest")
-        con(use <= self.use_cap, "drive cap")
-        con(uses <= use, "phase drive")     # each phase's drive bound is the peak's
-        dU = U[:, 1:] - U[:, :-1]
-        ddU = U[:, 2:] - 2 * U[:, 1:-1] + U[:, :-2]
-        self.reg = ca.sumsqr(dU) * 1e-2 + ca.sumsqr(ddU) * 1e-2
-        self.uses = uses
-        if self.objective == "height":
-            # the highest obstacle of this length the servos clear within use_cap
-            opti.minimize(-100.0 * height + self.reg)
+        end = XL[:, nL + 1]
+        if not tag:
+            con(end == x_rest, "settle to rest")
         else:
-            opti.minimize(use + self.reg + 0.1 * ca.sum1(uses))
-        self.height = height
-        self.nU = nU
-        assert len(self.names) == opti.ng
+            # a perturbed robot cannot be asked to stop dead on the frame; it
+            # ends the landing near its own rest, slowly enough to be at rest
+            # within the rest's first second (docs/hop-to-rest.md)
+            con(opti.bounded(-SCENARIO_SETTLE[0], end[:3] - th_rest, SCENARIO_SETTLE[0]),
+                "settle near rest")
+            con(opti.bounded(-SCENARIO_SETTLE[1], end[3:], SCENARIO_SETTLE[1]),
+                "settle near rest")
+        return dict(th_rest=th_rest, h_lo=h_lo, h_td=h_td, XP=XP, XF=XF, XL=XL, x_td=x_td,
+                    x0=x0)
 
     def _interval(self, name: str, f, nx: int, n: int, path, n_par: int
                   ) -> tuple[ca.Function, ca.DM, ca.DM, list[str]]:
@@ -451,23 +525,23 @@ class HopToRest:
         x, dt = x0, h / n
         for _ in range(n):
             path(x, u, dt, p, rows)
-            x = self.m.rk4(f, x, u, dt)
+            x = Model.rk4(f, x, u, dt)
         path(x, u, dt, p, rows)
         F = ca.Function(name, [x0, u, h, p], [x, ca.vertcat(*[row[0] for row in rows])])
         return (F, ca.DM([row[1] for row in rows]), ca.DM([row[2] for row in rows]),
                 [row[3] for row in rows])
 
-    def _common_path(self, s, body, knee, volt, mot, pu, mot_cap, rows):
+    def _common_path(self, b: "_Body", s, body, knee, volt, mot, pu, mot_cap, rows):
         """Limits of every phase: drive, motor current, servo ranges, the body's band."""
-        r, mg, inf = self.robot, self.mg, ca.inf
+        r, mg, inf = b.robot, b.margins, ca.inf
         # A target can only be sent to the nearest pulse, up to half the pulse
         # resolution off: the drive cap holds for the rounded targets the table
         # sends, not only for the exact ones.
-        dtau = pulse_torque_error(self.sv, mg)
-        cap = dtau / self.sv.stall_torque
+        dtau = pulse_torque_error(b.servo, mg)
+        cap = dtau / b.servo.stall_torque
         # The servo follows the rounded target, up to half a pulse off the exact one:
         # the ranges keep that much more room.
-        off = dtau / self.sv.kp
+        off = dtau / b.servo.kp
         for j in range(3):
             name = JOINTS[j]
             rows += [(volt[j] + cap[j] - pu, -inf, 0.0, f"drive {name}"),
@@ -479,9 +553,10 @@ class HopToRest:
         rows += [(body, BODY_BAND[0], BODY_BAND[1], "body angle band"),
                  (knee, -inf, math.pi - 0.05, "knee straight")]
 
-    def _stance_interval(self, n: int, robust: bool) -> tuple[ca.Function, ca.DM, ca.DM, list[str]]:
+    def _stance_interval(self, b: "_Body", n: int, robust: bool
+                         ) -> tuple[ca.Function, ca.DM, ca.DM, list[str]]:
         """Foot flat; p = (phase drive bound, motor current cap, least normal force)."""
-        r, m, mg, inf = self.robot, self.m, self.mg, ca.inf
+        r, m, mg, inf = b.robot, b.m, b.margins, ca.inf
         mu = r.friction * mg.friction
         toe_in, heel_in = r.toe - mg.cop, r.heel - mg.cop
         S = ca.DM(S_MAP)
@@ -490,12 +565,12 @@ class HopToRest:
         # case through the ground force's gain); at light load they are what
         # binds. The last `Margins.unloading` s before lift-off, where N falls to
         # 0, keep the nominal limits.
-        dtau = pulse_torque_error(self.sv, mg)
+        dtau = pulse_torque_error(b.servo, mg)
 
         def path(x, u, dt, p, rows):
             pu, mot_cap, n_min = p[0], p[1], p[2]
             grf, tau, volt, mot, cop, _ = m.f_stance_out(x, u)
-            self._common_path(S @ x[:3], x[2], x[1], volt, mot, pu, mot_cap, rows)
+            self._common_path(b, S @ x[:3], x[2], x[1], volt, mot, pu, mot_cap, rows)
             rows.append((grf[1] - n_min, 0.0, inf, "normal force"))
             if robust and mg.pulse_us > 0:
                 gain = m.f_grf_gain(x)
@@ -515,16 +590,16 @@ class HopToRest:
                          (tau[0] + heel_in * grf[1], 0.0, inf, "CoP heel")]
         return self._interval("stance", m.f_stance, 6, n, path, 3)
 
-    def _flight_interval(self, n: int) -> tuple[ca.Function, ca.DM, ca.DM, list[str]]:
+    def _flight_interval(self, b: "_Body", n: int) -> tuple[ca.Function, ca.DM, ca.DM, list[str]]:
         """p = (phase drive bound, motor current cap, obstacle's near edge x, its height)."""
-        r, m, mg, inf = self.robot, self.m, self.mg, ca.inf
+        r, m, mg, inf = b.robot, b.m, b.margins, ca.inf
         ob, cl = self.ob, mg.clearance
 
         def path(x, u, dt, p, rows):
             pu, mot_cap, x0, height = p[0], p[1], p[2], p[3]
             tau, volt, mot = m.f_flight_out(x, u)
             s = ca.vertcat(x[5], x[1] - x[0], x[2] - x[1])
-            self._common_path(s, x[2], x[1], volt, mot, pu, mot_cap, rows)
+            self._common_path(b, s, x[2], x[1], volt, mot, pu, mot_cap, rows)
             phi = x[0] - x[5]
             xf, yf = x[3], x[4]
             c, sn = ca.cos(phi), ca.sin(phi)
@@ -564,8 +639,15 @@ class HopToRest:
             opti.set_initial(v["h_td"], init.h_td)
             opti.set_initial(v["use"], init.peak_use)
             opti.set_initial(self.uses, init.peak_use)
+            nominal = {"theta_rest": init.theta_rest, "h_lo": init.h_lo, "h_td": init.h_td,
+                       "x_push": init.x_push, "x_flight": init.x_flight, "x_land": init.x_land}
+            self._set_scenarios(lambda name: init.scenarios.get(name, nominal))
             return
-        self._set(self.initial_guess())
+        g = self.initial_guess()
+        self._set(g)
+        self._set_scenarios(lambda name: {"theta_rest": g["th_rest"], "h_lo": g["h_lo"],
+                                          "h_td": g["h_td"], "x_push": g["XP"],
+                                          "x_flight": g["XF"], "x_land": g["XL"]})
 
     def _set(self, g: dict) -> None:
         opti, v = self.opti, self.v
@@ -574,6 +656,17 @@ class HopToRest:
         for name in ("u_rest", "th_rest", "h_lo", "h_td", "use"):
             opti.set_initial(v[name], g[name])
         opti.set_initial(self.uses, g["use"])
+
+    def _set_scenarios(self, start) -> None:
+        """Each scenario's motion from ``start(name)`` (a scenario's own, stored, or the
+        nominal motion: the same targets move a perturbed robot nearly alike)."""
+        for sc, v in zip(self.scenarios, self.sv_vars):
+            d = start(sc.name)
+            for key, name in (("XP", "x_push"), ("XF", "x_flight"), ("XL", "x_land")):
+                self.opti.set_initial(v[key], np.asarray(d[name]).T)
+            self.opti.set_initial(v["th_rest"], d["theta_rest"])
+            self.opti.set_initial(v["h_lo"], d["h_lo"])
+            self.opti.set_initial(v["h_td"], d["h_td"])
 
     def _posture(self, cog: np.ndarray, body: float, near: np.ndarray) -> np.ndarray:
         """A posture with its COG at ``cog`` (foot at the origin), body angle ``body``."""
@@ -724,6 +817,14 @@ class HopToRest:
                         peak_use=float(val(v["use"])), x_push=np.array(val(v["XP"])).T,
                         x_flight=np.array(val(v["XF"])).T, x_land=np.array(val(v["XL"])).T,
                         solve_time=dt, lam_g=lam_g,
+                        scenarios={sc.name: {
+                            "theta_rest": np.array(val(sv["th_rest"])).ravel(),
+                            "h_lo": float(val(sv["h_lo"])), "h_td": float(val(sv["h_td"])),
+                            "x_push": np.array(val(sv["XP"])).T,
+                            "x_flight": np.array(val(sv["XF"])).T,
+                            "x_land": np.array(val(sv["XL"])).T,
+                            "hop": float(val(sv["x_td"][3]))}
+                            for sc, sv in zip(self.scenarios, self.sv_vars)},
                         values={"active": self.active_limits(lam_g),
                                 "variables": int(self.opti.nx),
                                 "constraints": int(self.opti.ng),
@@ -744,7 +845,8 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
                  margins: Margins = Margins(), layout: Layout = Layout(),
                  use_cap: float = 3.0, verbose: bool = False,
                  saturate: bool = False, objective: str = "use",
-                 seed: "Solution | None" = None) -> list[Solution]:
+                 seed: "Solution | None" = None,
+                 scenarios: tuple[Scenario, ...] = ()) -> list[Solution]:
     """Least peak servo drive, in warm-started stages (one Solution each); with
     ``objective="height"`` a last stage raises the obstacle as far as the
     servos clear it within ``margins.use`` (the servos' drive then binds).
@@ -794,6 +896,14 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         sol = nlp.solve(out[-1], verbose=verbose)
         out.append(replace(sol, values={**sol.values, "stage": "highest obstacle within "
                                         f"{margins.use:g} of the line"}))
+    if scenarios and out[-1].ok:
+        # the nominal optimum, then the same targets made to carry every scenario
+        sv, _, lev = whole
+        nlp = HopToRest(robot, replace(obstacle, height=float(out[-1].values["height"])), sv,
+                        margins, layout, use_cap=use_cap, saturate=lev, scenarios=scenarios)
+        sol = nlp.solve(out[-1], verbose=verbose)
+        out.append(replace(sol, values={**sol.values, "stage": "through the scenarios "
+                                        + ", ".join(sc.name for sc in scenarios)}))
     return out
 
 

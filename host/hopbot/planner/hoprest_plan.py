@@ -35,6 +35,7 @@ import numpy as np
 from hopbot.model import JOINTS, Robot, joints
 from hopbot.model import kinematics as kin
 from hopbot.model.servo import Servo
+from hopbot.model.spread import Spread, corners
 from hopbot.planner import checks as chk
 from hopbot.planner import hoprest as hr
 
@@ -382,6 +383,8 @@ class CycleOptions:
     saturate: bool = False          # plan through the drive's clip at the line (no margin)
     objective: str = "use"          # hr.OBJECTIVES
     cold: bool = False              # ignore the stored seeds: every stage from scratch
+    # plan through these corners of the robot's spread too (scenario NLP); () = nominal only
+    robust: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -412,6 +415,23 @@ def cycle_servo(robot: Robot, options: CycleOptions) -> tuple[Servo, hr.Layout]:
     return hr.case_servo(case, base)
 
 
+def cycle_scenarios(robot: Robot, servo: Servo, names: tuple[str, ...],
+                    spread: Spread = Spread()) -> tuple[hr.Scenario, ...]:
+    """The scenarios of the named corners of the robot's spread (model/spread.py),
+    each the planned robot and servo perturbed, keeping hr.SCENARIO_MARGINS."""
+    have = corners(spread)
+    unknown = [n for n in names if n not in have]
+    if unknown:
+        raise ValueError(f"no corner of the spread named {', '.join(unknown)} "
+                         f"(there are {', '.join(have)})")
+    out = []
+    for name in names:
+        p = have[name]
+        planned = p.robot(robot, servo)
+        out.append(hr.Scenario(name, planned, planned.servo, hr.SCENARIO_MARGINS))
+    return tuple(out)
+
+
 def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = CycleOptions(),
                pulse_step_us: float | None = None) -> Cycle:
     """Plan the hop-to-rest cycle: least servo drive (or the highest obstacle
@@ -425,7 +445,8 @@ def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = Cycl
     servo, layout = cycle_servo(robot, options)
     seed = None if options.cold else hr.load_seed(servo, layout)
     stages = hr.solve_staged(robot, obstacle, servo, options.margins, layout,
-                             saturate=options.saturate, objective=options.objective, seed=seed)
+                             saturate=options.saturate, objective=options.objective, seed=seed,
+                             scenarios=cycle_scenarios(robot, servo, options.robust))
     sol = stages[-1]
     if options.objective == "height" and sol.ok:
         obstacle = replace(obstacle, height=float(sol.values["height"]))

@@ -1,7 +1,7 @@
 """Monte Carlo of the closed loop: the robot, servos and switch are not the plan's.
 
-Each trial draws, independently: every segment mass and inertia within
-+-``mass`` / +-``inertia`` (the plan keeps the nominal values), and for the
+Each trial draws, in the robot's spread (model/spread.py), independently:
+every segment mass and inertia within +-``mass`` / +-``inertia`` (the plan keeps the nominal values), and for the
 servos (all three the same type, so one draw for all; issue 13's ranges)
 the position gain within +-``gain``, the deadband in ``deadband_us``, the
 speed within +-``speed``, the reflected rotor inertia in ``rotor_inertia``
@@ -16,7 +16,7 @@ quarters of them above 6 ms). All uniform but the rotor inertia and the
 contact time. The contact time is drawn from a stream of its own
 (seed, 1), so that a seed draws the other values it drew before the contact
 time was added. The servo is the plan robot's with these values
-(``dataclasses.replace``): the speed scales the no-load speed and, through
+(``Perturbation.servo``): the speed scales the no-load speed and, through
 the back-EMF damping stall / no-load, the speed the law reaches at full
 drive.
 
@@ -42,21 +42,9 @@ from typing import Any
 import numpy as np
 
 from hopbot.model.servo import Servo
+from hopbot.model.spread import Perturbation, Spread
 from hopbot.planfile import PlanFile
 from hopbot.sim.sil import FirmwareFiles, SilOptions, run_sil
-
-
-@dataclass(frozen=True)
-class Spread:
-    mass: float = 0.10
-    inertia: float = 0.10
-    gain: float = 0.30
-    deadband_us: tuple[float, float] = (2.0, 6.0)           # us
-    speed: float = 0.20
-    rotor_inertia: tuple[float, float] = (3e-3, 3e-2)       # kg m^2
-    friction: tuple[float, float] = (0.1, 0.4)              # N m
-    max_delay: float = 0.005     # s
-    contact_time: tuple[float, float] = (0.002, 0.020)      # s, MuJoCo solref[0]
 
 
 @dataclass(frozen=True)
@@ -96,10 +84,9 @@ def draw_trials(n: int, seed: int = 0, spread: Spread = Spread()) -> list[Trial]
 def trial_servo(servo: Servo, trial: Trial) -> Servo:
     """The servo of one trial: ``servo`` with the drawn gain, deadband, speed, rotor
     inertia and friction (the back-EMF damping follows the speed, stall / no-load)."""
-    return replace(servo, kp=servo.kp * trial.servo_gain, deadband_us=trial.deadband_us,
-                   no_load_speed=servo.no_load_speed * trial.servo_speed,
-                   damping=servo.damping / trial.servo_speed,
-                   rotor_inertia=trial.rotor_inertia, friction=trial.friction)
+    return Perturbation(servo_gain=trial.servo_gain, servo_speed=trial.servo_speed,
+                        deadband_us=trial.deadband_us, rotor_inertia=trial.rotor_inertia,
+                        friction=trial.friction).servo(servo)
 
 
 def trial_options(plan: PlanFile, trial: Trial, hops: int,

@@ -1,0 +1,104 @@
+"""The scenario NLP (planner/hoprest.py): the same targets drive perturbed robots.
+
+Checked without solving: every scenario is a whole cycle of its own robot
+(its constraints are the nominal cycle's, written for the scenario's model),
+sharing only the targets. A scenario of the nominal robot is the nominal
+cycle again, so at the stored seed its rows hold exactly as the nominal ones
+do; a heavier robot under the same targets and the same motion breaks its
+rest equilibrium by the weight it adds.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hopbot.model.spread import Perturbation, Spread, corners
+from hopbot.planner import hoprest as hr
+from hopbot.planner import hoprest_plan as hp
+
+
+@pytest.fixture(scope="module")
+def seeded(robot):
+    servo, layout = hp.cycle_servo(robot, hp.CycleOptions())
+    seed = hr.load_seed(servo, layout)
+    assert seed is not None
+    return servo, layout, seed
+
+
+def _g_at(nlp: hr.HopToRest, seed: hr.Solution) -> np.ndarray:
+    nlp.guess(seed)
+    return np.array(nlp.opti.value(nlp.opti.g, nlp.opti.initial())).ravel()
+
+
+def _rows(nlp: hr.HopToRest, tag: str) -> np.ndarray:
+    return np.array([n.endswith(tag) for n in nlp.names])
+
+
+def test_a_scenario_of_the_nominal_robot_is_the_nominal_cycle(robot, seeded):
+    servo, layout, seed = seeded
+    same = hr.Scenario("same", robot, servo, hr.Margins())
+    nlp = hr.HopToRest(robot, hr.Obstacle(), servo, hr.Margins(), layout, use_cap=3.0,
+                       scenarios=(same,))
+    plain = hr.HopToRest(robot, hr.Obstacle(), servo, hr.Margins(), layout, use_cap=3.0)
+    g, g0 = _g_at(nlp, seed), _g_at(plain, seed)
+    mine = _rows(nlp, " (same)")
+    nominal = np.flatnonzero(~mine)
+    np.testing.assert_allclose(g[nominal], g0, rtol=0, atol=1e-12)
+    # the scenario's rows are the nominal cycle's but the rest target's (shared) and
+    # the exact settle, which a scenario relaxes to its settle band
+    names = [n for n, m in zip(nlp.names, mine) if m]
+    assert "rest target (same)" not in names and "settle near rest (same)" in names
+    by_name = {}
+    for n, v in zip(nlp.names, g):
+        by_name.setdefault(n, []).append(v)
+    for name in ("rest equilibrium", "push-off continuity", "flight continuity",
+                 "impact map", "landing continuity", "lift-off at N = 0"):
+        np.testing.assert_allclose(by_name[name + " (same)"], by_name[name], atol=1e-12)
+
+
+def test_a_heavier_scenario_feels_its_own_weight(robot, seeded):
+    """10 % more mass in every segment: at the nominal rest posture and targets the
+    ankle, knee and hip carry 10 % more gravity torque, so the rest equilibrium's
+    residual (theta'') is no longer zero, while the nominal one stays zero."""
+    servo, layout, seed = seeded
+    heavy = Perturbation(mass_scale=(1.1,) * 3, inertia_scale=(1.1,) * 3).robot(robot, servo)
+    sc = hr.Scenario("heavy", heavy, heavy.servo, hr.SCENARIO_MARGINS)
+    nlp = hr.HopToRest(robot, hr.Obstacle(), servo, hr.Margins(), layout, use_cap=3.0,
+                       scenarios=(sc,))
+    g = _g_at(nlp, seed)
+    names = np.array(nlp.names)
+    rest = g[names == "rest equilibrium"]
+    rest_heavy = g[names == "rest equilibrium (heavy)"]
+    assert np.abs(rest).max() < 1e-6
+    assert np.abs(rest_heavy).max() > 1e-2
+
+
+def test_the_corners_are_the_spreads_ends(robot):
+    s = Spread()
+    c = corners(s)
+    weak, strong = c["weak"], c["strong"]
+    assert weak.mass_scale == (1 + s.mass,) * 3 and strong.mass_scale == (1 - s.mass,) * 3
+    assert weak.servo_gain == 1 - s.gain and strong.servo_gain == 1 + s.gain
+    assert weak.rotor_inertia == s.rotor_inertia[1] and strong.rotor_inertia == s.rotor_inertia[0]
+    sv = weak.servo(robot.servo)
+    assert sv.kp == pytest.approx(0.7 * robot.servo.kp)
+    assert sv.no_load_speed == pytest.approx(0.8 * robot.servo.no_load_speed)
+    # the line keeps its stall torque: back-EMF damping = stall / no-load speed
+    assert sv.damping == pytest.approx(sv.stall_torque / sv.no_load_speed)
+
+
+def test_an_unknown_corner_is_refused_by_name(robot):
+    with pytest.raises(ValueError, match="no corner of the spread named middling"):
+        hp.cycle_scenarios(robot, robot.servo, ("weak", "middling"))
+
+
+def test_the_scenarios_follow_the_planned_servo(robot):
+    """The corners perturb the servo the plan is made for (scaled, its frame rate),
+    not the robot file's."""
+    servo, _ = hp.cycle_servo(robot, hp.CycleOptions(servo_scale=2.0, frame_rate=330.0))
+    (weak,) = hp.cycle_scenarios(robot, servo, ("weak",))
+    assert weak.servo.frame_rate == 330.0
+    assert weak.servo.stall_torque == pytest.approx(2 * robot.servo.stall_torque)
+    assert weak.robot.total_mass == pytest.approx(1.1 * robot.total_mass)
+    assert dataclasses.replace(weak.margins) == hr.SCENARIO_MARGINS
