@@ -18,7 +18,9 @@
 #define MARK_FRAME PC0
 #define MARK_TOUCHDOWN PC1
 
-enum { Q_IDLE, Q_PHASE, Q_HOLD, Q_DONE, Q_FAULT, Q_STOP };
+/* Q_LAST: the phase after a run's last touchdown, played up to its stop
+ * frame; Q_DONE: the run is over. */
+enum { Q_IDLE, Q_PHASE, Q_HOLD, Q_LAST, Q_DONE, Q_FAULT, Q_STOP };
 
 volatile uint8_t ctl_frame_seen;
 uint8_t ctl_phase_id;
@@ -46,6 +48,8 @@ static volatile uint8_t stage_request = NO_PHASE;
 static uint16_t lo[HBT_JOINTS], hi[HBT_JOINTS];
 static uint16_t stand[HBT_JOINTS], hold[HBT_JOINTS];
 static uint16_t idle_frames, hops, landed, write_deadline;
+/* Q_LAST ends when the queued frame reaches this local frame. */
+static uint16_t stop_frame;
 static uint8_t start_phase, booted_fault;
 
 /* The queued frame: the one whose pulses are in the OCR1x buffers. */
@@ -138,15 +142,27 @@ void control_stage(void)
 
 static void touchdown(void)
 {
-    if (hops != 0 && ++landed >= hops) {
-        q_state = Q_DONE;
-        q_eligible = 0;
-        ctl_phase_id = HBT_STATE_DONE;
-        stage_request = NO_PHASE;
-        write_hold();
+    uint8_t p = cur->next;
+
+    if (hops == 0 || ++landed < hops) {
+        queue_phase(p);
         return;
     }
-    queue_phase(cur->next);
+    /* The run's last touchdown. Its phase still plays up to its stop
+     * frame (a hop-to-rest stance: the landing and settling), so the robot
+     * ends at rest instead of being handed the hold posture mid-impact. */
+    stop_frame = tbl_u16(tbl_phase(p) + HBT_PHASE_STOP_FRAMES);
+    if (stop_frame == 0) {
+        q_state = Q_DONE;
+        ctl_phase_id = HBT_STATE_DONE;
+        write_hold();
+    } else {
+        queue_phase(p);
+        q_state = Q_LAST;
+    }
+    /* No touchdown counts any more, and no phase follows. */
+    q_eligible = 0;
+    stage_request = NO_PHASE;
 }
 
 /* Limits, postures and timing of the active table into RAM. */
@@ -235,6 +251,18 @@ static void frame(void)
         }
         q_eligible = cur->rule == HBT_END_TOUCHDOWN && q_k >= cur->blank;
         armed = run_eligible;
+        return;
+    case Q_LAST:
+        /* From the stop frame on nothing is written: OCR1x keep the last
+         * played frame's pulses, which latch at every frame start. */
+        if (++q_k < stop_frame) {
+            for (uint8_t j = 0; j < HBT_JOINTS; j++)
+                poly_next(&cur->ev[j]);
+            write_eval();
+        } else {
+            q_state = Q_DONE;
+            ctl_phase_id = HBT_STATE_DONE;
+        }
         return;
     default:
         return;

@@ -33,8 +33,10 @@ uint8_t control_fault(void);            /* 1: booted after a watchdog reset */
 /* Hold posture in every state; the table is no longer read. */
 void control_stop(void);
 
-/* From stop, done or fault: idle posture, then hop n times (0 = never
- * stop, LINK_HOPS_TABLE = the table's hops). 0 if the robot moves. */
+/* From stop, done or fault: idle posture, then a run of n touchdowns
+ * (0 = never stop, LINK_HOPS_TABLE = the table's hops) that ends as the
+ * table's stop_frames say: for a hop-to-rest table, the n-th landing
+ * played through and its rest posture held. 0 if the robot moves. */
 uint8_t control_start(uint16_t n);
 
 /* After a table swap while stopped: limits, postures, frame period and

@@ -119,6 +119,9 @@ static uint8_t check_phases(uint16_t len)
             return TABLE_BAD_PHASE;
         if (chk_u16(o + HBT_PHASE_BLANK_FRAMES) > frames)
             return TABLE_BAD_PHASE;
+        /* The end of a run plays at most the phase's own frames. */
+        if (chk_u16(o + HBT_PHASE_STOP_FRAMES) > frames)
+            return TABLE_BAD_PHASE;
         st = check_segments(o, frames, len);
         if (st != TABLE_OK)
             return st;

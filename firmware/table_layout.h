@@ -5,7 +5,7 @@
 #define HBT_TABLE_LAYOUT_H
 
 #define HBT_MAGIC 0x54504f48UL
-#define HBT_VERSION 1
+#define HBT_VERSION 2
 #define HBT_CAPACITY 8192
 #define HBT_JOINTS 3
 #define HBT_DIFFS 7
@@ -31,7 +31,7 @@
 #define HBT_STATE_DONE 18
 #define HBT_STATE_FAULT 19
 /* SHA-256 of the canonical layout, first 4 bytes: serial handshake */
-#define HBT_FORMAT_HASH 0x86358cdeUL
+#define HBT_FORMAT_HASH 0xd9b2e65bUL
 
 #define HBT_HEADER_MAGIC 0
 #define HBT_HEADER_VERSION 4
@@ -60,9 +60,10 @@
 #define HBT_PHASE_NEXT 2
 #define HBT_PHASE_FRAMES 3
 #define HBT_PHASE_BLANK_FRAMES 5
-#define HBT_PHASE_SEG_OFFSET 7
-#define HBT_PHASE_SEG_COUNT 13
-#define HBT_PHASE_SIZE 19
+#define HBT_PHASE_STOP_FRAMES 7
+#define HBT_PHASE_SEG_OFFSET 9
+#define HBT_PHASE_SEG_COUNT 15
+#define HBT_PHASE_SIZE 21
 
 #define HBT_SEGMENT_FRAMES 0
 #define HBT_SEGMENT_SHIFT 1

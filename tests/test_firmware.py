@@ -305,14 +305,117 @@ def test_watchdog_reset_holds_landing_posture(firmware, paper_table):
     assert (sim.pulses == [j.hold_tick for j in paper_table.joints]).all()
 
 
-@pytest.mark.parametrize("kind", fs.KINDS)
-def test_hop_to_rest_table_bit_exact(firmware, shuffle_plan, kind):
-    """A hop-to-rest plan (launch, flight, stance = landing + rest + push-off) plays
-    in the firmware as hopbot expect says, over every contact timeline."""
+def _hoprest_table(shuffle_plan, hops: int):
     from hopbot.planfile import plan_file
     plan, _, sv = shuffle_plan
     table, _ = pack_plan(plan_file(plan), PackOptions(frame_rate=sv.frame_rate, idle=0.2,
-                                                      hops=3))
+                                                      hops=hops))
+    return table
+
+
+def _plan_ticks(plan, angles: np.ndarray) -> np.ndarray:
+    """Servo angles (frames, 3) of a hop-to-rest plan as whole pulse ticks by its own
+    calibration, clamped to the servo range: the plan's targets are whole ticks."""
+    cals = plan.robot.servo.calibration
+    out = np.zeros(np.shape(angles))
+    for j, cal in enumerate(cals):
+        us = cal.neutral_us + cal.direction * cal.us_per_rad * (np.asarray(angles)[..., j]
+                                                                - cal.zero_angle)
+        out[..., j] = np.clip(2 * us, np.ceil(2 * cal.min_us), np.floor(2 * cal.max_us))
+    ticks = np.rint(out)
+    assert np.abs(out - ticks).max() < 1e-6
+    return ticks.astype(np.int64)
+
+
+def _check_end_of_run(shuffle_plan, table, model, sim) -> int:
+    """The run ends as the format says (README, "Firmware behaviour", rule 5), checked
+    on the firmware's own pins against the plan: after the last touchdown the stance
+    plays the plan's landing frames (its `hoprest.frames.land`), then holds the
+    plan's rest posture as `done` to the end. Returns the first done frame."""
+    plan = shuffle_plan[0]
+    land = plan.solution.layout.n_land
+    f1 = model.touchdowns[-1].first_frame
+    assert sim.phase[f1 - 1] != L.KIND_STANCE          # the stance starts at f1
+    assert (sim.phase[f1:f1 + land] == L.KIND_STANCE).all()
+    assert np.array_equal(sim.pulses[f1:f1 + land], _plan_ticks(plan, plan.stance[:land]))
+    done = sim.phase[f1 + land:]
+    assert done.size >= 10 and (done == L.STATE_DONE).all()
+    rest = _plan_ticks(plan, np.asarray(plan.stand)[None, :])[0]
+    assert (sim.pulses[f1 + land:] == rest).all()
+    return f1 + land
+
+
+@pytest.mark.parametrize("kind", fs.KINDS)
+def test_hop_to_rest_table_bit_exact(firmware, shuffle_plan, kind):
+    """A hop-to-rest plan (launch, flight, stance = landing + rest + push-off) plays
+    in the firmware as hopbot expect says, over every contact timeline, and a run of
+    3 hops ends after the third landing in the rest posture (missed: the third
+    landing never comes, the landing posture is held)."""
+    table = _hoprest_table(shuffle_plan, 3)
     model, sim = check_against_model(firmware, table, encode(table), kind, seed=5)
     assert len(model.touchdowns) == (2 if kind == "missed" else 3)
     assert {L.KIND_LAUNCH, L.KIND_FLIGHT, L.KIND_STANCE} <= set(sim.phase.tolist())
+    if kind == "missed":
+        assert model.done_frame is None and sim.phase[-1] == L.STATE_HOLD
+    else:
+        assert _check_end_of_run(shuffle_plan, table, model, sim) == model.done_frame
+
+
+@pytest.mark.parametrize("hops", [1, 2])
+@pytest.mark.parametrize("kind", ["on_time", "early", "late", "bounce"])
+def test_a_run_ends_at_rest_after_its_last_landing(firmware, shuffle_plan, hops, kind):
+    """Runs of 1 and 2 hops whose last touchdown comes on time, early, late (after
+    the landing posture was held) or bouncing: the last stance plays the landing
+    and settling frames, then the run holds the rest posture (done), in simavr as
+    in hopbot expect."""
+    table = _hoprest_table(shuffle_plan, hops)
+    model, sim = check_against_model(firmware, table, encode(table), kind, seed=20 + hops)
+    assert len(model.touchdowns) == hops
+    if kind == "late":
+        assert L.STATE_HOLD in sim.phase[:model.touchdowns[-1].first_frame]
+    _check_end_of_run(shuffle_plan, table, model, sim)
+
+
+def test_switch_edges_after_the_last_touchdown_change_nothing(firmware, shuffle_plan):
+    """The robot bouncing off and touching down again during its last landing, and
+    lifted after it: no touchdown counts once a run has all its hops, and the run
+    ends as it does with the foot kept down."""
+    table = _hoprest_table(shuffle_plan, 2)
+    calm = fs.make_timeline(table, "on_time", np.random.default_rng(4))
+    td = calm.edges[-1][0] + table.debounce_ticks * L.PRESCALER
+    F = table.frame_cycles
+    extra = tuple((td + round(k * F + F / 3), closed) for k, closed in
+                  ((3, False), (8, True), (9, False), (9.6, True), (70, False), (80, True)))
+    bouncy = fm.Timeline(True, calm.edges + extra)
+    assert not fm.hazards(table, bouncy)
+    frames = td // F + 100                     # past the last edge
+    model, sim = check_against_model(firmware, table, encode(table), "on_time", seed=4)
+    sim2 = fs.run(firmware, frames, encode(table), bouncy)
+    assert sim2.returncode == 0, sim2.stderr
+    model2 = fm.simulate(table, bouncy, frames=frames)
+    assert np.array_equal(sim2.pulses, model2.pulses)
+    assert np.array_equal(sim2.phase, model2.phase)
+    n = len(sim.pulses)
+    assert np.array_equal(sim2.pulses[:n], sim.pulses) and np.array_equal(sim2.phase[:n],
+                                                                          sim.phase)
+    assert (sim2.phase[n:] == L.STATE_DONE).all()
+    _check_end_of_run(shuffle_plan, table, model2, sim2)
+
+
+def test_stop_frames_0_holds_the_landing_posture_at_the_last_touchdown(firmware,
+                                                                        shuffle_plan):
+    """A phase with stop_frames 0 ends the run as format 1 did: the hold posture from
+    the frame the last touchdown starts that phase."""
+    base = _hoprest_table(shuffle_plan, 2)
+    stance = base.phases[2]
+    assert stance.kind == L.KIND_STANCE and stance.stop_frames > 0
+    table = replace(base, phases=base.phases[:2] + (replace(stance, stop_frames=0),),
+                    joints=tuple(replace(j, hold_tick=j.hold_tick - 7 * (k + 1))
+                                 for k, j in enumerate(base.joints)))
+    for kind in ("on_time", "bounce"):
+        model, sim = check_against_model(firmware, table, encode(table), kind, seed=8)
+        f1 = model.touchdowns[-1].first_frame
+        assert model.done_frame == f1
+        assert sim.phase[f1 - 1] in (L.KIND_FLIGHT, L.STATE_HOLD)
+        assert (sim.phase[f1:] == L.STATE_DONE).all()
+        assert (sim.pulses[f1:] == [j.hold_tick for j in table.joints]).all()

@@ -244,9 +244,10 @@ def _resign(data: bytearray) -> bytes:
 
 
 @pytest.mark.parametrize("field,value,reason", [
-    ("magic", 0, 1), ("version", 2, 2), ("timer_hz", 1_000_000, 5),
-    ("n_phases", 0, 6), ("joint0.max_tick", 39999, 7), ("joint1.min_tick", 900, 10),
-    ("phase0.kind", 9, 8), ("phase0.seg_count", 0, 9),
+    ("magic", 0, 1), ("version", L.VERSION - 1, 2), ("version", L.VERSION + 1, 2),
+    ("timer_hz", 1_000_000, 5), ("n_phases", 0, 6), ("joint0.max_tick", 39999, 7),
+    ("joint1.min_tick", 900, 10), ("phase0.kind", 9, 8), ("phase0.seg_count", 0, 9),
+    ("phase0.stop_frames", 0xFFFF, 8),
 ])
 def test_invalid_table_refused_with_reason(board, tables, field, value, reason):
     """A table with a good CRC that breaks a rule is refused with its reason code

@@ -116,6 +116,81 @@ def test_encode_rejects_broken_rules(paper_plan):
                                                               hold_tick=0), table.joints[2])))
 
 
+def test_other_format_version_refused_naming_it(paper_plan, tmp_path, capsys):
+    """A table of another format version (1: no stop_frames) is refused by the
+    decoder and by `hopbot expect`, which say to repack it (exit 2)."""
+    table, _ = pack_plan(plan_from_dict(paper_plan))
+    data = bytearray(encode(table))
+    data[4:6] = (L.VERSION - 1).to_bytes(2, "little")
+    data[-2:] = crc16(bytes(data[:-2])).to_bytes(2, "little")
+    with pytest.raises(TableError, match=f"format version {L.VERSION - 1}, this hopbot "
+                       f"reads {L.VERSION}: repack it"):
+        decode(bytes(data))
+    (tmp_path / "old.hbt").write_bytes(bytes(data))
+    (tmp_path / "tl.txt").write_text("initial closed\n")
+    assert main(["expect", str(tmp_path / "old.hbt"), "--contacts", str(tmp_path / "tl.txt"),
+                 "-o", str(tmp_path / "o.csv")]) == EXIT_INPUT
+    assert "repack it" in capsys.readouterr().err
+
+
+def test_stop_frames_beyond_the_phase_refused(paper_plan):
+    table, _ = pack_plan(plan_from_dict(paper_plan))
+    ph = table.phases[2]
+    for bad in (ph.frames + 1, -1):
+        with pytest.raises(TableError, match=rf"phase 2: stop_frames {bad} outside "
+                           rf"0\.\.{ph.frames}"):
+            encode(replace(table, phases=table.phases[:2] + (replace(ph, stop_frames=bad),)))
+    # Every frame of the phase is allowed: the run then holds its last frame.
+    full = replace(table, phases=table.phases[:2] + (replace(ph, stop_frames=ph.frames),))
+    assert decode(encode(full)) == full
+
+
+def test_a_steady_cycle_ends_its_run_at_the_touchdown(paper_plan, default_plan):
+    """No steady-cycle phase has a stop: its stance is the next push-off, so a run
+    holds the landing posture from its last touchdown on, as in format 1."""
+    for plan in (paper_plan, default_plan):
+        table, report = pack_plan(plan_from_dict(plan))
+        assert [p.stop_frames for p in table.phases] == [0, 0, 0]
+        assert "the hold posture from touchdown 5 on (stop_frames 0)" in report.describe()
+
+
+def test_a_hop_to_rest_run_ends_in_its_rest_posture(default_cycle):
+    """The default plan (hop-to-rest, 50 Hz): its stance's stop_frames is the plan's
+    landing frames, and the last of them is the rest posture (the idle posture,
+    the plan's stand), so a run ends at rest; packed at 100 Hz the landing lasts
+    as long, in twice the frames. `hops` 0 hops on."""
+    from hopbot.planfile import plan_file
+    plan = plan_file(default_cycle.plan)
+    land = plan.extra["hoprest"]["frames"]["land"]
+    assert plan.extra["hoprest"]["frame_rate"] == 50.0
+    table, report = pack_plan(plan)
+    assert [p.kind for p in table.phases] == [L.KIND_LAUNCH, L.KIND_FLIGHT, L.KIND_STANCE]
+    assert [p.stop_frames for p in table.phases] == [0, 0, land]
+    held = fm.phase_pulses(table.phases[2])[land - 1]
+    assert held.tolist() == [j.stand_tick for j in table.joints]
+    assert (f"the stance after touchdown 5 plays {land} frames ({land / 50:.3f} s) and "
+            "holds the last") in report.describe()
+    fast, _ = pack_plan(plan, PackOptions(frame_rate=100.0))
+    assert fast.phases[2].stop_frames == 2 * land
+    _, report = pack_plan(plan, PackOptions(hops=0))
+    assert "end of a run: none" in report.describe()
+
+
+def test_a_hop_to_rest_plan_without_its_landing_frames_is_refused(default_cycle, tmp_path,
+                                                                  capsys):
+    from hopbot.planfile import plan_file
+    data = plan_file(default_cycle.plan).to_dict()
+    del data["hoprest"]["frames"]
+    bad = plan_from_dict(_json(data))
+    with pytest.raises(PackError, match=r"needs hoprest\.frames\.land"):
+        pack_plan(bad)
+    (tmp_path / "p.json").write_text(json.dumps(_json(data)))
+    assert main(["pack", str(tmp_path / "p.json"), "-o", str(tmp_path / "t.hbt")]) == \
+        EXIT_INPUT
+    err = capsys.readouterr().err
+    assert "hoprest.frames.land" in err and "Traceback" not in err
+
+
 @pytest.mark.parametrize("joint,key,value", [("knee", "min_us", 450.0),
                                              ("hip", "max_us", 2600.0)])
 def test_pulse_range_checked_at_pack_time(paper_plan, joint, key, value):
@@ -264,5 +339,7 @@ def test_default_table_is_current(default_cycle):
         assert abs(old.stand_tick - new.stand_tick) <= TICKS_SLACK, hint
         assert abs(old.hold_tick - new.hold_tick) <= TICKS_SLACK, hint
     assert [p.frames for p in built_in.phases] == [p.frames for p in fresh.phases], hint
+    assert [p.stop_frames for p in built_in.phases] == \
+        [p.stop_frames for p in fresh.phases], hint
     for old, new in zip(built_in.phases, fresh.phases):
         assert np.abs(fm.phase_pulses(old) - fm.phase_pulses(new)).max() <= TICKS_SLACK, hint

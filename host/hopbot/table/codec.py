@@ -73,6 +73,9 @@ class Phase:
     next: int
     frames: int
     blank_frames: int
+    # after a run's last touchdown this phase plays frames 0 .. stop_frames - 1
+    # and the run ends holding the last of them; 0: the hold posture at once
+    stop_frames: int
     segments: tuple[tuple[Segment, ...], ...]   # per joint
 
 
@@ -137,6 +140,9 @@ def validate(t: Table) -> None:
             raise TableError(f"phase {p}: next {ph.next} is not a phase index")
         if not 1 <= ph.frames <= 0xFFFF or not 0 <= ph.blank_frames <= ph.frames:
             raise TableError(f"phase {p}: frames {ph.frames} / blank {ph.blank_frames} invalid")
+        if not 0 <= ph.stop_frames <= ph.frames:
+            raise TableError(f"phase {p}: stop_frames {ph.stop_frames} outside 0..{ph.frames} "
+                             "(its frames)")
         if len(ph.segments) != L.JOINTS:
             raise TableError(f"phase {p}: segments for {len(ph.segments)} joints")
         for j, segs in enumerate(ph.segments):
@@ -167,6 +173,7 @@ def encode(t: Table) -> bytes:
         phase_bytes += _pack("phase", {"kind": ph.kind, "end_rule": ph.end_rule,
                                        "next": ph.next, "frames": ph.frames,
                                        "blank_frames": ph.blank_frames,
+                                       "stop_frames": ph.stop_frames,
                                        "seg_offset": offsets, "seg_count": counts})
     length = seg_start + len(seg_bytes) + L.SIZES["trailer"]
     if length > L.CAPACITY:
@@ -222,7 +229,7 @@ def decode(data: bytes) -> Table:
                 segs.append(Segment(s["frames"], s["shift"], tuple(s["d"])))
             per_joint.append(tuple(segs))
         phases.append(Phase(rec["kind"], rec["end_rule"], rec["next"], rec["frames"],
-                            rec["blank_frames"], tuple(per_joint)))
+                            rec["blank_frames"], rec["stop_frames"], tuple(per_joint)))
     t = Table(frame_ticks=h["frame_ticks"], idle_frames=h["idle_frames"], hops=h["hops"],
               debounce_ticks=h["debounce_ticks"], start_phase=h["start_phase"],
               joints=joints, phases=tuple(phases), timer_hz=h["timer_hz"])

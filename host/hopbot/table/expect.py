@@ -132,7 +132,7 @@ class Run:
     pulses: np.ndarray         # (frames, joints) clamped ticks
     phase: np.ndarray          # (frames,) phase id: kind or STATE_*
     touchdowns: tuple[Touchdown, ...]
-    done_frame: int | None
+    done_frame: int | None     # first frame of the run's end (phase STATE_DONE)
 
 
 def debounced_intervals(table: Table, tl: Timeline) -> list[tuple[int, int]]:
@@ -181,7 +181,8 @@ TOUCHDOWN_LATENCY_CYCLES = 89
 def simulate(table: Table, tl: Timeline, frames: int | None = None,
              fault: bool = False) -> Run:
     """Pulses of every frame. Without ``frames``, run until 10 frames after the
-    last hop landed, or until 2 s after the timeline's last edge if it never does."""
+    run ended (its last touchdown's phase played to its stop frame), or until 2 s
+    after the timeline's last edge if it never does."""
     F = table.frame_cycles
     guard = L.WRITE_GUARD_TICKS * L.PRESCALER + TOUCHDOWN_LATENCY_CYCLES
     hold = [jt.hold_tick for jt in table.joints]
@@ -200,13 +201,13 @@ def simulate(table: Table, tl: Timeline, frames: int | None = None,
         ids.append(pid)
         return len(pulses) < limit
 
-    def finish(pid: int) -> None:
+    def finish(pid: int, row: list[int]) -> None:
         stop = frames if frames is not None else min(limit, len(pulses) + 10)
         while len(pulses) < stop:
-            emit(hold, pid)
+            emit(row, pid)
 
     if fault:
-        finish(L.STATE_FAULT)
+        finish(L.STATE_FAULT, hold)
         return _run(table, pulses, ids, touchdowns, None)
     for _ in range(table.idle_frames):
         if not emit(stand, L.STATE_IDLE):
@@ -236,11 +237,23 @@ def simulate(table: Table, tl: Timeline, frames: int | None = None,
             break
         touchdowns.append(Touchdown(f0, td, end))
         landed += 1
-        if table.hops and landed >= table.hops:
-            done = end
-            finish(L.STATE_DONE)
-            break
         p, f0 = ph.next, end
+        if table.hops and landed >= table.hops:
+            # The last touchdown's phase plays its first stop_frames frames, no
+            # touchdown or time end counted, and the run holds the last of them.
+            last = table.phases[p]
+            if p not in cache:
+                cache[p] = phase_pulses(last)
+            done = f0 + last.stop_frames
+            if frames is None:
+                limit = max(limit, done + 10)
+            row = hold
+            for i in range(last.stop_frames):
+                row = cache[p][i].tolist()
+                if not emit(row, last.kind):
+                    break
+            finish(L.STATE_DONE, row)
+            break
     return _run(table, pulses[:limit] if frames is None else pulses, ids, touchdowns, done)
 
 

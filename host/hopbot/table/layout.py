@@ -2,7 +2,7 @@
 shared/trajectory_format/layout.toml: do not edit)."""
 
 MAGIC = 0x54504f48
-VERSION = 1
+VERSION = 2
 CAPACITY = 8192
 JOINTS = 3
 DIFFS = 7
@@ -28,7 +28,7 @@ STATE_HOLD = 17
 STATE_DONE = 18
 STATE_FAULT = 19
 # SHA-256 of the canonical layout, first 4 bytes: serial handshake
-FORMAT_HASH = 0x86358cde
+FORMAT_HASH = 0xd9b2e65b
 
 # record -> ((field, type, count, offset), ...)
 RECORDS = {
@@ -60,8 +60,9 @@ RECORDS = {
         ('next', 'u8', 1, 2),
         ('frames', 'u16', 1, 3),
         ('blank_frames', 'u16', 1, 5),
-        ('seg_offset', 'u16', 3, 7),
-        ('seg_count', 'u16', 3, 13),
+        ('stop_frames', 'u16', 1, 7),
+        ('seg_offset', 'u16', 3, 9),
+        ('seg_count', 'u16', 3, 15),
     ),
     'segment': (
         ('frames', 'u8', 1, 0),
@@ -76,7 +77,7 @@ RECORDS = {
 SIZES = {
     'header': 22,
     'joint': 19,
-    'phase': 19,
+    'phase': 21,
     'segment': 30,
     'trailer': 2,
 }

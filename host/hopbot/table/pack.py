@@ -42,7 +42,7 @@ class PackError(ValueError):
 class PackOptions:
     frame_rate: float | None = None  # Hz; None: the robot's servo frame_rate
     idle: float = 1.0               # s of stand posture before the launch
-    hops: int = 5                   # touchdowns before holding (0 = never stop)
+    hops: int = 5                   # touchdowns in a run (0 = never stop)
     debounce: float = 0.002         # s the switch must stay closed
     blank: float = 0.5              # fraction of the planned flight that ignores the switch
 
@@ -57,6 +57,7 @@ class PackReport:
     worst_pulse_error: float        # ticks: |integer pulse - exact pulse| (<= 0.5)
     worst_at: str
     clamped_frames: tuple[int, ...]  # per joint: frames whose exact pulse is outside the clamp
+    end_of_run: str                 # how a run of the table's hops ends
 
     def describe(self) -> str:
         us = 1e6 / L.TIMER_HZ
@@ -67,7 +68,8 @@ class PackReport:
                 f"({self.worst_value_error * us:.6f} us) at {self.worst_at}; worst pulse "
                 f"rounding {self.worst_pulse_error:.6f} ticks "
                 f"({self.worst_pulse_error * us:.6f} us)\n"
-                f"frames clamped to the servo limits: {clamp}")
+                f"frames clamped to the servo limits: {clamp}\n"
+                f"{self.end_of_run}")
 
 
 def _pulse_poly(cal: Any, angle: list[float]) -> list[Fraction]:
@@ -197,6 +199,35 @@ def _why(where: str, n: int, T: Fraction, value: Fraction, diffs: list[Fraction]
     return f"{at}: no fixed-point segment meets 0.5 tick"
 
 
+def stop_frames_for(plan: PlanFile, name: str, T: Fraction, frames: int) -> int:
+    """The phase's ``stop_frames``: how many of its frames a run plays when its last
+    touchdown started the phase, before it holds the last of them.
+
+    A hop-to-rest plan's stance is its landing (``hoprest.frames.land`` frames of
+    the plan's frame rate), the rest and the next push-off. It plays the landing:
+    the frames that start before the rest does, at the plan's own rate exactly
+    ``land``. The landing's last target is the rest target (the optimizer's "rest
+    target" constraint) and the robot has settled into the rest state by its end,
+    so the run ends holding the rest posture, as the rest frames would have.
+    Anything else (a steady cycle's stance is already the next push-off): 0, the
+    landing posture at the touchdown.
+    """
+    if plan.method != "hoprest" or name != "stance":
+        return 0
+    section = plan.extra.get("hoprest") or {}
+    try:
+        land = int(section["frames"]["land"])
+        rate = Fraction(float(section["frame_rate"]))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise PackError("a hop-to-rest plan needs hoprest.frames.land and "
+                        "hoprest.frame_rate (docs/plan-format.md) to end a run at rest: "
+                        f"{exc!r} missing or not a number") from None
+    if land < 1 or rate <= 0:
+        raise PackError(f"hoprest.frames.land {land} and hoprest.frame_rate {float(rate)} "
+                        "must be positive")
+    return min(frames, max(1, round(land / rate / T)))
+
+
 def frame_ticks_for(rate: float) -> int:
     if not math.isfinite(rate) or rate <= 0:
         raise PackError(f"--frame-rate must be a positive number of Hz, got {rate}")
@@ -280,7 +311,9 @@ def pack_plan(plan: PlanFile, options: PackOptions = PackOptions(),
         blank = math.floor(options.blank * frames) if ends == "touchdown" else 0
         phases.append(Phase(kind=KINDS[name], end_rule=ENDS[ends],
                             next=i + 1 if i + 1 < n else loop_to, frames=frames,
-                            blank_frames=blank, segments=tuple(per_joint)))
+                            blank_frames=blank,
+                            stop_frames=stop_frames_for(plan, name, T, frames),
+                            segments=tuple(per_joint)))
     if not 0 <= options.hops <= 0xFFFF:
         raise PackError(f"--hops must be 0..65535, got {options.hops}")
     idle = round(options.idle / float(T))
@@ -297,7 +330,24 @@ def pack_plan(plan: PlanFile, options: PackOptions = PackOptions(),
                   phases=tuple(phases))
     data = encode(table)
     return table, PackReport(frame_ticks, L.TIMER_HZ / frame_ticks, nseg, len(data),
-                             worst_v, worst_p, worst_at, tuple(clamped))
+                             worst_v, worst_p, worst_at, tuple(clamped),
+                             end_of_run(table, [p.name for p in plan.phases]))
+
+
+def end_of_run(table: Table, names: list[str]) -> str:
+    """One line: where a run of ``table.hops`` touchdowns ends (README, "Firmware
+    behaviour"), with the plan's phase ``names``."""
+    if table.hops == 0:
+        return "end of a run: none (hops 0: hops on until stopped)"
+    T = table.frame_ticks / L.TIMER_HZ
+    after = sorted({ph.next for ph in table.phases if ph.end_rule == L.END_TOUCHDOWN})
+    ends = []
+    for p in after:
+        n = table.phases[p].stop_frames
+        ends.append(f"the {names[p]} after touchdown {table.hops} plays {n} frames "
+                    f"({n * T:.3f} s) and holds the last" if n else
+                    f"the hold posture from touchdown {table.hops} on (stop_frames 0)")
+    return "end of a run: " + "; ".join(ends)
 
 
 def c_header(data: bytes, source: str, report: PackReport) -> str:
