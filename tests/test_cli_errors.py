@@ -261,6 +261,8 @@ BAD_ARGUMENTS = [
     (["status", "--port", "P", "--baud", "0"], "--baud"),
     (["status", "--port", "P", "--timeout", "0"], "--timeout"),
     (["start", "--port", "P", "--hops", "-1"], "--hops"),
+    (["start", "--port", "P", "--hops", "65535"], "--hops"),
+    (["upload", "T", "--port", "P", "--start", "65535"], "--start"),
     (["stop", "--port", "P", "--baud", "fast"], "--baud"),
     (["stop"], "--port"),
     (["fly"], "fly"),

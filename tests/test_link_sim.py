@@ -28,6 +28,7 @@ from hopbot.table import layout as L
 from hopbot.table.codec import encode
 
 SIM_CORRUPT = 40
+STEADY_BYTES = 684          # the uploads' size (fixture `tables`)
 SIM_POWER_CUTS = 200
 FILLER = b"\xff" * 254
 
@@ -44,15 +45,17 @@ def fw(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def tables(plan_dicts):
-    """The built-in table, then three uploads: the stored steady cycle packed (678
-    bytes, the size these timings and scripts are written for) with other idle
-    times and hop counts."""
+    """The built-in table, then three uploads: the stored steady cycle packed (684
+    bytes, STEADY_BYTES, the size these timings and scripts are written for) with
+    other idle times and hop counts."""
     from hopbot.planfile import plan_from_dict
     from hopbot.table.pack import pack_plan
 
     t, _ = pack_plan(plan_from_dict(plan_dicts["steady"]))
-    return [lh.default_table_bytes()] + [encode(replace(t, idle_frames=i, hops=h))
-                                         for i, h in ((25, 3), (60, 0), (10, 7))]
+    out = [lh.default_table_bytes()] + [encode(replace(t, idle_frames=i, hops=h))
+                                        for i, h in ((25, 3), (60, 0), (10, 7))]
+    assert {len(d) for d in out[1:]} == {STEADY_BYTES}
+    return out
 
 
 class PtyBoard:
@@ -106,17 +109,17 @@ def test_cli_end_to_end(board, tables, tmp_path, plan_dicts):
     path.write_bytes(tables[1])
     r = hopbot("upload", "--port", board.port, str(path), "--start", "2")
     assert r.returncode == 0, r.stderr
-    assert "verified and active" in r.stdout and "started: 2 hops" in r.stdout
-    assert "678/678 bytes" in r.stderr
+    assert "verified and active" in r.stdout and "started: a run of 2 hops" in r.stdout
+    assert f"{STEADY_BYTES}/{STEADY_BYTES} bytes" in r.stderr
     # Upload + commit in simulated time against the raw line time (10 bits
     # per byte): docs/benchmarks.md quotes `make bench-link` (1.4x); this
     # bound is loose because host stalls on a loaded CI machine count too.
     from bench_link import upload_cycles
     (cycles,) = upload_cycles(board.log)
-    assert cycles / 16e6 < 3.0 * 678 * 10 / 250_000, cycles
+    assert cycles / 16e6 < 3.0 * STEADY_BYTES * 10 / 250_000, cycles
     r = hopbot("status", "--port", board.port)
     crc = struct.unpack_from("<H", tables[1], len(tables[1]) - 2)[0]
-    assert f"EEPROM slot 0, id 1, 678 bytes, CRC {crc:#06x}" in r.stdout, r.stdout
+    assert f"EEPROM slot 0, id 1, {STEADY_BYTES} bytes, CRC {crc:#06x}" in r.stdout, r.stdout
     assert "state: stopped" not in r.stdout          # started
     r = hopbot("stop", "--port", board.port)
     assert r.returncode == 0, r.stderr
@@ -141,6 +144,50 @@ def test_cli_end_to_end(board, tables, tmp_path, plan_dicts):
     # Stop works in every state, twice in a row too.
     for _ in range(2):
         assert hopbot("stop", "--port", board.port).returncode == 0
+
+
+def test_start_runs_to_the_rest_posture_and_starts_again(fw, tmp_path):
+    """`hopbot start --hops 1` on the built-in table (the default hop-to-rest plan),
+    the foot switch held closed: after the touchdown the board is still in its
+    stance with the hop landed, and refuses another start (moving); then the run
+    is done (its pulses: tests/test_firmware.py), and a start from there begins a
+    new run from idle."""
+    import time
+
+    from hopbot.table.codec import decode
+
+    table = decode(lh.default_table_bytes())
+    assert table.phases[2].stop_frames > 0       # a run that ends after its landing
+    board = PtyBoard(*fw, tmp_path / "uart.log")
+    try:
+        assert hopbot("stop", "--port", board.port).returncode == 0
+        r = hopbot("start", "--port", board.port, "--hops", "1")
+        assert r.returncode == 0, r.stderr
+        assert "started: a run of 1 hop" in r.stdout
+        t = link.SerialTransport(board.port)
+        c = link.Client(t)
+        c.handshake()
+        seen = []
+        busy = None
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60:
+            st = c.status()
+            seen.append((st.state, st.hops_landed))
+            if (st.state, st.hops_landed) == (L.KIND_STANCE, 1) and busy is None:
+                with pytest.raises(link.DeviceError) as exc:
+                    c.start(1)
+                busy = exc.value.status
+            if st.state == L.STATE_DONE:
+                break
+            time.sleep(0.05)
+        assert (L.KIND_STANCE, 1) in seen and seen[-1] == (L.STATE_DONE, 1), seen
+        assert busy == link.E_BUSY
+        c.start(1)
+        assert c.status().state in (L.STATE_IDLE, L.KIND_LAUNCH), seen
+        t.close()
+    finally:
+        text = board.close()
+    assert "crash" not in text.lower()
 
 
 def test_cli_refused_table_and_errors(board, tables, tmp_path):
@@ -212,7 +259,7 @@ def _image(fw, tmp: Path, table: bytes | None) -> Path:
 def test_sim_damaged_uploads(fw, tables, tmp_path):
     """Damaged upload sessions in simavr: the board keeps the old table or
     takes the new one whole; a clean upload right after always goes through.
-    The old table is an EEPROM slot's (the scripts read 678 bytes back); with
+    The old table is an EEPROM slot's (the scripts read its bytes back); with
     only the built-in table to keep, the host build's 1200 damaged uploads
     cover it (tests/test_link_host.py)."""
     rng = np.random.default_rng(5)
@@ -224,17 +271,18 @@ def test_sim_damaged_uploads(fw, tables, tmp_path):
             old = 3 if n % 2 else 1
             new = 2
             stream, kinds = _mutate(upload_stream(tables[new], int(rng.integers(200))), rng)
-            script = stream + FILLER + _requests(200, 678) + FILLER + \
-                b"".join(upload_stream(tables[3], 210)) + _requests(230, 678)
+            script = stream + FILLER + _requests(200, STEADY_BYTES) + FILLER + \
+                b"".join(upload_stream(tables[3], 210)) + _requests(230, STEADY_BYTES)
             (d / "in.bin").write_bytes(script)
             _sim(fw, "--eeprom-in", str(images[old]), "--script",
                  str(d / "in.bin"), "--cycles", "6000000", "--tx-out", str(d / "out.bin"))
             out = (d / "out.bin").read_bytes()
-            st, mid = _answers(out, 200, 678)
-            st2, end = _answers(out, 230, 678)
+            st, mid = _answers(out, 200, STEADY_BYTES)
+            st2, end = _answers(out, 230, STEADY_BYTES)
             assert st is not None and st2 is not None, (n, kinds)
             assert mid in (tables[old], tables[new]), (n, kinds)
-            assert (st.table_len, st.table_crc) == (678, struct.unpack_from("<H", mid, 676)[0])
+            assert (st.table_len, st.table_crc) == \
+                (STEADY_BYTES, struct.unpack_from("<H", mid, STEADY_BYTES - 2)[0])
             assert end == tables[3], (n, kinds)
             return (mid == tables[new]), str(kinds)
 
@@ -258,12 +306,12 @@ def test_sim_power_cuts_during_eeprom_saves(fw, tables, tmp_path):
     img_a = _image(fw, tmp_path, tables[1])
     images = {1: img_a, 3: _image(fw, tmp_path, tables[3])}
     (tmp_path / "up.bin").write_bytes(b"".join(upload_stream(tables[2], 0)))
-    (tmp_path / "after.bin").write_bytes(_requests(100, 678))
+    (tmp_path / "after.bin").write_bytes(_requests(100, STEADY_BYTES))
     ee = ("--ee-write-cycles", str(lh.EE_WRITE_CYCLES))
     # Dry run: the cycles of the EEPROM writes of this upload.
     kv = _sim(fw, "--eeprom-in", str(img_a), "--script", str(tmp_path / "up.bin"), "--cycles",
-              str(3_000_000 + 700 * lh.EE_WRITE_CYCLES), "--log", str(tmp_path / "dry.log"),
-              *ee)
+              str(3_000_000 + (STEADY_BYTES + 30) * lh.EE_WRITE_CYCLES), "--log",
+              str(tmp_path / "dry.log"), *ee)
     assert kv["ee_early"] == "0"       # the writer waits for each write to end
     writes = [int(line.split()[0]) for line in (tmp_path / "dry.log").read_text().splitlines()
               if " ee " in line]
@@ -291,10 +339,10 @@ def test_sim_power_cuts_during_eeprom_saves(fw, tables, tmp_path):
                  str(tmp_path / "up.bin"), "--reset-at", str(at), "--after-reset",
                  str(tmp_path / "after.bin"), "--cycles", str(at + 2_500_000),
                  "--tx-out", str(out), *ee)
-            st, table = _answers(out.read_bytes(), 100, 678)
+            st, table = _answers(out.read_bytes(), 100, STEADY_BYTES)
         assert st is not None, (n, at)
         assert table in (tables[old], tables[2]), (n, at)
-        assert st.table_crc == struct.unpack_from("<H", table, 676)[0]
+        assert st.table_crc == struct.unpack_from("<H", table, STEADY_BYTES - 2)[0]
         if at < writes[-1]:
             assert table == tables[old], (n, at)
         return "new" if table == tables[2] else "old"
@@ -314,12 +362,12 @@ def test_table_plays_while_it_is_saved(fw, tables, tmp_path):
     first = b"".join(up) + link.encode_frame(20, link.CMD_STATUS) + \
         link.encode_frame(21, link.CMD_START, struct.pack("<H", 0)) + \
         link.encode_frame(22, link.CMD_STATUS) + \
-        link.encode_frame(23, link.CMD_BEGIN, struct.pack("<HH", 678, 0))
+        link.encode_frame(23, link.CMD_BEGIN, struct.pack("<HH", STEADY_BYTES, 0))
     later = link.encode_frame(30, link.CMD_STATUS) + \
         b"".join(upload_stream(tables[2], 40)) + link.encode_frame(50, link.CMD_STATUS)
     (tmp_path / "a.bin").write_bytes(first)
     (tmp_path / "b.bin").write_bytes(later)
-    save = 700 * lh.EE_WRITE_CYCLES                  # > 678 + 16 writes of 8.5 ms
+    save = (STEADY_BYTES + 30) * lh.EE_WRITE_CYCLES  # > table + 16 writes of 8.5 ms
     ee = tmp_path / "ee.bin"
     kv = _sim(fw, "--script", str(tmp_path / "a.bin"), "--later", str(tmp_path / "b.bin"),
               "--later-at", str(2_000_000 + save), "--cycles", str(4_000_000 + 2 * save),
@@ -334,7 +382,7 @@ def test_table_plays_while_it_is_saved(fw, tables, tmp_path):
     commit = got[len(up) - 1, link.CMD_COMMIT | link.REPLY]
     assert commit == bytes([link.OK])
     # Active and playing at once, long before it is saved.
-    assert status[20].source == link.SRC_SLOT0 and status[20].table_len == 678
+    assert status[20].source == link.SRC_SLOT0 and status[20].table_len == STEADY_BYTES
     assert status[20].save_left > 600 and status[22].save_left > 600
     assert got[21, link.CMD_START | link.REPLY] == bytes([link.OK])
     assert status[22].state != link.STATE_STOPPED
@@ -342,10 +390,10 @@ def test_table_plays_while_it_is_saved(fw, tables, tmp_path):
     assert (status[30].save_left, status[30].save_failed) == (0, 0)
     assert status[50].source == link.SRC_SLOT1 and status[50].table_id == 2
     # Booted from the image after the second save: its table.
-    (tmp_path / "r.bin").write_bytes(_requests(60, 678))
+    (tmp_path / "r.bin").write_bytes(_requests(60, STEADY_BYTES))
     _sim(fw, "--eeprom-in", str(ee), "--script", str(tmp_path / "r.bin"), "--cycles",
          str(4_000_000 + save), "--tx-out", str(tmp_path / "r"))
-    st, table = _answers((tmp_path / "r").read_bytes(), 60, 678)
+    st, table = _answers((tmp_path / "r").read_bytes(), 60, STEADY_BYTES)
     assert st is not None and (st.source, st.table_id) == (link.SRC_SLOT1, 2)
     assert table == tables[2]
 
@@ -371,7 +419,7 @@ def test_client_waits_for_a_running_save(fw, tables, tmp_path):
     finally:
         board.close()
     assert waited > 3.0                 # most of the first save's ~5.8 s
-    assert (st.source, st.table_id, st.table_len) == (link.SRC_SLOT1, 2, 678)
+    assert (st.source, st.table_id, st.table_len) == (link.SRC_SLOT1, 2, STEADY_BYTES)
     sent = bytes(int(line.split()[2], 16) for line in
                  (tmp_path / "uart.log").read_text().splitlines() if " tx " in line)
     begins = [f.payload for f in link.FrameParser().feed(sent)

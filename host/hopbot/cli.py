@@ -90,6 +90,25 @@ def _nonnegative_int(text: str) -> int:
     return value
 
 
+def _run_hops(text: str) -> int:
+    """The hops of a run started over the link: 0..65534 (65535 on the wire asks for
+    the table's own)."""
+    from hopbot.link.protocol import HOPS_TABLE
+    value = _nonnegative_int(text)
+    if value >= HOPS_TABLE:
+        raise argparse.ArgumentTypeError(f"must be 0..{HOPS_TABLE - 1}, got {text}")
+    return value
+
+
+def _run_text(hops: int | None) -> str:
+    """What a started run does, for `start` and `upload --start`."""
+    if hops is None:
+        return "the table's hops"
+    if hops == 0:
+        return "hopping on until `hopbot stop` (hops 0)"
+    return f"a run of {hops} hop{'s' if hops != 1 else ''}"
+
+
 def _positive_int(text: str) -> int:
     value = _whole(text)
     if value < 1:
@@ -800,7 +819,7 @@ def _cmd_upload(args: argparse.Namespace) -> int:
           f"id {st.table_id}, CRC {st.table_crc:#06x}; robot stopped (holding)")
     if args.start is not None:
         client.start(args.start)
-        print(f"started: {args.start or 'continuous'} hops")
+        print(f"started: {_run_text(args.start)}")
     return EXIT_OK
 
 
@@ -816,10 +835,10 @@ def _cmd_status(args: argparse.Namespace) -> int:
 
 @_link_errors
 def _cmd_start(args: argparse.Namespace) -> int:
-    """Start hopping from a stop: the table's hops, or --hops N (0 = continuous)."""
+    """Start a run from stop, done or fault: the table's hops, or --hops N (0 = hop on)."""
     client, _ = _connect(args)
     client.start(args.hops)
-    print("started")
+    print(f"started: {_run_text(args.hops)}")
     return EXIT_OK
 
 
@@ -961,8 +980,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="servo frame rate: 50 analog, up to ~330 digital (default: the "
                         "plan robot's [servo] frame_rate)")
     p.add_argument("--hops", type=_nonnegative_int, default=5, metavar="N",
-                   help="touchdowns before holding the landing posture, 0 = never "
-                        "stop (default 5)")
+                   help="touchdowns in a run (default 5): a hop-to-rest plan's run ends "
+                        "after the N-th landing in its rest posture, a steady cycle's "
+                        "holds the landing posture from the N-th touchdown; 0 = never stop")
     p.add_argument("--idle", type=_nonnegative, default=1.0, metavar="S",
                    help="seconds of standing posture before the launch (default 1)")
     p.add_argument("--debounce-ms", type=_positive, default=2.0, metavar="MS",
@@ -978,7 +998,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="CSV",
                    help="frame,time_s,ankle,knee,hip,phase (pulses in 0.5 us ticks)")
     p.add_argument("--frames", type=_nonnegative_int, default=None, metavar="N",
-                   help="frames to model (default: until 10 frames after the last hop)")
+                   help="frames to model (default: until 10 frames after the run ends)")
     p.add_argument("--fault", action="store_true",
                    help="model a boot after a watchdog reset (hold posture)")
     p.set_defaults(func=_cmd_expect)
@@ -1017,16 +1037,21 @@ def build_parser() -> argparse.ArgumentParser:
                  "it and make it active")
     p.add_argument("table", help="table from `hopbot pack` (.hbt), or a plan JSON")
     _add_link_args(p)
-    p.add_argument("--start", type=_nonnegative_int, default=None, metavar="N",
-                   help="then start N hops (0 = continuous)")
+    p.add_argument("--start", type=_run_hops, default=None, metavar="N",
+                   help="then start a run of N hops as `hopbot start --hops N` does "
+                        "(0 = hop on until stopped)")
     p.set_defaults(func=_cmd_upload)
     p = _command(sub, "status", "print the board's state, active table and link statistics")
     _add_link_args(p)
     p.set_defaults(func=_cmd_status)
-    p = _command(sub, "start", "start hopping (from stop, done or fault)")
+    p = _command(sub, "start", "start a run of hops (from stop, done or fault)")
     _add_link_args(p)
-    p.add_argument("--hops", type=_nonnegative_int, default=None, metavar="N",
-                   help="hops, 0 = continuous (default: the table's)")
+    p.add_argument("--hops", type=_run_hops, default=None, metavar="N",
+                   help="touchdowns in the run (default: the table's `hops`). A hop-to-rest "
+                        "table's run ends after the N-th landing, its landing and settling "
+                        "played, holding the rest posture; a steady cycle's holds the "
+                        "landing posture from the N-th touchdown. 0 = hop on until "
+                        "`hopbot stop`")
     p.set_defaults(func=_cmd_start)
     p = _command(sub, "stop", "hold the landing posture now, whatever the robot is doing")
     _add_link_args(p)
