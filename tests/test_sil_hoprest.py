@@ -17,6 +17,8 @@ from hopbot.cli import EXIT_INPUT, EXIT_VIOLATIONS, main
 from hopbot.planfile import plan_file, plan_from_dict, write_plan
 from hopbot.sim import sil
 from hopbot.table import layout as L
+from hopbot.table.codec import decode, encode
+from hopbot.table.pack import PackOptions
 
 HOPS = 2
 
@@ -42,17 +44,19 @@ def _runs(phase: np.ndarray) -> tuple[list[int], list[int]]:
 def test_the_firmware_plays_launch_flight_stance_with_the_plans_rest(shuffle_loop,
                                                                       shuffle_file):
     """Idle, launch (the 16 push-off frames), flight, a whole stance (50 landing frames,
-    0.3 s = 15 rest frames, 16 push-off frames: 81), flight, and the last stance up to
-    where its push-off would start (the loop stops there: 65 frames after its start)."""
+    0.3 s = 15 rest frames, 16 push-off frames: 81), flight, and the last stance: its
+    50 landing frames, then the firmware's end of the run (done), up to where its
+    push-off would start (the loop stops there: 65 frames after its start)."""
     r = shuffle_loop
     kinds, lengths = _runs(r.series.phase)
     assert kinds == [L.STATE_IDLE, L.KIND_LAUNCH, L.KIND_FLIGHT, L.KIND_STANCE,
-                     L.KIND_FLIGHT, L.KIND_STANCE]
+                     L.KIND_FLIGHT, L.KIND_STANCE, L.STATE_DONE]
     sec = shuffle_file.extra["hoprest"]
     n_push, n_land = sec["frames"]["push"], sec["frames"]["land"]
     n_rest = round(sec["rest"] * sec["frame_rate"])
     assert (n_push, n_land, n_rest) == (16, 50, 15)
     assert lengths[1] == n_push and lengths[3] == n_land + n_rest + n_push
+    assert lengths[5] == n_land
     period = float(np.diff(r.series.frame_t).mean())
     last_stance = float(r.series.frame_t[sum(lengths[:5])])
     assert r.series.t[-1] == pytest.approx(last_stance + (n_land + n_rest) * period, abs=1e-3)
@@ -84,11 +88,66 @@ def test_every_requested_hop_is_judged_from_its_push_off(shuffle_loop):
                                                          "landing_x"}
 
 
-def test_a_hop_to_rest_table_hops_on_and_a_steady_one_stops(shuffle_file, plan_files):
-    """The hop-to-rest table is packed to hop on (the loop stops it after the N-th
-    rest); a steady cycle's table holds after its N touchdowns, as before."""
-    assert sil.pack_options(shuffle_file, sil.SilOptions(hops=4)).hops == 0
-    assert sil.pack_options(plan_files["steady"], sil.SilOptions(hops=4)).hops == 4
+def test_the_loop_packs_the_requested_hops(shuffle_file):
+    """The table is packed for the hops asked (the firmware ends the run), unless
+    the options give the packing."""
+    assert sil.pack_options(sil.SilOptions(hops=4)).hops == 4
+    assert sil.pack_options(sil.SilOptions(hops=4, pack=PackOptions(hops=0))).hops == 0
+    table = decode(sil.table_for(shuffle_file, sil.SilOptions(hops=3)))
+    assert table.hops == 3
+    assert table.phases[2].stop_frames == shuffle_file.extra["hoprest"]["frames"]["land"]
+
+
+def test_the_firmware_ends_the_run_with_the_robot_at_rest(shuffle_loop, shuffle_plan,
+                                                          shuffle_file, loop_fw):
+    """The firmware's own end of the run: after the last touchdown the landing and
+    settling frames play and the stand is held (done); the robot does not fall, its
+    sole stays down after the touchdown (no contact lost for 10 ms) and it is at
+    rest (|v_COG| < 1 cm/s, heel and toe down) when the run is judged. It is the run
+    of a table that hops on, stopped by the loop (the loop before the firmware ended
+    runs itself), frame for frame: the same pulses, the same motion, the same
+    judgement."""
+    plan, _, sv = shuffle_plan
+    r = shuffle_loop
+    s = r.series
+    assert not r.fell
+    n_rest = round(plan.rest * sv.frame_rate)
+    done = s.phase == L.STATE_DONE
+    assert n_rest <= done.sum() <= n_rest + 1 and done[-n_rest:].all()
+    cals = plan.robot.servo.calibration
+    stand = [round(2 * (c.neutral_us + c.direction * c.us_per_rad * (a - c.zero_angle)))
+             for c, a in zip(cals, plan.stand)]
+    assert (s.pulses[done] == stand).all()
+    last = r.judged[-1]
+    assert last.contact_gap < 0.010 and "contact lost" not in last.reasons
+    assert last.rest_time > 0.0
+    assert s.contact[-1]
+    strong = dataclasses.replace(sv, stall_torque=3 * sv.stall_torque)
+    on = sil.run_sil(shuffle_file, loop_fw, sil.SilOptions(hops=HOPS, servo=strong,
+                                                           pack=PackOptions(hops=0)))
+    assert L.STATE_DONE not in on.series.phase
+    # The frame starting at the stop differs (the hop-on table's next push-off), but
+    # its pulses end after the loop stopped: no servo ever takes them.
+    assert np.array_equal(on.series.pulses[:-1], s.pulses[:-1])
+    assert on.series.frame_t[-1] + s.pulses[-1].min() / L.TIMER_HZ > s.t[-1]
+    assert np.array_equal(on.series.t, s.t) and np.array_equal(on.series.cog, s.cog)
+    assert on.judged == r.judged
+
+
+def test_a_run_ended_at_the_touchdown_makes_the_robot_fall(shuffle_plan, shuffle_file,
+                                                           loop_fw):
+    """Why the run ends after the landing: the same table with stop_frames 0 (format
+    1's end, the hold posture from the last touchdown on, here the stand) skips the
+    landing frames, and the robot bounces off its last landing and falls."""
+    _, _, sv = shuffle_plan
+    options = sil.SilOptions(hops=HOPS, servo=dataclasses.replace(
+        sv, stall_torque=3 * sv.stall_torque))
+    table = decode(sil.table_for(shuffle_file, options))
+    abrupt = dataclasses.replace(table, phases=table.phases[:2] + (
+        dataclasses.replace(table.phases[2], stop_frames=0),))
+    r = sil.run_sil(shuffle_file, loop_fw, options, table=encode(abrupt))
+    assert r.fell and "contact lost" in r.judged[-1].reasons
+    assert "contact lost" not in r.judged[0].reasons
 
 
 def _too_big(plan):

@@ -25,11 +25,12 @@ rest and push-off) is also judged hop by hop by the one hop-to-rest
 judgement (judge.py), each hop from its push-off start to the next one, as
 the firmware's phases put them: hop 1 pushes off at the launch phase's first
 frame, every later hop at the stance frame that ends the landing and rest.
-Its table is packed to hop on (``hops`` 0) and the loop stops where the
-N-th hop's next push-off would start, so every hop, the last included,
-lands and rests through the plan's own frames: the firmware's end of a run,
-the landing posture held from the N-th touchdown, skips that hop's landing
-frames (docs/closed-loop.md).
+Its table is packed for N hops, and the firmware ends the run itself: the
+N-th touchdown starts the stance as every other does, its landing frames
+play, and the run ends holding their last, the rest posture (the table's
+``stop_frames``, shared/trajectory_format/README.md). The loop stops where
+the N-th hop's next push-off would start, so the last hop's rest is judged
+over the same window as every other hop's (docs/closed-loop.md).
 """
 
 from __future__ import annotations
@@ -318,17 +319,15 @@ class SilResult:
         return self.consecutive_ok() >= self.requested
 
 
-def pack_options(plan: PlanFile, options: SilOptions) -> PackOptions:
-    """``options.pack``, else the table's hops: ``options.hops`` for a steady cycle, 0
-    (hop on) for a hop-to-rest plan, whose run the loop stops (see the module doc)."""
-    if options.pack is not None:
-        return options.pack
-    return PackOptions(hops=0 if plan.method == "hoprest" else options.hops)
+def pack_options(options: SilOptions) -> PackOptions:
+    """``options.pack``, else a table of ``options.hops`` hops: the firmware ends the
+    run (a hop-to-rest plan's in its rest posture after the last landing)."""
+    return options.pack if options.pack is not None else PackOptions(hops=options.hops)
 
 
 def table_for(plan: PlanFile, options: SilOptions) -> bytes:
     try:
-        table, _ = pack_plan(plan, pack_options(plan, options))
+        table, _ = pack_plan(plan, pack_options(options))
     except TableError as exc:
         raise SilError(f"the plan's table does not fit the firmware's flash table area "
                        f"(hb_table): {exc}") from exc
@@ -367,9 +366,10 @@ def run_sil(plan: PlanFile, fw: FirmwareFiles, options: SilOptions = SilOptions(
     if len(data_table) > L.CAPACITY:
         raise SilError(f"the table is {len(data_table)} bytes, the firmware's flash table "
                        f"area (hb_table) holds {L.CAPACITY}")
-    pack = pack_options(plan, options)
-    # A hop-to-rest run ends at the N-th stance's push-off frame (the landing and rest
-    # frames after its start); a steady cycle runs to t_end.
+    pack = pack_options(options)
+    # A hop-to-rest run is judged up to where the N-th stance's push-off would start
+    # (its landing and rest frames after its start; the firmware holds the rest
+    # posture from the landing's end on); a steady cycle runs to t_end.
     hoprest = plan.method == "hoprest"
     n_rest = len(Frames.of(plan).landing) if hoprest else 0
     t_stop = np.inf
