@@ -48,7 +48,8 @@ SAVE_POLL_S = 0.05
 STATE_TEXT = {
     L.KIND_LAUNCH: "launch", L.KIND_FLIGHT: "flight", L.KIND_STANCE: "stance",
     L.STATE_IDLE: "idle", L.STATE_HOLD: "hold (touchdown overdue)",
-    L.STATE_DONE: "done (the run is over: holding its end posture)", L.STATE_FAULT: "fault hold (watchdog reset)",
+    L.STATE_DONE: "done (the run is over: holding its end posture)",
+    L.STATE_FAULT: "fault hold (watchdog reset)",
     P.STATE_STOPPED: "stopped (holding)",
 }
 REFLASH_HINT = ("reflash the board with this hopbot's firmware: "
