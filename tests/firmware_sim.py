@@ -1,6 +1,8 @@
-"""Build the firmware and the simavr harness, run tables through them, make timelines.
+"""Build the firmware and the simavr harness, run tables through them, make timelines,
+and a hop-to-rest plan's own pulses to hold them against.
 
-Shared by tests/test_firmware.py and tests/bench_firmware.py.
+Shared by tests/test_firmware.py and tests/bench_firmware.py (and the plan pulses by
+tests/test_pack.py and tests/test_sil_hoprest.py).
 """
 
 from __future__ import annotations
@@ -145,3 +147,26 @@ def _timeline(table: Table, kind: str, rng: np.random.Generator) -> fm.Timeline:
         t = (math.floor((td + guard) / F) + 1 + stance.frames) * F
     cycles = [(fm.to_cycles(s), closed) for s, closed in edges]
     return fm.Timeline(True, tuple(cycles))
+
+
+def plan_ticks(plan, angles) -> np.ndarray:
+    """Servo angles (..., 3) of a hop-to-rest plan (planner/hoprest_plan.HopRestPlan)
+    as pulse ticks by its own calibration, clamped to the servo range: its targets
+    are whole ticks (made with pulse_step_us), so they are exact here."""
+    angles = np.asarray(angles, float)
+    out = np.zeros(angles.shape)
+    for j, cal in enumerate(plan.robot.servo.calibration):
+        us = cal.neutral_us + cal.direction * cal.us_per_rad * (angles[..., j] - cal.zero_angle)
+        out[..., j] = np.clip(2 * us, np.ceil(2 * cal.min_us), np.floor(2 * cal.max_us))
+    ticks = np.rint(out)
+    assert np.abs(out - ticks).max() < 1e-6
+    return ticks.astype(np.int64)
+
+
+def rest_start(plan) -> int:
+    """The stance frame where the plan's rest begins: the first of the longest run of
+    stance targets at the stand (in ticks), from the plan's per-frame targets."""
+    at = (plan_ticks(plan, plan.stance) == plan_ticks(plan, plan.stand)).all(axis=1)
+    edges = np.flatnonzero(np.diff(np.r_[0, at.astype(int), 0]))
+    starts, ends = edges[::2], edges[1::2]
+    return int(starts[np.argmax(ends - starts)])

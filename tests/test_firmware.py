@@ -313,36 +313,23 @@ def _hoprest_table(shuffle_plan, hops: int):
     return table
 
 
-def _plan_ticks(plan, angles: np.ndarray) -> np.ndarray:
-    """Servo angles (frames, 3) of a hop-to-rest plan as whole pulse ticks by its own
-    calibration, clamped to the servo range: the plan's targets are whole ticks."""
-    cals = plan.robot.servo.calibration
-    out = np.zeros(np.shape(angles))
-    for j, cal in enumerate(cals):
-        us = cal.neutral_us + cal.direction * cal.us_per_rad * (np.asarray(angles)[..., j]
-                                                                - cal.zero_angle)
-        out[..., j] = np.clip(2 * us, np.ceil(2 * cal.min_us), np.floor(2 * cal.max_us))
-    ticks = np.rint(out)
-    assert np.abs(out - ticks).max() < 1e-6
-    return ticks.astype(np.int64)
-
-
 def _check_end_of_run(shuffle_plan, table, model, sim) -> int:
     """The run ends as the format says (README, "Firmware behaviour", rule 5), checked
     on the firmware's own pins against the plan: after the last touchdown the stance
-    plays the plan's landing frames (its `hoprest.frames.land`), then holds the
-    plan's rest posture as `done` to the end. Returns the first done frame."""
+    plays the plan's landing frames up to the first of its rest (the rest starts
+    within the landing), then holds the plan's rest posture as `done` to the end.
+    Returns the first done frame."""
     plan = shuffle_plan[0]
-    land = plan.solution.layout.n_land
+    stop = fs.rest_start(plan) + 1
+    assert stop <= plan.solution.layout.n_land
     f1 = model.touchdowns[-1].first_frame
     assert sim.phase[f1 - 1] != L.KIND_STANCE          # the stance starts at f1
-    assert (sim.phase[f1:f1 + land] == L.KIND_STANCE).all()
-    assert np.array_equal(sim.pulses[f1:f1 + land], _plan_ticks(plan, plan.stance[:land]))
-    done = sim.phase[f1 + land:]
+    assert (sim.phase[f1:f1 + stop] == L.KIND_STANCE).all()
+    assert np.array_equal(sim.pulses[f1:f1 + stop], fs.plan_ticks(plan, plan.stance[:stop]))
+    done = sim.phase[f1 + stop:]
     assert done.size >= 10 and (done == L.STATE_DONE).all()
-    rest = _plan_ticks(plan, np.asarray(plan.stand)[None, :])[0]
-    assert (sim.pulses[f1 + land:] == rest).all()
-    return f1 + land
+    assert (sim.pulses[f1 + stop:] == fs.plan_ticks(plan, plan.stand)).all()
+    return f1 + stop
 
 
 @pytest.mark.parametrize("kind", fs.KINDS)

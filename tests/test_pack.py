@@ -7,6 +7,7 @@ import subprocess
 from dataclasses import replace
 from pathlib import Path
 
+import firmware_sim as fs
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -155,40 +156,30 @@ def test_a_steady_cycle_ends_its_run_at_the_touchdown(paper_plan, default_plan):
 
 
 def test_a_hop_to_rest_run_ends_in_its_rest_posture(default_cycle):
-    """The default plan (hop-to-rest, 50 Hz): its stance's stop_frames is the plan's
-    landing frames, and the last of them is the rest posture (the idle posture,
-    the plan's stand), so a run ends at rest; packed at 100 Hz the landing lasts
-    as long, in twice the frames. `hops` 0 hops on."""
+    """The default plan (hop-to-rest, 50 Hz): its stance's stop_frames is one past the
+    first frame of its rest, where the plan's targets reach the stand (within the
+    landing), and the firmware then sends the stand (the idle posture) in every
+    frame to the push-off: holding the last played frame is the plan's rest. Packed
+    at 100 Hz the same holds of that table's own frames. `hops` 0 hops on."""
     from hopbot.planfile import plan_file
-    plan = plan_file(default_cycle.plan)
-    land = plan.extra["hoprest"]["frames"]["land"]
-    assert plan.extra["hoprest"]["frame_rate"] == 50.0
-    table, report = pack_plan(plan)
-    assert [p.kind for p in table.phases] == [L.KIND_LAUNCH, L.KIND_FLIGHT, L.KIND_STANCE]
-    assert [p.stop_frames for p in table.phases] == [0, 0, land]
-    held = fm.phase_pulses(table.phases[2])[land - 1]
-    assert held.tolist() == [j.stand_tick for j in table.joints]
-    assert (f"the stance after touchdown 5 plays {land} frames ({land / 50:.3f} s) and "
-            "holds the last") in report.describe()
-    fast, _ = pack_plan(plan, PackOptions(frame_rate=100.0))
-    assert fast.phases[2].stop_frames == 2 * land
+    cycle = default_cycle.plan
+    plan = plan_file(cycle)
+    start = fs.rest_start(cycle)
+    assert start < cycle.solution.layout.n_land
+    for rate in (None, 100.0):
+        table, report = pack_plan(plan, PackOptions(frame_rate=rate))
+        stop = table.phases[2].stop_frames
+        assert [p.stop_frames for p in table.phases] == [0, 0, stop]
+        if rate is None:
+            assert stop == start + 1
+            assert (f"the stance after touchdown 5 plays {stop} frames ({stop / 50:.3f} s) "
+                    "and holds the last") in report.describe()
+        sent = fm.phase_pulses(table.phases[2])
+        stand = [j.stand_tick for j in table.joints]
+        push = table.phases[2].frames - table.phases[0].frames   # the push-off's start
+        assert (sent[stop - 1:push] == stand).all() and (sent[stop - 2] != stand).any()
     _, report = pack_plan(plan, PackOptions(hops=0))
     assert "end of a run: none" in report.describe()
-
-
-def test_a_hop_to_rest_plan_without_its_landing_frames_is_refused(default_cycle, tmp_path,
-                                                                  capsys):
-    from hopbot.planfile import plan_file
-    data = plan_file(default_cycle.plan).to_dict()
-    del data["hoprest"]["frames"]
-    bad = plan_from_dict(_json(data))
-    with pytest.raises(PackError, match=r"needs hoprest\.frames\.land"):
-        pack_plan(bad)
-    (tmp_path / "p.json").write_text(json.dumps(_json(data)))
-    assert main(["pack", str(tmp_path / "p.json"), "-o", str(tmp_path / "t.hbt")]) == \
-        EXIT_INPUT
-    err = capsys.readouterr().err
-    assert "hoprest.frames.land" in err and "Traceback" not in err
 
 
 @pytest.mark.parametrize("joint,key,value", [("knee", "min_us", 450.0),

@@ -10,6 +10,7 @@ the stall torque (the gain and damping kept, as tests/test_hoprest.py replays it
 import dataclasses
 import json
 
+import firmware_sim as fs
 import numpy as np
 import pytest
 
@@ -42,11 +43,13 @@ def _runs(phase: np.ndarray) -> tuple[list[int], list[int]]:
 
 
 def test_the_firmware_plays_launch_flight_stance_with_the_plans_rest(shuffle_loop,
+                                                                      shuffle_plan,
                                                                       shuffle_file):
     """Idle, launch (the 16 push-off frames), flight, a whole stance (50 landing frames,
     0.3 s = 15 rest frames, 16 push-off frames: 81), flight, and the last stance: its
-    50 landing frames, then the firmware's end of the run (done), up to where its
-    push-off would start (the loop stops there: 65 frames after its start)."""
+    landing up to where the targets reach the rest, then the firmware's end of the
+    run (done), up to where its push-off would start (the loop stops there: 65 frames
+    after its start)."""
     r = shuffle_loop
     kinds, lengths = _runs(r.series.phase)
     assert kinds == [L.STATE_IDLE, L.KIND_LAUNCH, L.KIND_FLIGHT, L.KIND_STANCE,
@@ -56,7 +59,7 @@ def test_the_firmware_plays_launch_flight_stance_with_the_plans_rest(shuffle_loo
     n_rest = round(sec["rest"] * sec["frame_rate"])
     assert (n_push, n_land, n_rest) == (16, 50, 15)
     assert lengths[1] == n_push and lengths[3] == n_land + n_rest + n_push
-    assert lengths[5] == n_land
+    assert lengths[5] == fs.rest_start(shuffle_plan[0]) + 1 <= n_land
     period = float(np.diff(r.series.frame_t).mean())
     last_stance = float(r.series.frame_t[sum(lengths[:5])])
     assert r.series.t[-1] == pytest.approx(last_stance + (n_land + n_rest) * period, abs=1e-3)
@@ -88,14 +91,14 @@ def test_every_requested_hop_is_judged_from_its_push_off(shuffle_loop):
                                                          "landing_x"}
 
 
-def test_the_loop_packs_the_requested_hops(shuffle_file):
+def test_the_loop_packs_the_requested_hops(shuffle_plan, shuffle_file):
     """The table is packed for the hops asked (the firmware ends the run), unless
     the options give the packing."""
     assert sil.pack_options(sil.SilOptions(hops=4)).hops == 4
     assert sil.pack_options(sil.SilOptions(hops=4, pack=PackOptions(hops=0))).hops == 0
     table = decode(sil.table_for(shuffle_file, sil.SilOptions(hops=3)))
     assert table.hops == 3
-    assert table.phases[2].stop_frames == shuffle_file.extra["hoprest"]["frames"]["land"]
+    assert table.phases[2].stop_frames == fs.rest_start(shuffle_plan[0]) + 1
 
 
 def test_the_firmware_ends_the_run_with_the_robot_at_rest(shuffle_loop, shuffle_plan,
@@ -111,13 +114,11 @@ def test_the_firmware_ends_the_run_with_the_robot_at_rest(shuffle_loop, shuffle_
     r = shuffle_loop
     s = r.series
     assert not r.fell
-    n_rest = round(plan.rest * sv.frame_rate)
+    kinds, lengths = _runs(s.phase)
     done = s.phase == L.STATE_DONE
-    assert n_rest <= done.sum() <= n_rest + 1 and done[-n_rest:].all()
-    cals = plan.robot.servo.calibration
-    stand = [round(2 * (c.neutral_us + c.direction * c.us_per_rad * (a - c.zero_angle)))
-             for c, a in zip(cals, plan.stand)]
-    assert (s.pulses[done] == stand).all()
+    assert kinds[-1] == L.STATE_DONE and done.sum() == lengths[-1]
+    assert lengths[-1] > round(plan.rest * sv.frame_rate)          # the rest, at least
+    assert (s.pulses[done] == fs.plan_ticks(plan, plan.stand)).all()
     last = r.judged[-1]
     assert last.contact_gap < 0.010 and "contact lost" not in last.reasons
     assert last.rest_time > 0.0

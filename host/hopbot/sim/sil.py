@@ -26,11 +26,12 @@ judgement (judge.py), each hop from its push-off start to the next one, as
 the firmware's phases put them: hop 1 pushes off at the launch phase's first
 frame, every later hop at the stance frame that ends the landing and rest.
 Its table is packed for N hops, and the firmware ends the run itself: the
-N-th touchdown starts the stance as every other does, its landing frames
-play, and the run ends holding their last, the rest posture (the table's
-``stop_frames``, shared/trajectory_format/README.md). The loop stops where
-the N-th hop's next push-off would start, so the last hop's rest is judged
-over the same window as every other hop's (docs/closed-loop.md).
+N-th touchdown starts the stance as every other does, its landing plays up
+to where the targets reach the rest, and the run ends holding them, the
+rest posture (the table's ``stop_frames``,
+shared/trajectory_format/README.md). The loop stops where the N-th hop's
+next push-off would start, so the last hop's rest is judged over the same
+window as every other hop's (docs/closed-loop.md).
 """
 
 from __future__ import annotations

@@ -124,8 +124,9 @@ def _piece_at(pieces: list[Piece], t: Fraction) -> int:
 
 
 def _segments(pieces: list[Piece], frames: int, T: Fraction, where: str,
-              ) -> tuple[list[Segment], float, float, int]:
-    """Segments for one phase/joint, worst value error, worst pulse error, worst frame.
+              ) -> tuple[list[Segment], float, float, int, list[int]]:
+    """Segments for one phase/joint, worst value error, worst pulse error, worst frame,
+    and the pulse the firmware computes in every frame (before its clamp).
 
     A phase may be piecewise (the planner's segmented stance): a segment
     never crosses into the next piece, whose polynomial has its own local
@@ -169,12 +170,14 @@ def _segments(pieces: list[Piece], frames: int, T: Fraction, where: str,
         n0 += length
     # Worst errors, from the firmware arithmetic itself.
     worst_v, worst_p, worst_n, n = 0.0, 0.0, 0, 0
+    outputs = []
     for seg in segs:
         d = list(seg.d)
         for _ in range(seg.frames):
             value = Fraction(d[0] - (1 << (L.FRAC_BITS - 1)), 1 << L.FRAC_BITS)
+            outputs.append(d[0] >> L.FRAC_BITS)
             ev = float(abs(value - p[n]))
-            ep = float(abs((d[0] >> L.FRAC_BITS) - p[n]))
+            ep = float(abs(outputs[-1] - p[n]))
             if ev > worst_v:
                 worst_v, worst_n = ev, n
             worst_p = max(worst_p, ep)
@@ -182,7 +185,7 @@ def _segments(pieces: list[Piece], frames: int, T: Fraction, where: str,
             for k in range(1, L.DIFFS - 1):
                 d[k] += d[k + 1]
             n += 1
-    return segs, worst_v, worst_p, worst_n
+    return segs, worst_v, worst_p, worst_n, outputs
 
 
 def _why(where: str, n: int, T: Fraction, value: Fraction, diffs: list[Fraction]) -> str:
@@ -199,33 +202,27 @@ def _why(where: str, n: int, T: Fraction, value: Fraction, diffs: list[Fraction]
     return f"{at}: no fixed-point segment meets 0.5 tick"
 
 
-def stop_frames_for(plan: PlanFile, name: str, T: Fraction, frames: int) -> int:
-    """The phase's ``stop_frames``: how many of its frames a run plays when its last
-    touchdown started the phase, before it holds the last of them.
+def _rest_stop(pulses: list[tuple[int, ...]], stand: tuple[int, ...]) -> int:
+    """``stop_frames`` of a hop-to-rest stance from the pulses the firmware sends in
+    each of its frames (clamped): one past the first frame of its rest, the longest
+    run of frames at the stand posture's pulses (the earliest of equal runs); 0 if
+    no frame is at the stand.
 
-    A hop-to-rest plan's stance is its landing (``hoprest.frames.land`` frames of
-    the plan's frame rate), the rest and the next push-off. It plays the landing:
-    the frames that start before the rest does, at the plan's own rate exactly
-    ``land``. The landing's last target is the rest target (the optimizer's "rest
-    target" constraint) and the robot has settled into the rest state by its end,
-    so the run ends holding the rest posture, as the rest frames would have.
-    Anything else (a steady cycle's stance is already the next push-off): 0, the
-    landing posture at the touchdown.
+    The stance is the landing, the rest (the stand held) and the next push-off; the
+    landing brings the targets to the rest's (the optimizer's "rest target"
+    constraint), so the run of stand frames starts within the landing and lasts to
+    the push-off. A run that ends there plays the landing and holds the stand, the
+    rest posture, with the very pulses the rest frames would have sent.
     """
-    if plan.method != "hoprest" or name != "stance":
-        return 0
-    section = plan.extra.get("hoprest") or {}
-    try:
-        land = int(section["frames"]["land"])
-        rate = Fraction(float(section["frame_rate"]))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise PackError("a hop-to-rest plan needs hoprest.frames.land and "
-                        "hoprest.frame_rate (docs/plan-format.md) to end a run at rest: "
-                        f"{exc!r} missing or not a number") from None
-    if land < 1 or rate <= 0:
-        raise PackError(f"hoprest.frames.land {land} and hoprest.frame_rate {float(rate)} "
-                        "must be positive")
-    return min(frames, max(1, round(land / rate / T)))
+    best, length, start = 0, 0, None
+    for n, row in enumerate([*pulses, None]):
+        if row == stand:
+            start = n if start is None else start
+        elif start is not None:
+            if n - start > length:
+                best, length = start, n - start
+            start = None
+    return best + 1 if length else 0
 
 
 def frame_ticks_for(rate: float) -> int:
@@ -293,12 +290,13 @@ def pack_plan(plan: PlanFile, options: PackOptions = PackOptions(),
         starts = [Fraction(0)]
         for d, _ in plan_pieces[:-1]:
             starts.append(starts[-1] + Fraction(d))
-        per_joint = []
+        per_joint, sent = [], []
         for j, (cal, lo, hi, _) in enumerate(joints):
             where = f"phase {i} ({name}), joint {JOINTS[j]}"
             pieces = [(t0, _pulse_poly(cal, rows[j])) for t0, (_, rows)
                       in zip(starts, plan_pieces)]
-            segs, ev, ep, at = _segments(pieces, frames, T, where)
+            segs, ev, ep, at, outputs = _segments(pieces, frames, T, where)
+            sent.append([min(max(v, lo), hi) for v in outputs])
             for k in range(frames):
                 t0, poly = pieces[_piece_at(pieces, k * T)]
                 v = sum((c * (k * T - t0) ** e for e, c in enumerate(poly)), Fraction(0))
@@ -309,10 +307,13 @@ def pack_plan(plan: PlanFile, options: PackOptions = PackOptions(),
             nseg += len(segs)
             per_joint.append(tuple(segs))
         blank = math.floor(options.blank * frames) if ends == "touchdown" else 0
+        # A run ends in a hop-to-rest stance at its rest; a steady cycle's stance is
+        # the next push-off already, so its run ends at the touchdown (0).
+        stop = _rest_stop(list(zip(*sent)), tuple(jt.stand_tick for jt in table_joints)) \
+            if plan.method == "hoprest" and name == "stance" else 0
         phases.append(Phase(kind=KINDS[name], end_rule=ENDS[ends],
                             next=i + 1 if i + 1 < n else loop_to, frames=frames,
-                            blank_frames=blank,
-                            stop_frames=stop_frames_for(plan, name, T, frames),
+                            blank_frames=blank, stop_frames=stop,
                             segments=tuple(per_joint)))
     if not 0 <= options.hops <= 0xFFFF:
         raise PackError(f"--hops must be 0..65535, got {options.hops}")
