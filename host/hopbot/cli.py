@@ -707,8 +707,9 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
 def _add_sil_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("plan", help="plan JSON written by `hopbot plan -o`")
     p.add_argument("--hops", type=_positive_int, default=3, metavar="N",
-                   help="hops after the launch (a steady cycle: the table's hop count; a "
-                        "hop-to-rest plan: the hops judged, each with its rest; default 3)")
+                   help="hops after the launch, the table's hop count: the firmware ends "
+                        "the run (a hop-to-rest plan: after the N-th landing, in its rest "
+                        "posture; each hop judged with its rest); default 3")
     p.add_argument("--compensate", action="store_true",
                    help="add the servo lead and torque feedforward (servocomp.py)")
     p.add_argument("--lead-ms", type=_nonnegative, default=0.0, metavar="MS",
