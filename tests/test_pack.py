@@ -7,6 +7,7 @@ import subprocess
 from dataclasses import replace
 from pathlib import Path
 
+import firmware_sim as fs
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -114,6 +115,71 @@ def test_encode_rejects_broken_rules(paper_plan):
         j = table.joints[1]
         encode(replace(table, joints=(table.joints[0], replace(j, min_tick=0, stand_tick=0,
                                                               hold_tick=0), table.joints[2])))
+
+
+def test_other_format_version_refused_naming_it(paper_plan, tmp_path, capsys):
+    """A table of another format version (1: no stop_frames) is refused by the
+    decoder and by `hopbot expect`, which say to repack it (exit 2)."""
+    table, _ = pack_plan(plan_from_dict(paper_plan))
+    data = bytearray(encode(table))
+    data[4:6] = (L.VERSION - 1).to_bytes(2, "little")
+    data[-2:] = crc16(bytes(data[:-2])).to_bytes(2, "little")
+    with pytest.raises(TableError, match=f"format version {L.VERSION - 1}, this hopbot "
+                       f"reads {L.VERSION}: repack it"):
+        decode(bytes(data))
+    (tmp_path / "old.hbt").write_bytes(bytes(data))
+    (tmp_path / "tl.txt").write_text("initial closed\n")
+    assert main(["expect", str(tmp_path / "old.hbt"), "--contacts", str(tmp_path / "tl.txt"),
+                 "-o", str(tmp_path / "o.csv")]) == EXIT_INPUT
+    assert "repack it" in capsys.readouterr().err
+
+
+def test_stop_frames_beyond_the_phase_refused(paper_plan):
+    table, _ = pack_plan(plan_from_dict(paper_plan))
+    ph = table.phases[2]
+    for bad in (ph.frames + 1, -1):
+        with pytest.raises(TableError, match=rf"phase 2: stop_frames {bad} outside "
+                           rf"0\.\.{ph.frames}"):
+            encode(replace(table, phases=table.phases[:2] + (replace(ph, stop_frames=bad),)))
+    # Every frame of the phase is allowed: the run then holds its last frame.
+    full = replace(table, phases=table.phases[:2] + (replace(ph, stop_frames=ph.frames),))
+    assert decode(encode(full)) == full
+
+
+def test_a_steady_cycle_ends_its_run_at_the_touchdown(paper_plan, default_plan):
+    """No steady-cycle phase has a stop: its stance is the next push-off, so a run
+    holds the landing posture from its last touchdown on, as in format 1."""
+    for plan in (paper_plan, default_plan):
+        table, report = pack_plan(plan_from_dict(plan))
+        assert [p.stop_frames for p in table.phases] == [0, 0, 0]
+        assert "the hold posture from touchdown 5 on (stop_frames 0)" in report.describe()
+
+
+def test_a_hop_to_rest_run_ends_in_its_rest_posture(default_cycle):
+    """The default plan (hop-to-rest, 50 Hz): its stance's stop_frames is one past the
+    first frame of its rest, where the plan's targets reach the stand (within the
+    landing), and the firmware then sends the stand (the idle posture) in every
+    frame to the push-off: holding the last played frame is the plan's rest. Packed
+    at 100 Hz the same holds of that table's own frames. `hops` 0 hops on."""
+    from hopbot.planfile import plan_file
+    cycle = default_cycle.plan
+    plan = plan_file(cycle)
+    start = fs.rest_start(cycle)
+    assert start < cycle.solution.layout.n_land
+    for rate in (None, 100.0):
+        table, report = pack_plan(plan, PackOptions(frame_rate=rate))
+        stop = table.phases[2].stop_frames
+        assert [p.stop_frames for p in table.phases] == [0, 0, stop]
+        if rate is None:
+            assert stop == start + 1
+            assert (f"the stance after touchdown 5 plays {stop} frames ({stop / 50:.3f} s) "
+                    "and holds the last") in report.describe()
+        sent = fm.phase_pulses(table.phases[2])
+        stand = [j.stand_tick for j in table.joints]
+        push = table.phases[2].frames - table.phases[0].frames   # the push-off's start
+        assert (sent[stop - 1:push] == stand).all() and (sent[stop - 2] != stand).any()
+    _, report = pack_plan(plan, PackOptions(hops=0))
+    assert "end of a run: none" in report.describe()
 
 
 @pytest.mark.parametrize("joint,key,value", [("knee", "min_us", 450.0),
@@ -264,5 +330,7 @@ def test_default_table_is_current(default_cycle):
         assert abs(old.stand_tick - new.stand_tick) <= TICKS_SLACK, hint
         assert abs(old.hold_tick - new.hold_tick) <= TICKS_SLACK, hint
     assert [p.frames for p in built_in.phases] == [p.frames for p in fresh.phases], hint
+    assert [p.stop_frames for p in built_in.phases] == \
+        [p.stop_frames for p in fresh.phases], hint
     for old, new in zip(built_in.phases, fresh.phases):
         assert np.abs(fm.phase_pulses(old) - fm.phase_pulses(new)).max() <= TICKS_SLACK, hint

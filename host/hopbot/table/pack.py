@@ -42,7 +42,7 @@ class PackError(ValueError):
 class PackOptions:
     frame_rate: float | None = None  # Hz; None: the robot's servo frame_rate
     idle: float = 1.0               # s of stand posture before the launch
-    hops: int = 5                   # touchdowns before holding (0 = never stop)
+    hops: int = 5                   # touchdowns in a run (0 = never stop)
     debounce: float = 0.002         # s the switch must stay closed
     blank: float = 0.5              # fraction of the planned flight that ignores the switch
 
@@ -57,6 +57,7 @@ class PackReport:
     worst_pulse_error: float        # ticks: |integer pulse - exact pulse| (<= 0.5)
     worst_at: str
     clamped_frames: tuple[int, ...]  # per joint: frames whose exact pulse is outside the clamp
+    end_of_run: str                 # how a run of the table's hops ends
 
     def describe(self) -> str:
         us = 1e6 / L.TIMER_HZ
@@ -67,7 +68,8 @@ class PackReport:
                 f"({self.worst_value_error * us:.6f} us) at {self.worst_at}; worst pulse "
                 f"rounding {self.worst_pulse_error:.6f} ticks "
                 f"({self.worst_pulse_error * us:.6f} us)\n"
-                f"frames clamped to the servo limits: {clamp}")
+                f"frames clamped to the servo limits: {clamp}\n"
+                f"{self.end_of_run}")
 
 
 def _pulse_poly(cal: Any, angle: list[float]) -> list[Fraction]:
@@ -122,8 +124,9 @@ def _piece_at(pieces: list[Piece], t: Fraction) -> int:
 
 
 def _segments(pieces: list[Piece], frames: int, T: Fraction, where: str,
-              ) -> tuple[list[Segment], float, float, int]:
-    """Segments for one phase/joint, worst value error, worst pulse error, worst frame.
+              ) -> tuple[list[Segment], float, float, int, list[int]]:
+    """Segments for one phase/joint, worst value error, worst pulse error, worst frame,
+    and the pulse the firmware computes in every frame (before its clamp).
 
     A phase may be piecewise (the planner's segmented stance): a segment
     never crosses into the next piece, whose polynomial has its own local
@@ -167,12 +170,14 @@ def _segments(pieces: list[Piece], frames: int, T: Fraction, where: str,
         n0 += length
     # Worst errors, from the firmware arithmetic itself.
     worst_v, worst_p, worst_n, n = 0.0, 0.0, 0, 0
+    outputs = []
     for seg in segs:
         d = list(seg.d)
         for _ in range(seg.frames):
             value = Fraction(d[0] - (1 << (L.FRAC_BITS - 1)), 1 << L.FRAC_BITS)
+            outputs.append(d[0] >> L.FRAC_BITS)
             ev = float(abs(value - p[n]))
-            ep = float(abs((d[0] >> L.FRAC_BITS) - p[n]))
+            ep = float(abs(outputs[-1] - p[n]))
             if ev > worst_v:
                 worst_v, worst_n = ev, n
             worst_p = max(worst_p, ep)
@@ -180,7 +185,7 @@ def _segments(pieces: list[Piece], frames: int, T: Fraction, where: str,
             for k in range(1, L.DIFFS - 1):
                 d[k] += d[k + 1]
             n += 1
-    return segs, worst_v, worst_p, worst_n
+    return segs, worst_v, worst_p, worst_n, outputs
 
 
 def _why(where: str, n: int, T: Fraction, value: Fraction, diffs: list[Fraction]) -> str:
@@ -195,6 +200,29 @@ def _why(where: str, n: int, T: Fraction, value: Fraction, diffs: list[Fraction]
                 "beyond the int32 Q16 range (32768): the polynomial changes too fast "
                 "for this frame rate")
     return f"{at}: no fixed-point segment meets 0.5 tick"
+
+
+def _rest_stop(pulses: list[tuple[int, ...]], stand: tuple[int, ...]) -> int:
+    """``stop_frames`` of a hop-to-rest stance from the pulses the firmware sends in
+    each of its frames (clamped): one past the first frame of its rest, the longest
+    run of frames at the stand posture's pulses (the earliest of equal runs); 0 if
+    no frame is at the stand.
+
+    The stance is the landing, the rest (the stand held) and the next push-off; the
+    landing brings the targets to the rest's (the optimizer's "rest target"
+    constraint), so the run of stand frames starts within the landing and lasts to
+    the push-off. A run that ends there plays the landing and holds the stand, the
+    rest posture, with the very pulses the rest frames would have sent.
+    """
+    best, length, start = 0, 0, None
+    for n, row in enumerate([*pulses, None]):
+        if row == stand:
+            start = n if start is None else start
+        elif start is not None:
+            if n - start > length:
+                best, length = start, n - start
+            start = None
+    return best + 1 if length else 0
 
 
 def frame_ticks_for(rate: float) -> int:
@@ -262,12 +290,13 @@ def pack_plan(plan: PlanFile, options: PackOptions = PackOptions(),
         starts = [Fraction(0)]
         for d, _ in plan_pieces[:-1]:
             starts.append(starts[-1] + Fraction(d))
-        per_joint = []
+        per_joint, sent = [], []
         for j, (cal, lo, hi, _) in enumerate(joints):
             where = f"phase {i} ({name}), joint {JOINTS[j]}"
             pieces = [(t0, _pulse_poly(cal, rows[j])) for t0, (_, rows)
                       in zip(starts, plan_pieces)]
-            segs, ev, ep, at = _segments(pieces, frames, T, where)
+            segs, ev, ep, at, outputs = _segments(pieces, frames, T, where)
+            sent.append([min(max(v, lo), hi) for v in outputs])
             for k in range(frames):
                 t0, poly = pieces[_piece_at(pieces, k * T)]
                 v = sum((c * (k * T - t0) ** e for e, c in enumerate(poly)), Fraction(0))
@@ -278,9 +307,14 @@ def pack_plan(plan: PlanFile, options: PackOptions = PackOptions(),
             nseg += len(segs)
             per_joint.append(tuple(segs))
         blank = math.floor(options.blank * frames) if ends == "touchdown" else 0
+        # A run ends in a hop-to-rest stance at its rest; a steady cycle's stance is
+        # the next push-off already, so its run ends at the touchdown (0).
+        stop = _rest_stop(list(zip(*sent)), tuple(jt.stand_tick for jt in table_joints)) \
+            if plan.method == "hoprest" and name == "stance" else 0
         phases.append(Phase(kind=KINDS[name], end_rule=ENDS[ends],
                             next=i + 1 if i + 1 < n else loop_to, frames=frames,
-                            blank_frames=blank, segments=tuple(per_joint)))
+                            blank_frames=blank, stop_frames=stop,
+                            segments=tuple(per_joint)))
     if not 0 <= options.hops <= 0xFFFF:
         raise PackError(f"--hops must be 0..65535, got {options.hops}")
     idle = round(options.idle / float(T))
@@ -297,7 +331,24 @@ def pack_plan(plan: PlanFile, options: PackOptions = PackOptions(),
                   phases=tuple(phases))
     data = encode(table)
     return table, PackReport(frame_ticks, L.TIMER_HZ / frame_ticks, nseg, len(data),
-                             worst_v, worst_p, worst_at, tuple(clamped))
+                             worst_v, worst_p, worst_at, tuple(clamped),
+                             end_of_run(table, [p.name for p in plan.phases]))
+
+
+def end_of_run(table: Table, names: list[str]) -> str:
+    """One line: where a run of ``table.hops`` touchdowns ends (README, "Firmware
+    behaviour"), with the plan's phase ``names``."""
+    if table.hops == 0:
+        return "end of a run: none (hops 0: hops on until stopped)"
+    T = table.frame_ticks / L.TIMER_HZ
+    after = sorted({ph.next for ph in table.phases if ph.end_rule == L.END_TOUCHDOWN})
+    ends = []
+    for p in after:
+        n = table.phases[p].stop_frames
+        ends.append(f"the {names[p]} after touchdown {table.hops} plays {n} frames "
+                    f"({n * T:.3f} s) and holds the last" if n else
+                    f"the hold posture from touchdown {table.hops} on (stop_frames 0)")
+    return "end of a run: " + "; ".join(ends)
 
 
 def c_header(data: bytes, source: str, report: PackReport) -> str:
