@@ -102,3 +102,25 @@ def test_the_scenarios_follow_the_planned_servo(robot):
     assert weak.servo.stall_torque == pytest.approx(2 * robot.servo.stall_torque)
     assert weak.robot.total_mass == pytest.approx(1.1 * robot.total_mass)
     assert dataclasses.replace(weak.margins) == hr.SCENARIO_MARGINS
+
+
+def test_a_seed_keeps_its_scenarios_and_is_preferred_for_them(seeded, tmp_path):
+    """A solution's scenario motion survives the seed file; a scenario solve picks a
+    seed that carries all its scenarios over an earlier one that does not."""
+    import json
+    servo, layout, seed = seeded
+    motion = {"theta_rest": seed.theta_rest + 0.01, "h_lo": 0.5 * seed.h_lo,
+              "h_td": seed.h_td, "x_push": seed.x_push, "x_flight": seed.x_flight,
+              "x_land": seed.x_land, "hop": 0.1}
+    with_weak = dataclasses.replace(seed, scenarios={"weak": motion})
+    ob = hr.Obstacle()
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps(hr.solution_to_dict(seed, servo, ob)))
+    b.write_text(json.dumps(hr.solution_to_dict(with_weak, servo, ob)))
+    back = hr.solution_from_dict(json.loads(b.read_text()))
+    np.testing.assert_array_equal(back.scenarios["weak"]["x_land"], seed.x_land)
+    assert back.scenarios["weak"]["h_lo"] == 0.5 * seed.h_lo
+    assert hr.load_seed(servo, layout, [a, b]).scenarios == {}
+    assert set(hr.load_seed(servo, layout, [a, b], scenarios=("weak",)).scenarios) == {"weak"}
+    # a scenario no seed carries: the first seed that fits, as without scenarios
+    assert hr.load_seed(servo, layout, [a, b], scenarios=("strong",)).scenarios == {}

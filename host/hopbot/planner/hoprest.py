@@ -874,6 +874,18 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
                 1.0 if saturate else 0.0) for f in DEADBAND_PATH]
     out: list[Solution] = []
     whole = stages[-1]          # the last stage's servo and clip: the problem as posed
+    names = tuple(sc.name for sc in scenarios)
+    if (seed is not None and scenarios and objective == "use"
+            and set(names) <= set(seed.scenarios)):
+        # a seed that carries these scenarios' motion starts the scenario NLP itself
+        sv, _, lev = whole
+        nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap, saturate=lev,
+                        scenarios=scenarios)
+        sol = nlp.solve(seed, verbose=verbose)
+        out.append(replace(sol, values={**sol.values, "stage": "from the stored seed, "
+                                        "through the scenarios " + ", ".join(names)}))
+        if sol.ok:
+            return out
     if seed is not None:
         sv, _, lev = whole
         nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap, saturate=lev)
@@ -1050,6 +1062,7 @@ def write_study(path: str, robot: Robot) -> None:
 
 SOLUTION_FORMAT = "hopbot-hoprest-solution"
 SOLUTION_VERSION = 2     # 2: the layout's substeps and the constraints' multipliers
+# (an optional "scenarios" section: each scenario's motion, for a scenario NLP's seed)
 
 
 def solution_to_dict(sol: Solution, servo: Servo, obstacle: Obstacle) -> dict:
@@ -1070,6 +1083,8 @@ def solution_to_dict(sol: Solution, servo: Servo, obstacle: Obstacle) -> dict:
             "nodes": {"push": sol.x_push.tolist(), "flight": sol.x_flight.tolist(),
                       "land": sol.x_land.tolist()},
             "multipliers": None if sol.lam_g is None else sol.lam_g.tolist(),
+            "scenarios": {name: {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                                 for k, v in d.items()} for name, d in sol.scenarios.items()},
             "solve_seconds": sol.solve_time}
 
 
@@ -1097,7 +1112,10 @@ def solution_from_dict(d: dict) -> Solution:
                                 "obstacle_x": d["obstacle"].get("near_edge_x"),
                                 "phase_use": d.get("phase_drive"),
                                 "height": d["obstacle"]["height"]},
-                        lam_g=None if lam is None else np.array(lam, float))
+                        lam_g=None if lam is None else np.array(lam, float),
+                        scenarios={name: {k: (np.array(v, float) if isinstance(v, list)
+                                              else float(v)) for k, v in sc.items()}
+                                   for name, sc in (d.get("scenarios") or {}).items()})
     except (KeyError, TypeError) as exc:
         raise ValueError(f"solution file lacks or mangles {exc}") from None
 
@@ -1105,17 +1123,20 @@ def solution_from_dict(d: dict) -> Solution:
 SEEDS = "seeds"     # hopbot/data/seeds/*.json: stored cycles to start from (`make seeds`)
 
 
-def load_seed(servo: Servo, layout: Layout, paths=None) -> Solution | None:
+def load_seed(servo: Servo, layout: Layout, paths=None,
+              scenarios: tuple[str, ...] = ()) -> Solution | None:
     """A stored solution to start from: the first of ``paths`` (default: the stored
-    seeds) solved on the same frame grid (frame period and layout); None if none
-    is, and the stages start from scratch. A seed is only a start: the problem
-    (robot, servo, obstacle, margins) may differ from the seed's."""
+    seeds) solved on the same frame grid (frame period and layout), one that
+    carries the motion of every named scenario first; None if none is, and the
+    stages start from scratch. A seed is only a start: the problem (robot,
+    servo, obstacle, margins) may differ from the seed's."""
     import json
     from importlib.resources import files
     if paths is None:
         folder = files("hopbot.data") / SEEDS
         paths = sorted((f for f in folder.iterdir() if f.name.endswith(".json")),
                        key=lambda f: f.name) if folder.is_dir() else []
+    fits: list[Solution] = []
     for source in paths:
         try:
             d = json.loads(source.read_text())
@@ -1123,5 +1144,6 @@ def load_seed(servo: Servo, layout: Layout, paths=None) -> Solution | None:
         except (OSError, ValueError):
             continue
         if sol.ok and sol.layout == layout and abs(float(d["frame"]) - servo.frame) < 1e-12:
-            return sol
-    return None
+            fits.append(sol)
+    with_all = [s for s in fits if scenarios and set(scenarios) <= set(s.scenarios)]
+    return (with_all or fits or [None])[0]
