@@ -41,7 +41,11 @@ def test_a_scenario_of_the_nominal_robot_is_the_nominal_cycle(robot, seeded):
     nlp = hr.HopToRest(robot, hr.Obstacle(), servo, hr.Margins(), layout, use_cap=3.0,
                        scenarios=(same,))
     plain = hr.HopToRest(robot, hr.Obstacle(), servo, hr.Margins(), layout, use_cap=3.0)
-    g, g0 = _g_at(nlp, seed), _g_at(plain, seed)
+    # the scenario starts from the nominal motion itself
+    motion = {"theta_rest": seed.theta_rest, "h_lo": seed.h_lo, "h_td": seed.h_td,
+              "x_push": seed.x_push, "x_flight": seed.x_flight, "x_land": seed.x_land}
+    g = _g_at(nlp, dataclasses.replace(seed, scenarios={"same": motion}))
+    g0 = _g_at(plain, seed)
     mine = _rows(nlp, " (same)")
     nominal = np.flatnonzero(~mine)
     np.testing.assert_allclose(g[nominal], g0, rtol=0, atol=1e-12)
@@ -66,12 +70,20 @@ def test_a_heavier_scenario_feels_its_own_weight(robot, seeded):
     sc = hr.Scenario("heavy", heavy, heavy.servo, hr.SCENARIO_MARGINS)
     nlp = hr.HopToRest(robot, hr.Obstacle(), servo, hr.Margins(), layout, use_cap=3.0,
                        scenarios=(sc,))
-    g = _g_at(nlp, seed)
+    motion = {"theta_rest": seed.theta_rest, "h_lo": seed.h_lo, "h_td": seed.h_td,
+              "x_push": seed.x_push, "x_flight": seed.x_flight, "x_land": seed.x_land}
+    g = _g_at(nlp, dataclasses.replace(seed, scenarios={"heavy": motion}))
     names = np.array(nlp.names)
     rest = g[names == "rest equilibrium"]
     rest_heavy = g[names == "rest equilibrium (heavy)"]
     assert np.abs(rest).max() < 1e-6
     assert np.abs(rest_heavy).max() > 1e-2
+    # started from its rollout instead, the heavy robot rests where its servos
+    # hold its own weight: a posture of its own, in equilibrium
+    g = _g_at(nlp, seed)
+    assert np.abs(g[names == "rest equilibrium (heavy)"]).max() < 1e-8
+    rolled = nlp.rollout(sc, seed)["theta_rest"]
+    assert np.abs(rolled - seed.theta_rest).max() > 1e-3
 
 
 def test_the_corners_are_the_spreads_ends(robot):
@@ -124,3 +136,17 @@ def test_a_seed_keeps_its_scenarios_and_is_preferred_for_them(seeded, tmp_path):
     assert set(hr.load_seed(servo, layout, [a, b], scenarios=("weak",)).scenarios) == {"weak"}
     # a scenario no seed carries: the first seed that fits, as without scenarios
     assert hr.load_seed(servo, layout, [a, b], scenarios=("strong",)).scenarios == {}
+
+
+def test_the_rollout_of_the_nominal_robot_is_the_solution(robot, seeded):
+    """Simulating a solution's own targets through its own robot gives back its
+    shooting nodes (the defects of an optimum are zero); a heavier robot under the
+    same targets lands elsewhere."""
+    servo, layout, seed = seeded
+    nlp = hr.HopToRest(robot, hr.Obstacle(), servo, hr.Margins(), layout, use_cap=3.0)
+    d = nlp.rollout(hr.Scenario("same", robot, servo, hr.Margins()), seed)
+    for key in ("x_push", "x_flight", "x_land"):
+        np.testing.assert_allclose(d[key], getattr(seed, key), atol=1e-5)
+    heavy = Perturbation(mass_scale=(1.1,) * 3).robot(robot, servo)
+    h = nlp.rollout(hr.Scenario("heavy", heavy, heavy.servo, hr.SCENARIO_MARGINS), seed)
+    assert abs(h["x_flight"][-1][3] - seed.x_flight[-1][3]) > 1e-3

@@ -641,7 +641,8 @@ class HopToRest:
             opti.set_initial(self.uses, init.peak_use)
             nominal = {"theta_rest": init.theta_rest, "h_lo": init.h_lo, "h_td": init.h_td,
                        "x_push": init.x_push, "x_flight": init.x_flight, "x_land": init.x_land}
-            self._set_scenarios(lambda name: init.scenarios.get(name, nominal))
+            self._set_scenarios(lambda name: init.scenarios.get(name) or self.rollout(
+                self.scenarios[[sc.name for sc in self.scenarios].index(name)], init))
             return
         g = self.initial_guess()
         self._set(g)
@@ -656,6 +657,45 @@ class HopToRest:
         for name in ("u_rest", "th_rest", "h_lo", "h_td", "use"):
             opti.set_initial(v[name], g[name])
         opti.set_initial(self.uses, g["use"])
+
+    def rollout(self, sc: Scenario, sol: Solution) -> dict:
+        """A scenario's motion under a solution's targets, simulated on the solution's
+        frame grid (its lift-off and touchdown fractions kept): every shooting
+        defect starts at zero, only the events and limits are off."""
+        m, lay, T = Model(sc.robot, sc.servo), self.lay, self.sv.frame
+        nP, nF, nL = lay.n_push, lay.n_flight, lay.n_land
+        U = sol.targets
+        from scipy.optimize import least_squares
+
+        def still(th):
+            return np.array(m.f_stance(ca.DM(np.r_[th, 0, 0, 0]), ca.DM(sol.u_rest))).ravel()[3:]
+        th_rest = least_squares(still, sol.theta_rest).x
+
+        def sim(f, x, u, h, n):
+            for _ in range(n):
+                x = np.array(Model.rk4(f, ca.DM(x), ca.DM(u), h / n)).ravel()
+            return x
+        XP = np.zeros((nP + 1, 6))
+        XP[0] = np.r_[th_rest, 0, 0, 0]
+        for k in range(nP):
+            XP[k + 1] = sim(m.f_stance, XP[k], U[k], T if k < nP - 1 else sol.h_lo,
+                            lay.sub_stance)
+        xlo = XP[nP]
+        XF = np.zeros((nF + 2, 12))
+        XF[0] = np.r_[xlo[:3], 0, 0, xlo[0], xlo[3:], 0, 0, xlo[3]]
+        XF[1] = sim(m.f_flight, XF[0], U[nP - 1], T - sol.h_lo, max(1, lay.sub_flight // 2))
+        for i in range(1, nF + 1):
+            XF[i + 1] = sim(m.f_flight, XF[i], U[nP + i - 1], T if i < nF else sol.h_td,
+                            lay.sub_flight)
+        xtd = XF[nF + 1]
+        XL = np.zeros((nL + 2, 6))
+        XL[0] = np.r_[xtd[:3], np.array(m.f_impact(ca.DM(xtd))[0]).ravel()]
+        j = nP + nF - 1
+        XL[1] = sim(m.f_stance, XL[0], U[j], T - sol.h_td, max(1, lay.sub_stance // 2))
+        for i in range(1, nL + 1):
+            XL[i + 1] = sim(m.f_stance, XL[i], U[j + i], T, lay.sub_stance)
+        return {"theta_rest": th_rest, "h_lo": sol.h_lo, "h_td": sol.h_td, "x_push": XP,
+                "x_flight": XF, "x_land": XL}
 
     def _set_scenarios(self, start) -> None:
         """Each scenario's motion from ``start(name)`` (a scenario's own, stored, or the
