@@ -150,3 +150,24 @@ def test_the_rollout_of_the_nominal_robot_is_the_solution(robot, seeded):
     heavy = Perturbation(mass_scale=(1.1,) * 3).robot(robot, servo)
     h = nlp.rollout(hr.Scenario("heavy", heavy, heavy.servo, hr.SCENARIO_MARGINS), seed)
     assert abs(h["x_flight"][-1][3] - seed.x_flight[-1][3]) > 1e-3
+
+
+def test_the_rollout_finds_the_nominal_events_where_the_optimum_put_them(robot, seeded):
+    """At the optimum the normal force reaches zero at the lift-off and the foot the
+    floor at the touchdown: searched for in the nominal robot's rollout, both are
+    found in the planned frames at the planned fractions."""
+    servo, layout, seed = seeded
+    same = hr.Scenario("same", robot, servo, hr.Margins())
+    d = hr.rollout(same, seed, layout, servo.frame, find_shift=True)
+    assert d["shift"] == (0, 0)
+    assert d["h_lo"] == pytest.approx(seed.h_lo, abs=1e-5)
+    assert d["h_td"] == pytest.approx(seed.h_td, abs=1e-5)
+    # a softer, slower servo under the same targets lands later or not at all in
+    # the planned frame: the touchdown moves
+    weak = corners()["weak"].robot(robot, servo)
+    w = hr.rollout(hr.Scenario("weak", weak, weak.servo, hr.SCENARIO_MARGINS), seed, layout,
+                   servo.frame, find_shift=True)
+    assert (w["shift"], round(w["h_td"], 5)) != ((0, 0), round(seed.h_td, 5))
+    n_push = layout.n_push + w["shift"][0]
+    assert len(w["x_push"]) == n_push + 1
+    assert len(w["x_flight"]) == layout.n_flight - w["shift"][0] + w["shift"][1] + 2

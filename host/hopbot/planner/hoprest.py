@@ -276,6 +276,8 @@ class Scenario:
     robot: Robot
     servo: Servo
     margins: Margins
+    # its lift-off and touchdown this many frames after the nominal ones (rollout)
+    shift: tuple[int, int] = (0, 0)
 
 
 # What a scenario must keep: the hop judgement's limits (clearance 2 mm, the
@@ -377,7 +379,7 @@ class HopToRest:
         self.sv_vars = [self._cycle(_Body(sc.robot, sc.servo, Model(sc.robot, sc.servo),
                                           sc.margins, f" ({sc.name})"),
                                     U, u_rest, ca.DM([sc.margins.use] * 3),
-                                    sc.margins.use, height, x0=nominal["x0"])
+                                    sc.margins.use, height, x0=nominal["x0"], shift=sc.shift)
                         for sc in self.scenarios]
         self._con(use <= self.use_cap, "drive cap")
         self._con(uses <= use, "phase drive")     # each phase's drive bound is the peak's
@@ -395,10 +397,17 @@ class HopToRest:
         self.opti.subject_to(c)
         self.names += [name] * (self.opti.ng - len(self.names))
 
-    def _cycle(self, b: "_Body", U, u_rest, uses, mot_cap, height, x0=None) -> dict:
+    def _cycle(self, b: "_Body", U, u_rest, uses, mot_cap, height, x0=None,
+               shift: tuple[int, int] = (0, 0)) -> dict:
         """One robot's cycle under the targets ``U``: its rest, push-off, flight, impact
         and landing, with their limits. ``x0`` (a scenario's): the obstacle's near
-        edge, where the nominal cycle put it."""
+        edge, where the nominal cycle put it. ``shift`` (a scenario's): its lift-off
+        and its touchdown come that many frames after the nominal ones (negative:
+        before). The launch and the flight run on the firmware's clock, so a late
+        lift-off pushes with the first flight targets, an early one flies with the
+        last push-off targets, and a touchdown past the flight's frames holds its
+        last target; the landing starts at the touchdown, on the landing's
+        targets, whenever that comes."""
         r, m, mg, lay, T, opti = b.robot, b.m, b.margins, self.lay, self.sv.frame, self.opti
         tag = b.tag
 
@@ -408,6 +417,15 @@ class HopToRest:
         S = ca.DM(S_MAP)
         nP, nF, nL = lay.n_push, lay.n_flight, lay.n_land
         nU = self.nU
+        d, e = shift
+        nP, nF = nP + d, nF - d + e          # this robot's push-off and flight frames
+        j_land = lay.n_push + lay.n_flight - 1   # landing targets follow this one
+
+        def at(a, z=None):
+            """The targets of the frames a..z-1 on the firmware's clock (the flight's
+            last target held past its frames)."""
+            idx = [min(k, j_land) for k in (range(a, z) if z is not None else [a])]
+            return U[:, idx]
         th_rest = opti.variable(3)
         h_lo = opti.variable()
         h_td = opti.variable()
@@ -443,13 +461,13 @@ class HopToRest:
         nominal = self._stance_interval(b, lay.sub_stance, robust=False)
         p_push = ca.vertcat(uses[0], mot_cap, mg.normal * W)
         ends = []
-        for F, a, e in ((robust, 0, max(0, n_robust)), (nominal, max(0, n_robust), nP - 1)):
-            if e > a:
-                ends.append(shoot(F, XP[:, a:e], U[:, a:e], T, p_push))
-        ends.append(shoot(nominal, XP[:, nP - 1], U[:, nP - 1], h_lo,
+        for F, a, z in ((robust, 0, max(0, n_robust)), (nominal, max(0, n_robust), nP - 1)):
+            if z > a:
+                ends.append(shoot(F, XP[:, a:z], at(a, z), T, p_push))
+        ends.append(shoot(nominal, XP[:, nP - 1], at(nP - 1), h_lo,
                           ca.vertcat(uses[0], mot_cap, 0.0)))
         con(XP[:, 1:] == ca.horzcat(*ends), "push-off continuity")
-        grf_lo = m.f_stance_out(XP[:, nP], U[:, nP - 1])[0]
+        grf_lo = m.f_stance_out(XP[:, nP], at(nP - 1))[0]
         con(grf_lo[1] == 0, "lift-off at N = 0")
         con(opti.bounded(min(0.002, 0.1 * T), h_lo, T), "lift-off in its frame")
         # flight
@@ -467,10 +485,10 @@ class HopToRest:
         p_fl = ca.vertcat(uses[1], mot_cap, x0, height)
         first = self._flight_interval(b, max(1, lay.sub_flight // 2))
         whole = self._flight_interval(b, lay.sub_flight)
-        ends = [shoot(first, XF[:, 0], U[:, nP - 1], T - h_lo, p_fl)]
+        ends = [shoot(first, XF[:, 0], at(nP - 1), T - h_lo, p_fl)]
         if nF > 1:
-            ends.append(shoot(whole, XF[:, 1:nF], U[:, nP:nP + nF - 1], T, p_fl))
-        ends.append(shoot(whole, XF[:, nF], U[:, nP + nF - 1], h_td, p_fl))
+            ends.append(shoot(whole, XF[:, 1:nF], at(nP, nP + nF - 1), T, p_fl))
+        ends.append(shoot(whole, XF[:, nF], at(nP + nF - 1), h_td, p_fl))
         con(XF[:, 1:] == ca.horzcat(*ends), "flight continuity")
         # A scenario touches down anywhere in the frame the nominal cycle does.
         window = ((min(0.003, 0.15 * T), min(0.014, 0.7 * T)) if not tag
@@ -489,10 +507,10 @@ class HopToRest:
         con(gap >= cl, "take-off toe before the near edge")
         con(XL[:, 0] == ca.vertcat(x_td[:3], thd_plus), "impact map")
         # landing
-        j = nP + nF - 1
+        j = j_land
         p_land = ca.vertcat(uses[2], mot_cap, mg.normal * W)
         first = self._stance_interval(b, max(1, lay.sub_stance // 2), robust=True)
-        ends = [shoot(first, XL[:, 0], U[:, j], T - h_td, p_land),
+        ends = [shoot(first, XL[:, 0], at(nP + nF - 1), T - h_td, p_land),
                 shoot(robust, XL[:, 1:nL + 1], U[:, j + 1:j + nL + 1], T, p_land)]
         con(XL[:, 1:] == ca.horzcat(*ends), "landing continuity")
         end = XL[:, nL + 1]
@@ -659,43 +677,8 @@ class HopToRest:
         opti.set_initial(self.uses, g["use"])
 
     def rollout(self, sc: Scenario, sol: Solution) -> dict:
-        """A scenario's motion under a solution's targets, simulated on the solution's
-        frame grid (its lift-off and touchdown fractions kept): every shooting
-        defect starts at zero, only the events and limits are off."""
-        m, lay, T = Model(sc.robot, sc.servo), self.lay, self.sv.frame
-        nP, nF, nL = lay.n_push, lay.n_flight, lay.n_land
-        U = sol.targets
-        from scipy.optimize import least_squares
-
-        def still(th):
-            return np.array(m.f_stance(ca.DM(np.r_[th, 0, 0, 0]), ca.DM(sol.u_rest))).ravel()[3:]
-        th_rest = least_squares(still, sol.theta_rest).x
-
-        def sim(f, x, u, h, n):
-            for _ in range(n):
-                x = np.array(Model.rk4(f, ca.DM(x), ca.DM(u), h / n)).ravel()
-            return x
-        XP = np.zeros((nP + 1, 6))
-        XP[0] = np.r_[th_rest, 0, 0, 0]
-        for k in range(nP):
-            XP[k + 1] = sim(m.f_stance, XP[k], U[k], T if k < nP - 1 else sol.h_lo,
-                            lay.sub_stance)
-        xlo = XP[nP]
-        XF = np.zeros((nF + 2, 12))
-        XF[0] = np.r_[xlo[:3], 0, 0, xlo[0], xlo[3:], 0, 0, xlo[3]]
-        XF[1] = sim(m.f_flight, XF[0], U[nP - 1], T - sol.h_lo, max(1, lay.sub_flight // 2))
-        for i in range(1, nF + 1):
-            XF[i + 1] = sim(m.f_flight, XF[i], U[nP + i - 1], T if i < nF else sol.h_td,
-                            lay.sub_flight)
-        xtd = XF[nF + 1]
-        XL = np.zeros((nL + 2, 6))
-        XL[0] = np.r_[xtd[:3], np.array(m.f_impact(ca.DM(xtd))[0]).ravel()]
-        j = nP + nF - 1
-        XL[1] = sim(m.f_stance, XL[0], U[j], T - sol.h_td, max(1, lay.sub_stance // 2))
-        for i in range(1, nL + 1):
-            XL[i + 1] = sim(m.f_stance, XL[i], U[j + i], T, lay.sub_stance)
-        return {"theta_rest": th_rest, "h_lo": sol.h_lo, "h_td": sol.h_td, "x_push": XP,
-                "x_flight": XF, "x_land": XL}
+        """A scenario's motion under a solution's targets (:func:`rollout`)."""
+        return rollout(sc, sol, self.lay, self.sv.frame)
 
     def _set_scenarios(self, start) -> None:
         """Each scenario's motion from ``start(name)`` (a scenario's own, stored, or the
@@ -863,7 +846,7 @@ class HopToRest:
                             "x_push": np.array(val(sv["XP"])).T,
                             "x_flight": np.array(val(sv["XF"])).T,
                             "x_land": np.array(val(sv["XL"])).T,
-                            "hop": float(val(sv["x_td"][3]))}
+                            "hop": float(val(sv["x_td"][3])), "shift": sc.shift}
                             for sc, sv in zip(self.scenarios, self.sv_vars)},
                         values={"active": self.active_limits(lam_g),
                                 "variables": int(self.opti.nx),
@@ -875,6 +858,95 @@ class HopToRest:
                                 "height": (float(val(self.height))
                                            if self.objective == "height"
                                            else self.ob.height)})
+
+
+MAX_SHIFT = 3      # frames a scenario's lift-off or touchdown may move from the nominal
+# The scenario NLP ends on IPOPT's acceptable level: its perturbed cycles make the
+# last digits slow (the plan's checks re-simulate the nominal cycle regardless).
+SCENARIO_IPOPT = {"tol": 1e-5, "acceptable_tol": 1e-3, "acceptable_iter": 5,
+                  "acceptable_constr_viol_tol": 1e-4}
+
+
+def rollout(sc: Scenario, sol: Solution, layout: Layout, T: float,
+            find_shift: bool = False) -> dict:
+    """A scenario's motion under a solution's targets, simulated on the frame grid of
+    the firmware's clock: every shooting defect starts at zero, only the events
+    and the limits are off. With ``find_shift`` the lift-off is where the normal
+    force first falls to zero and the touchdown where the foot first reaches the
+    floor (each within MAX_SHIFT frames of the nominal ones, else the nominal
+    frame); otherwise the scenario's ``shift`` is kept with the solution's
+    fractions of the frame. Returns the motion and the shift (d, e)."""
+    from scipy.optimize import brentq, least_squares
+    m = Model(sc.robot, sc.servo)
+    nP0, nF0, nL = layout.n_push, layout.n_flight, layout.n_land
+    j_land = nP0 + nF0 - 1
+    U = sol.targets
+
+    def target(a):
+        return U[min(a, j_land)]
+
+    def still(th):
+        return np.array(m.f_stance(ca.DM(np.r_[th, 0, 0, 0]), ca.DM(sol.u_rest))).ravel()[3:]
+    th_rest = least_squares(still, sol.theta_rest).x
+
+    def sim(f, x, u, h, n):
+        for _ in range(n):
+            x = np.array(Model.rk4(f, ca.DM(x), ca.DM(u), h / n)).ravel()
+        return x
+
+    def normal(x, a, h):
+        y = sim(m.f_stance, x, target(a), h, layout.sub_stance)
+        return float(m.f_stance_out(ca.DM(y), ca.DM(target(a)))[0][1])
+    # push-off
+    x = np.r_[th_rest, 0, 0, 0]
+    XP = [x]
+    d, h_lo = sc.shift[0], sol.h_lo
+    if find_shift:
+        d, x = 0, XP[0]
+        for a in range(nP0 + MAX_SHIFT):
+            if normal(x, a, T) <= 0:          # the foot unloads within frame a
+                if abs(a - (nP0 - 1)) <= MAX_SHIFT and normal(x, a, 1e-6) > 0:
+                    d = a - (nP0 - 1)
+                    h_lo = brentq(lambda h: normal(x, a, h), 1e-6, T, xtol=1e-7)
+                break
+            x = sim(m.f_stance, x, target(a), T, layout.sub_stance)
+    nP = nP0 + d
+    x = XP[0]
+    for a in range(nP):
+        x = sim(m.f_stance, x, target(a), T if a < nP - 1 else h_lo, layout.sub_stance)
+        XP.append(x)
+    # flight
+    xlo = XP[-1]
+    first = max(1, layout.sub_flight // 2)
+    x = np.r_[xlo[:3], 0, 0, xlo[0], xlo[3:], 0, 0, xlo[3]]
+    XF = [x, sim(m.f_flight, x, target(nP - 1), T - h_lo, first)]
+    e, h_td = sc.shift[1], sol.h_td
+    if find_shift:
+        e, x = 0, XF[1]
+
+        def foot_y(h, x0, a):
+            return sim(m.f_flight, x0, target(a), h, layout.sub_flight)[4]
+        for a in range(nP, nP0 + nF0 + MAX_SHIFT):
+            y = sim(m.f_flight, x, target(a), T, layout.sub_flight)
+            if y[4] <= 0 and y[10] < 0:       # the foot reaches the floor within frame a
+                if abs(a - j_land) <= MAX_SHIFT and x[4] > 0:
+                    e = a - j_land
+                    h_td = brentq(foot_y, 1e-6, T, args=(x, a), xtol=1e-7)
+                break
+            x = y
+    nF = nF0 - d + e
+    for i in range(1, nF + 1):
+        a = nP - 1 + i
+        XF.append(sim(m.f_flight, XF[-1], target(a), T if i < nF else h_td, layout.sub_flight))
+    xtd = XF[-1]
+    XL = [np.r_[xtd[:3], np.array(m.f_impact(ca.DM(xtd))[0]).ravel()]]
+    XL.append(sim(m.f_stance, XL[0], target(nP + nF - 1), T - h_td,
+                  max(1, layout.sub_stance // 2)))
+    for i in range(1, nL + 1):
+        XL.append(sim(m.f_stance, XL[-1], U[j_land + i], T, layout.sub_stance))
+    return {"theta_rest": th_rest, "h_lo": float(h_lo), "h_td": float(h_td),
+            "x_push": np.array(XP), "x_flight": np.array(XF), "x_land": np.array(XL),
+            "shift": (int(d), int(e))}
 
 
 SATURATION_PATH = (3.0, 2.0, 1.6, 1.4, 1.25, 1.1, 1.0)
@@ -920,7 +992,8 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         # a seed that carries these scenarios' motion starts the scenario NLP itself
         sv, _, lev = whole
         nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap, saturate=lev,
-                        scenarios=scenarios)
+                        scenarios=tuple(replace(sc, shift=seed.scenarios[sc.name]["shift"])
+                                        for sc in scenarios))
         sol = nlp.solve(seed, verbose=verbose)
         out.append(replace(sol, values={**sol.values, "stage": "from the stored seed, "
                                         "through the scenarios " + ", ".join(names)}))
@@ -949,11 +1022,17 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         out.append(replace(sol, values={**sol.values, "stage": "highest obstacle within "
                                         f"{margins.use:g} of the line"}))
     if scenarios and out[-1].ok:
-        # the nominal optimum, then the same targets made to carry every scenario
+        # the nominal optimum, then the same targets made to carry every scenario,
+        # each started from its rollout (where it lifts off and lands under them)
         sv, _, lev = whole
-        nlp = HopToRest(robot, replace(obstacle, height=float(out[-1].values["height"])), sv,
-                        margins, layout, use_cap=use_cap, saturate=lev, scenarios=scenarios)
-        sol = nlp.solve(out[-1], verbose=verbose)
+        base = out[-1]
+        rolled = {sc.name: rollout(sc, base, layout, sv.frame, find_shift=True)
+                  for sc in scenarios}
+        shifted = tuple(replace(sc, shift=rolled[sc.name]["shift"]) for sc in scenarios)
+        nlp = HopToRest(robot, replace(obstacle, height=float(base.values["height"])), sv,
+                        margins, layout, use_cap=use_cap, saturate=lev, scenarios=shifted)
+        sol = nlp.solve(replace(base, scenarios=rolled), verbose=verbose,
+                        ipopt_options=SCENARIO_IPOPT)
         out.append(replace(sol, values={**sol.values, "stage": "through the scenarios "
                                         + ", ".join(sc.name for sc in scenarios)}))
     return out
@@ -1153,7 +1232,8 @@ def solution_from_dict(d: dict) -> Solution:
                                 "phase_use": d.get("phase_drive"),
                                 "height": d["obstacle"]["height"]},
                         lam_g=None if lam is None else np.array(lam, float),
-                        scenarios={name: {k: (np.array(v, float) if isinstance(v, list)
+                        scenarios={name: {k: (tuple(int(i) for i in v) if k == "shift"
+                                              else np.array(v, float) if isinstance(v, list)
                                               else float(v)) for k, v in sc.items()}
                                    for name, sc in (d.get("scenarios") or {}).items()})
     except (KeyError, TypeError) as exc:
