@@ -254,6 +254,7 @@ BAD_ARGUMENTS = [
     (["plan", "--replay", "-1"], "--replay"),
     (["plan", "--servo-scale", "none"], "--servo-scale"),
     (["plan", "--cop-margin", "-0.001"], "--cop-margin"),
+    (["plan", "--method", "paper", "--robust"], "--robust"),
     (["upload", "T", "--port", "P", "--baud", "0"], "--baud"),
     (["upload", "T", "--port", "P", "--baud", "-9600"], "--baud"),
     (["upload", "T", "--port", "P", "--start", "-1"], "--start"),

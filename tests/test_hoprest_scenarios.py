@@ -171,3 +171,20 @@ def test_the_rollout_finds_the_nominal_events_where_the_optimum_put_them(robot, 
     n_push = layout.n_push + w["shift"][0]
     assert len(w["x_push"]) == n_push + 1
     assert len(w["x_flight"]) == layout.n_flight - w["shift"][0] + w["shift"][1] + 2
+
+
+def test_a_scenario_comes_in_by_fractions_of_its_perturbation(robot):
+    """The homotopy's stages: 0 is the nominal robot, 1 the corner, in between the
+    factors linearly and the rotor inertia geometrically."""
+    servo = robot.servo
+    (weak,) = hp.cycle_scenarios(robot, servo, ("weak",))
+    s = Spread()
+    half = weak.toward(0.5, robot, servo)
+    assert half.robot.total_mass == pytest.approx((1 + s.mass / 2) * robot.total_mass)
+    assert half.servo.kp == pytest.approx((1 - s.gain / 2) * servo.kp)
+    assert half.servo.rotor_inertia == pytest.approx(
+        (servo.rotor_inertia * s.rotor_inertia[1]) ** 0.5)
+    assert half.servo.deadband_us == pytest.approx((servo.deadband_us + s.deadband_us[1]) / 2)
+    nominal = weak.toward(0.0, robot, servo)
+    assert nominal.servo == servo and nominal.robot.total_mass == pytest.approx(robot.total_mass)
+    assert weak.toward(1.0, robot, servo) is weak

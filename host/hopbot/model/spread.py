@@ -55,6 +55,23 @@ class Perturbation:
                        rotor_inertia=pick(self.rotor_inertia, servo.rotor_inertia),
                        friction=pick(self.friction, servo.friction))
 
+    def toward(self, fraction: float, servo: Servo) -> Perturbation:
+        """This perturbation ``fraction`` of the way from ``servo``'s nominal robot (0)
+        to itself (1): factors and values linearly, the rotor inertia geometrically
+        (its spread is a decade)."""
+        f = float(fraction)
+        lin = lambda a, b: a + f * (b - a)  # noqa: E731
+        rotor = (None if self.rotor_inertia is None else
+                 servo.rotor_inertia * (self.rotor_inertia / servo.rotor_inertia) ** f)
+        return Perturbation(
+            mass_scale=tuple(lin(1.0, v) for v in self.mass_scale),  # type: ignore[arg-type]
+            inertia_scale=tuple(lin(1.0, v) for v in self.inertia_scale),  # type: ignore[arg-type]
+            servo_gain=lin(1.0, self.servo_gain), servo_speed=lin(1.0, self.servo_speed),
+            deadband_us=(None if self.deadband_us is None
+                         else lin(servo.deadband_us, self.deadband_us)),
+            rotor_inertia=rotor,
+            friction=None if self.friction is None else lin(servo.friction, self.friction))
+
     def robot(self, robot: Robot, servo: Servo | None = None) -> Robot:
         """``robot`` with the scaled masses and inertias and the perturbed servo (of
         ``servo``, default the robot's)."""

@@ -39,6 +39,7 @@ import numpy as np
 
 from ..model import JOINTS, Robot, joints
 from ..model.servo import Servo  # the robot's, from its TOML (drive train: model/servo.py)
+from ..model.spread import Perturbation
 
 
 @dataclass(frozen=True)
@@ -278,6 +279,17 @@ class Scenario:
     margins: Margins
     # its lift-off and touchdown this many frames after the nominal ones (rollout)
     shift: tuple[int, int] = (0, 0)
+    # the spread's perturbation it is made of, if any (the scenario stage's homotopy
+    # brings it in by SCENARIO_PATH's fractions)
+    perturbation: Perturbation | None = None
+
+    def toward(self, fraction: float, robot: Robot, servo: Servo) -> "Scenario":
+        """The scenario ``fraction`` of the way from the nominal ``robot`` and ``servo``
+        (the same scenario if it has no perturbation, or at 1)."""
+        if self.perturbation is None or fraction >= 1.0:
+            return self
+        part = self.perturbation.toward(fraction, servo).robot(robot, servo)
+        return replace(self, robot=part, servo=part.servo)
 
 
 # What a scenario must keep: the hop judgement's limits (clearance 2 mm, the
@@ -860,6 +872,9 @@ class HopToRest:
                                            else self.ob.height)})
 
 
+# The scenarios come in by these fractions of their perturbation, each stage from
+# the last (the whole spread at once starts too far from feasible: IPOPT stalls).
+SCENARIO_PATH = (0.3, 0.6, 1.0)
 MAX_SHIFT = 3      # frames a scenario's lift-off or touchdown may move from the nominal
 # The scenario NLP ends on IPOPT's acceptable level: its perturbed cycles make the
 # last digits slow (the plan's checks re-simulate the nominal cycle regardless).
@@ -1025,16 +1040,22 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         # the nominal optimum, then the same targets made to carry every scenario,
         # each started from its rollout (where it lifts off and lands under them)
         sv, _, lev = whole
-        base = out[-1]
-        rolled = {sc.name: rollout(sc, base, layout, sv.frame, find_shift=True)
-                  for sc in scenarios}
-        shifted = tuple(replace(sc, shift=rolled[sc.name]["shift"]) for sc in scenarios)
-        nlp = HopToRest(robot, replace(obstacle, height=float(base.values["height"])), sv,
-                        margins, layout, use_cap=use_cap, saturate=lev, scenarios=shifted)
-        sol = nlp.solve(replace(base, scenarios=rolled), verbose=verbose,
-                        ipopt_options=SCENARIO_IPOPT)
-        out.append(replace(sol, values={**sol.values, "stage": "through the scenarios "
-                                        + ", ".join(sc.name for sc in scenarios)}))
+        ob = replace(obstacle, height=float(out[-1].values["height"]))
+        for f in SCENARIO_PATH:
+            base = out[-1]
+            part = tuple(sc.toward(f, robot, sv) for sc in scenarios)
+            rolled = {sc.name: rollout(sc, base, layout, sv.frame, find_shift=True)
+                      for sc in part}
+            shifted = tuple(replace(sc, shift=rolled[sc.name]["shift"]) for sc in part)
+            nlp = HopToRest(robot, ob, sv, margins, layout, use_cap=use_cap, saturate=lev,
+                            scenarios=shifted)
+            sol = nlp.solve(replace(base, scenarios=rolled), verbose=verbose,
+                            ipopt_options=SCENARIO_IPOPT)
+            out.append(replace(sol, values={**sol.values, "stage": "through the scenarios "
+                                            + ", ".join(sc.name for sc in scenarios)
+                                            + f" at {f:.0%} of their spread"}))
+            if not sol.ok:
+                break
     return out
 
 

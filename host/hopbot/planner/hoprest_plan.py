@@ -428,7 +428,8 @@ def cycle_scenarios(robot: Robot, servo: Servo, names: tuple[str, ...],
     for name in names:
         p = have[name]
         planned = p.robot(robot, servo)
-        out.append(hr.Scenario(name, planned, planned.servo, hr.SCENARIO_MARGINS))
+        out.append(hr.Scenario(name, planned, planned.servo, hr.SCENARIO_MARGINS,
+                               perturbation=p))
     return tuple(out)
 
 
