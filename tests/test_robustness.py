@@ -86,3 +86,25 @@ def test_the_plot_shows_the_failure_modes():
     panel = next(ax for ax in fig.axes if ax.get_title().startswith("failure modes"))
     assert [t.get_text() for t in panel.get_yticklabels()] == ["clearance", "not at rest"]
     assert [p.get_width() for p in panel.patches] == [2, 1]
+
+
+def test_the_ends_move_one_parameter_at_a_time(robot):
+    """The nominal robot and each parameter at each end of its range, every other at
+    its nominal value, each differing from the nominal in one field; the switch
+    delay's and the contact time's low ends are the loop's nominal values (0, 2 ms),
+    so they are not run again: 1 + 2 x 9 - 2 runs."""
+    spread = rb.Spread()
+    ends = rb.end_trials(robot.servo, spread)
+    assert len(ends) == 1 + 2 * len(rb.END_PARAMETERS) - 2
+    label, nominal = ends[0]
+    assert label == "nominal" and nominal.servo_gain == 1.0
+    assert nominal.rotor_inertia == robot.servo.rotor_inertia
+    fields = [f.name for f in dataclasses.fields(rb.Trial) if f.name != "index"]
+    for (label, t) in ends[1:]:
+        changed = [f for f in fields if getattr(t, f) != getattr(nominal, f)]
+        assert len(changed) == 1, (label, changed)
+    by = dict(ends)
+    assert by["gain low"].servo_gain == 1 - spread.gain
+    assert by["rotor inertia high"].rotor_inertia == spread.rotor_inertia[1]
+    assert by["contact time high"].contact_time == spread.contact_time[1]
+    assert [t.index for _, t in ends] == list(range(len(ends)))

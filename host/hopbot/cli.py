@@ -657,7 +657,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     from hopbot.planfile import read_plan
     from hopbot.progress import Progress
     from hopbot.sim import sil
-    from hopbot.sim.robustness import monte_carlo
+    from hopbot.sim.robustness import end_trials, monte_carlo
 
     plan = read_plan(args.plan)
     out = _output_dir(args.output) if args.output else None
@@ -665,16 +665,29 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     data = _sil_plan(args, plan, fw)
     if data is None:
         return EXIT_INTERRUPTED
+    base = _sil_options(args, data)
+    labels: dict[int, str] = {}
+    drawn = None
+    if args.ends:
+        ends = end_trials((base.servo or data.robot.servo), contact_time=base.model.solref[0])
+        labels = {t.index: label for label, t in ends}
+        drawn = [t for _, t in ends]
+        args.trials = len(drawn)
     with Progress("robustness", total=args.trials, unit="trial") as bar:
         res = monte_carlo(
             data, fw, args.trials, hops=args.hops, seed=args.seed, workers=args.workers,
-            base=_sil_options(args, data),
+            base=base, drawn=drawn,
             on_trial=lambda t: bar.step(
                 f"trial {t['index']}: {t['ok_hops']}/{t['requested']} hops"))
     # A hop-to-rest plan's hops count by the hop-to-rest judgement (judge.py).
     counted = "count" if data.method == "hoprest" else "clear and land"
     for t in res.trials:
         why = next((w for w in t["why"] if w), "")
+        if labels:
+            t["label"] = labels[t["index"]]
+            print(f"  {t['label']}: {t['ok_hops']}/{t['requested']} hops {counted}"
+                  f"{' (fell)' if t['fell'] else ''}" + (f"; first failure: {why}" if why else ""))
+            continue
         print(f"  trial {t['index']}: gain x{t['servo_gain']:.2f}, deadband "
               f"{t['deadband_us']:.1f} us, speed x{t['servo_speed']:.3f}, rotor "
               f"{t['rotor_inertia']:.1e} kg m^2, friction {t['friction']:.2f} N m, delay "
@@ -1038,6 +1051,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "SHARE (default 1.0: any failed trial)")
     p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
                    help="processes (default: one per CPU)")
+    p.add_argument("--ends", action="store_true",
+                   help="instead of random trials: the nominal robot, then each parameter "
+                        "at each end of its range, the others nominal (17 runs; --trials "
+                        "and --seed unused): which uncertainty breaks the plan")
     p.add_argument("-o", "--output", metavar="DIR", help="robustness.json and .png here")
     p.set_defaults(func=_cmd_robustness)
     p = _command(sub, "upload", "send a table (or a plan JSON, packed) to the board, verify "

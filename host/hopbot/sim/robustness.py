@@ -81,6 +81,40 @@ def draw_trials(n: int, seed: int = 0, spread: Spread = Spread()) -> list[Trial]
     return out  # type: ignore[return-value]
 
 
+END_PARAMETERS = ("mass", "inertia", "gain", "deadband", "speed", "rotor inertia",
+                  "friction", "switch delay", "contact time")
+
+
+def end_trials(servo: Servo, spread: Spread = Spread(),
+               contact_time: float = 0.002) -> list[tuple[str, Trial]]:
+    """The robot's spread one parameter at a time: the nominal robot, then each
+    parameter of END_PARAMETERS at the low and the high end of its range with
+    every other at its nominal value (the servo's own; switch delay 0, the
+    contact time constant ``contact_time``, the loop's default). Labelled."""
+    nominal = Trial(index=0, mass_scale=(1.0,) * 3, inertia_scale=(1.0,) * 3,
+                    servo_gain=1.0, deadband_us=servo.deadband_us, servo_speed=1.0,
+                    rotor_inertia=servo.rotor_inertia, friction=servo.friction,
+                    switch_delay=0.0, contact_time=contact_time)
+    ends = {"mass": ("mass_scale", ((1 - spread.mass,) * 3, (1 + spread.mass,) * 3)),
+            "inertia": ("inertia_scale", ((1 - spread.inertia,) * 3,
+                                          (1 + spread.inertia,) * 3)),
+            "gain": ("servo_gain", (1 - spread.gain, 1 + spread.gain)),
+            "deadband": ("deadband_us", spread.deadband_us),
+            "speed": ("servo_speed", (1 - spread.speed, 1 + spread.speed)),
+            "rotor inertia": ("rotor_inertia", spread.rotor_inertia),
+            "friction": ("friction", spread.friction),
+            "switch delay": ("switch_delay", (0.0, spread.max_delay)),
+            "contact time": ("contact_time", spread.contact_time)}
+    out = [("nominal", nominal)]
+    for name in END_PARAMETERS:
+        field, values = ends[name]
+        for end, value in zip(("low", "high"), values):
+            if value != getattr(nominal, field):    # an end at the nominal value: run once
+                out.append((f"{name} {end}",
+                            replace(nominal, index=len(out), **{field: value})))
+    return out
+
+
 def trial_servo(servo: Servo, trial: Trial) -> Servo:
     """The servo of one trial: ``servo`` with the drawn gain, deadband, speed, rotor
     inertia and friction (the back-EMF damping follows the speed, stall / no-load)."""
@@ -154,9 +188,11 @@ class Robustness:
 def monte_carlo(plan: PlanFile, fw: FirmwareFiles, trials: int, hops: int = 3,
                 seed: int = 0, workers: int | None = None, spread: Spread = Spread(),
                 base: SilOptions = SilOptions(),
-                on_trial: Callable[[dict[str, Any]], None] | None = None) -> Robustness:
-    """``trials`` perturbed runs; ``on_trial`` is called as each one finishes (progress)."""
-    drawn = draw_trials(trials, seed, spread)
+                on_trial: Callable[[dict[str, Any]], None] | None = None,
+                drawn: list[Trial] | None = None) -> Robustness:
+    """``trials`` perturbed runs (or the ``drawn`` ones, e.g. :func:`end_trials`);
+    ``on_trial`` is called as each one finishes (progress)."""
+    drawn = draw_trials(trials, seed, spread) if drawn is None else drawn
     results: list[dict[str, Any]] = []
     interrupted = False
     pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
