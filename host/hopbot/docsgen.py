@@ -326,7 +326,8 @@ def default_plans(robot: Robot) -> Plans:
 STRONG = dict(servo_scale=2.0, frame_rate=330.0)
 STRONG_COMMAND = "hopbot plan --servo-scale 2 --frame-rate 330 --replay 5"
 MONTE_CARLO = (50, 5, 0)   # trials, hops, seed (issue 13's acceptance run)
-SLOW_NAMES = frozenset({"replay-s777", "replay-x2", "loop-s777", "loop-x2", "mc-x2",
+ENDS_HOPS = 3              # hops of each run of the one-at-a-time study
+SLOW_NAMES = frozenset({"replay-s777", "replay-x2", "loop-s777", "loop-x2", "mc-x2", "ends-x2",
                         "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks",
                         "x2.hops", "x2.loop_hops", "x2.mc_share", "x2.table_bytes"})
 
@@ -354,7 +355,7 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
     from hopbot.planner.hoprest_plan import CycleOptions, plan_cycle
     from hopbot.sim import sil
     from hopbot.sim.judge import planned_figures
-    from hopbot.sim.robustness import monte_carlo
+    from hopbot.sim.robustness import end_trials, monte_carlo
     from hopbot.sim.servo_replay import ReplayOptions, replay
     from hopbot.table.layout import TIMER_HZ
     from hopbot.table.pack import pack_plan
@@ -389,6 +390,18 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
                   f"{mc.share * 100:.1f} % of the {trials * hops} hops count; the trials that do "
                   f"not, by the reasons of their first failing hop: {modes}.\n\n"
                   + _footer(SLOW_COMMAND))
+    base = sil.SilOptions(servo=strong.robot.servo)
+    ends = end_trials(strong.robot.servo, contact_time=base.model.solref[0])
+    study = monte_carlo(strong, fw, len(ends), hops=ENDS_HOPS, base=base,
+                        drawn=[t for _, t in ends])
+    label = {t.index: name for name, t in ends}
+    rows = ["| robot | hops that count | first failure |", "| --- | --- | --- |"]
+    for t in study.trials:
+        why = next((w for w in t["why"] if w), "")
+        rows.append(_row(label[t["index"]], f"{t['ok_hops']} of {ENDS_HOPS}"
+                         + (" (fell)" if t["fell"] else ""), why))
+    v["ends-x2"] = (f"`hopbot robustness plan.json --ends --hops {ENDS_HOPS}`:\n\n"
+                    + "\n".join(rows) + "\n\n" + _footer(SLOW_COMMAND))
     failed = [c for c in cycle.plan.checks if not c.ok]
     v |= {"x2.drive": f"{cycle.solution.peak_use:.3f}", "x2.joint": cycle.peak.joint,
           "x2.phase": cycle.peak.phase, "x2.failed": f"{len(failed)}",
