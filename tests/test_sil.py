@@ -19,10 +19,10 @@ from hopbot.cli import main
 from hopbot.model import dynamics as dyn
 from hopbot.model import load_robot
 from hopbot.model.servo import drive_torque, pulse_to_angle
+from hopbot.model.spread import Spread
 from hopbot.sim import figures, servo_replay, sil, simulate
 from hopbot.sim import mjmodel as mm
 from hopbot.sim.replay import ReplayOptions, replay
-from hopbot.model.spread import Spread
 from hopbot.sim.robustness import monte_carlo
 from hopbot.sim.servocomp import compensate, tune_first_hop
 from hopbot.table import expect as fm

@@ -669,10 +669,9 @@ class HopToRest:
             opti.set_initial(v["h_td"], init.h_td)
             opti.set_initial(v["use"], init.peak_use)
             opti.set_initial(self.uses, init.peak_use)
-            nominal = {"theta_rest": init.theta_rest, "h_lo": init.h_lo, "h_td": init.h_td,
-                       "x_push": init.x_push, "x_flight": init.x_flight, "x_land": init.x_land}
-            self._set_scenarios(lambda name: init.scenarios.get(name) or self.rollout(
-                self.scenarios[[sc.name for sc in self.scenarios].index(name)], init))
+            by_name = {sc.name: sc for sc in self.scenarios}
+            self._set_scenarios(lambda name: init.scenarios.get(name)
+                                or self.rollout(by_name[name], init))
             return
         g = self.initial_guess()
         self._set(g)

@@ -1,21 +1,21 @@
 """Monte Carlo of the closed loop: the robot, servos and switch are not the plan's.
 
 Each trial draws, in the robot's spread (model/spread.py), independently:
-every segment mass and inertia within +-``mass`` / +-``inertia`` (the plan keeps the nominal values), and for the
-servos (all three the same type, so one draw for all; issue 13's ranges)
-the position gain within +-``gain``, the deadband in ``deadband_us``, the
-speed within +-``speed``, the reflected rotor inertia in ``rotor_inertia``
-(log-uniform: the estimate spans a decade around its ~1e-2 kg m^2 centre)
-and the gear friction in ``friction``; a foot-switch delay in
-[0, ``max_delay``]; and the soft contact's time constant (MuJoCo's
-solref[0], how fast the floor pushes a penetration back) in
-``contact_time``, log-uniform like the rotor inertia: it spans a decade (2-20
-ms, issue 13), over which a stiffness-like parameter matters by its ratio,
-so each factor of it gets the same share of trials (uniform would put three
-quarters of them above 6 ms). All uniform but the rotor inertia and the
-contact time. The contact time is drawn from a stream of its own
-(seed, 1), so that a seed draws the other values it drew before the contact
-time was added. The servo is the plan robot's with these values
+every segment mass and inertia within +-``mass`` / +-``inertia`` (the plan
+keeps the nominal values), and for the servos (all three the same type, so
+one draw for all; issue 13's ranges) the position gain within +-``gain``,
+the deadband in ``deadband_us``, the speed within +-``speed``, the reflected
+rotor inertia in ``rotor_inertia`` (log-uniform: the estimate spans a decade
+around its ~1e-2 kg m^2 centre) and the gear friction in ``friction``; a
+foot-switch delay in [0, ``max_delay``]; and the soft contact's time
+constant (MuJoCo's solref[0], how fast the floor pushes a penetration back)
+in ``contact_time``, log-uniform like the rotor inertia: it spans a decade
+(2-20 ms, issue 13), over which a stiffness-like parameter matters by its
+ratio, so each factor of it gets the same share of trials (uniform would put
+three quarters of them above 6 ms). All uniform but the rotor inertia and
+the contact time. The contact time is drawn from a stream of its own (seed,
+1), so that a seed draws the other values it drew before the contact time
+was added. The servo is the plan robot's with these values
 (``Perturbation.servo``): the speed scales the no-load speed and, through
 the back-EMF damping stall / no-load, the speed the law reaches at full
 drive.
