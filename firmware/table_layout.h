@@ -6,7 +6,7 @@
 
 #define HBT_MAGIC 0x54504f48UL
 #define HBT_VERSION 2
-#define HBT_CAPACITY 8192
+#define HBT_CAPACITY 16384
 #define HBT_JOINTS 3
 #define HBT_DIFFS 7
 #define HBT_CPU_HZ 16000000UL
@@ -31,7 +31,7 @@
 #define HBT_STATE_DONE 18
 #define HBT_STATE_FAULT 19
 /* SHA-256 of the canonical layout, first 4 bytes: serial handshake */
-#define HBT_FORMAT_HASH 0xd9b2e65bUL
+#define HBT_FORMAT_HASH 0x188132f5UL
 
 #define HBT_HEADER_MAGIC 0
 #define HBT_HEADER_VERSION 4

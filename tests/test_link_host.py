@@ -527,5 +527,5 @@ def test_format_hash_follows_the_layout_not_its_comments():
         == base
     moved = text.replace('name = "idle_frames"', 'name = "idle_frames2"')
     assert layoutgen.format_hash(layoutgen.parse(moved)) != base
-    widened = text.replace("capacity = 8192", "capacity = 4096")
+    widened = text.replace("capacity = 16384", "capacity = 4096")
     assert layoutgen.format_hash(layoutgen.parse(widened)) != base

@@ -152,10 +152,11 @@ def test_a_run_ended_at_the_touchdown_makes_the_robot_fall(shuffle_plan, shuffle
 
 
 def _too_big(plan):
-    """The plan with 300 one-frame stance pieces more: a segment each per joint."""
+    """The plan with 700 one-frame stance pieces more: a segment each per joint (the
+    table then outgrows the 16384-byte flash area)."""
     data = plan.to_dict()
     stand = np.array(plan.stand)
-    for k in range(300):
+    for k in range(700):
         coeffs = np.zeros((3, 7))
         coeffs[:, 0] = stand + 0.01 * (k % 2)
         data["phases"].append({"name": "stance", "duration": 0.02, "ends_on": "time",
@@ -165,8 +166,9 @@ def _too_big(plan):
 
 def test_a_table_too_big_for_the_flash_area_is_refused_by_size(loop_fw, shuffle_file, tmp_path,
                                                                capsys):
-    with pytest.raises(sil.SilError, match=f"9000 bytes, .* holds {L.CAPACITY}"):
-        sil.run_sil(shuffle_file, loop_fw, sil.SilOptions(hops=1), table=bytes(9000))
+    big = L.CAPACITY + 808
+    with pytest.raises(sil.SilError, match=f"{big} bytes, .* holds {L.CAPACITY}"):
+        sil.run_sil(shuffle_file, loop_fw, sil.SilOptions(hops=1), table=bytes(big))
     path = tmp_path / "big.json"
     write_plan(_too_big(shuffle_file), path)
     code = main(["sil", str(path), "--hops", "1", "--build-dir", str(loop_fw.elf.parent)])

@@ -52,7 +52,7 @@ static void prepare(void)
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     static uint8_t out[65536];
-    static uint8_t table[8192];
+    static uint8_t table[HBT_CAPACITY];
     uint8_t flags = size ? data[0] : 0;
     size_t skip = 1;
     int src;

@@ -327,7 +327,9 @@ STRONG = dict(servo_scale=2.0, frame_rate=330.0)
 STRONG_COMMAND = "hopbot plan --servo-scale 2 --frame-rate 330 --replay 5"
 MONTE_CARLO = (50, 5, 0)   # trials, hops, seed (issue 13's acceptance run)
 ENDS_HOPS = 3              # hops of each run of the one-at-a-time study
+SCALES = (1.0, 1.25, 1.5, 1.75)   # servo scales at 330 Hz besides the strong servo's 2
 SLOW_NAMES = frozenset({"replay-s777", "replay-x2", "loop-s777", "loop-x2", "mc-x2", "ends-x2",
+                        "scales-330",
                         "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks",
                         "x2.hops", "x2.loop_hops", "x2.mc_share", "x2.table_bytes"})
 
@@ -344,6 +346,37 @@ def hops_table(hops, planned, head: str, good: int, n: int) -> str:
                          "yes" if h.ok else f"no: {h.why}"))
     return (f"{head}:\n\n" + "\n".join(rows) + f"\n\n{good} of {n} hops count in a "
             "row.\n\n" + _footer(SLOW_COMMAND))
+
+
+def scales_table(robot: Robot, fw, step: float, strong) -> str:
+    """The least servo that hops at 330 Hz: the cycle planned (from the stored seed)
+    for each of SCALES x the S777 in torque, speed and gain, and the strong
+    servo's (``strong``: its cycle and its loop's hops); each plan that keeps
+    every margin played by the firmware in the loop for 5 hops."""
+    from hopbot.planfile import plan_file
+    from hopbot.planner import hoprest as hr
+    from hopbot.planner.hoprest_plan import CycleOptions, plan_cycle
+    from hopbot.sim import sil
+
+    rows = ["| servo (x S777) | least peak drive | where it peaks | checks that pass | "
+            "firmware in the loop: hops that count of 5 |", "| --- | --- | --- | --- | --- |"]
+    runs = [(x, plan_cycle(robot, hr.Obstacle(), CycleOptions(servo_scale=x, frame_rate=330.0),
+                           pulse_step_us=step), None) for x in SCALES]
+    runs.append((STRONG["servo_scale"], *strong))
+    for x, cycle, hops in runs:
+        checks = cycle.plan.checks
+        passed = sum(c.ok for c in checks)
+        if not cycle.binding and hops is None:
+            data = plan_file(cycle.plan)
+            hops = sil.run_sil(data, fw, sil.SilOptions(hops=5, servo=data.robot.servo)
+                               ).consecutive_ok()
+        loop = "not played: a margin is broken" if cycle.binding else f"{hops}"
+        where = f"{cycle.peak.joint}, {cycle.peak.phase}" if cycle.peak else ""
+        rows.append(_row(f"{x:g}", f"{cycle.solution.peak_use:.3f}", where,
+                         f"{passed} of {len(checks)}", loop))
+    return ("`hopbot plan --servo-scale X --frame-rate 330 -o plan.json`, then "
+            "`hopbot sil plan.json --hops 5` (10 x 10 mm obstacle, drive cap 0.85):\n\n"
+            + "\n".join(rows) + "\n\n" + _footer(SLOW_COMMAND))
 
 
 def slow_values(root: Path, robot: Robot) -> dict[str, str]:
@@ -402,6 +435,7 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
                          + (" (fell)" if t["fell"] else ""), why))
     v["ends-x2"] = (f"`hopbot robustness plan.json --ends --hops {ENDS_HOPS}`:\n\n"
                     + "\n".join(rows) + "\n\n" + _footer(SLOW_COMMAND))
+    v["scales-330"] = scales_table(robot, fw, step, (cycle, good["loop-x2"]))
     failed = [c for c in cycle.plan.checks if not c.ok]
     v |= {"x2.drive": f"{cycle.solution.peak_use:.3f}", "x2.joint": cycle.peak.joint,
           "x2.phase": cycle.peak.phase, "x2.failed": f"{len(failed)}",

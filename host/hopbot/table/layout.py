@@ -3,7 +3,7 @@ shared/trajectory_format/layout.toml: do not edit)."""
 
 MAGIC = 0x54504f48
 VERSION = 2
-CAPACITY = 8192
+CAPACITY = 16384
 JOINTS = 3
 DIFFS = 7
 CPU_HZ = 16000000
@@ -28,7 +28,7 @@ STATE_HOLD = 17
 STATE_DONE = 18
 STATE_FAULT = 19
 # SHA-256 of the canonical layout, first 4 bytes: serial handshake
-FORMAT_HASH = 0xd9b2e65b
+FORMAT_HASH = 0x188132f5
 
 # record -> ((field, type, count, offset), ...)
 RECORDS = {
