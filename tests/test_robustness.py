@@ -108,3 +108,14 @@ def test_the_ends_move_one_parameter_at_a_time(robot):
     assert by["rotor inertia high"].rotor_inertia == spread.rotor_inertia[1]
     assert by["contact time high"].contact_time == spread.contact_time[1]
     assert [t.index for _, t in ends] == list(range(len(ends)))
+
+
+def test_the_design_table_figure_marks_each_scale(tmp_path):
+    """One point per servo scale at its drive, each labelled with its loop result
+    (or "not played"), and the cap as a line."""
+    from hopbot.sim.figures import plot_servo_scales
+    rows = [{"scale": 1.0, "drive": 1.2, "hops": None, "of": 5},
+            {"scale": 2.0, "drive": 0.75, "hops": 5, "of": 5}]
+    path = tmp_path / "scales.png"
+    plot_servo_scales(rows, 0.85, path)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

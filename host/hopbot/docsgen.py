@@ -348,7 +348,7 @@ def hops_table(hops, planned, head: str, good: int, n: int) -> str:
             "row.\n\n" + _footer(SLOW_COMMAND))
 
 
-def scales_table(robot: Robot, fw, step: float, strong) -> str:
+def scales_table(robot: Robot, fw, step: float, strong, figure: Path) -> str:
     """The least servo that hops at 330 Hz: the cycle planned (from the stored seed)
     for each of SCALES x the S777 in torque, speed and gain, and the strong
     servo's (``strong``: its cycle and its loop's hops); each plan that keeps
@@ -357,12 +357,14 @@ def scales_table(robot: Robot, fw, step: float, strong) -> str:
     from hopbot.planner import hoprest as hr
     from hopbot.planner.hoprest_plan import CycleOptions, plan_cycle
     from hopbot.sim import sil
+    from hopbot.sim.figures import plot_servo_scales
 
     rows = ["| servo (x S777) | least peak drive | where it peaks | checks that pass | "
             "firmware in the loop: hops that count of 5 |", "| --- | --- | --- | --- | --- |"]
     runs = [(x, plan_cycle(robot, hr.Obstacle(), CycleOptions(servo_scale=x, frame_rate=330.0),
                            pulse_step_us=step), None) for x in SCALES]
     runs.append((STRONG["servo_scale"], *strong))
+    points = []
     for x, cycle, hops in runs:
         checks = cycle.plan.checks
         passed = sum(c.ok for c in checks)
@@ -370,13 +372,18 @@ def scales_table(robot: Robot, fw, step: float, strong) -> str:
             data = plan_file(cycle.plan)
             hops = sil.run_sil(data, fw, sil.SilOptions(hops=5, servo=data.robot.servo)
                                ).consecutive_ok()
-        loop = "not played: a margin is broken" if cycle.binding else f"{hops}"
+        if cycle.binding:
+            hops = None
+        loop = "not played: a margin is broken" if hops is None else f"{hops}"
         where = f"{cycle.peak.joint}, {cycle.peak.phase}" if cycle.peak else ""
         rows.append(_row(f"{x:g}", f"{cycle.solution.peak_use:.3f}", where,
                          f"{passed} of {len(checks)}", loop))
+        points.append({"scale": x, "drive": cycle.solution.peak_use, "hops": hops, "of": 5})
+    plot_servo_scales(points, hr.Margins().use, figure)
     return ("`hopbot plan --servo-scale X --frame-rate 330 -o plan.json`, then "
             "`hopbot sil plan.json --hops 5` (10 x 10 mm obstacle, drive cap 0.85):\n\n"
-            + "\n".join(rows) + "\n\n" + _footer(SLOW_COMMAND))
+            + "\n".join(rows) + f"\n\n![the design table]({figure.relative_to(figure.parents[1])})"
+            "\n\n" + _footer(SLOW_COMMAND))
 
 
 def slow_values(root: Path, robot: Robot) -> dict[str, str]:
@@ -435,7 +442,8 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
                          + (" (fell)" if t["fell"] else ""), why))
     v["ends-x2"] = (f"`hopbot robustness plan.json --ends --hops {ENDS_HOPS}`:\n\n"
                     + "\n".join(rows) + "\n\n" + _footer(SLOW_COMMAND))
-    v["scales-330"] = scales_table(robot, fw, step, (cycle, good["loop-x2"]))
+    v["scales-330"] = scales_table(robot, fw, step, (cycle, good["loop-x2"]),
+                                   root / "docs" / "figures" / "servo-scales.png")
     failed = [c for c in cycle.plan.checks if not c.ok]
     v |= {"x2.drive": f"{cycle.solution.peak_use:.3f}", "x2.joint": cycle.peak.joint,
           "x2.phase": cycle.peak.phase, "x2.failed": f"{len(failed)}",

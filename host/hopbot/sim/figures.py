@@ -317,3 +317,25 @@ def robustness_figure(trials: Sequence[dict[str, Any]],
 def plot_robustness(trials: Sequence[dict[str, Any]], path: Path,
                     modes: Mapping[str, int] | None = None) -> None:
     robustness_figure(trials, modes).savefig(path)
+
+
+def plot_servo_scales(rows: Sequence[Mapping[str, Any]], cap: float, path: Path) -> None:
+    """The design table as a figure: the least peak drive against the servo scale,
+    the drive cap, and each plan's hops that count in the loop (rows: ``scale``,
+    ``drive``, ``hops`` (None: not played), ``of``)."""
+    fig, axes = _fig(size=(7, 4.5))
+    ax = axes[0, 0]
+    x = [r["scale"] for r in rows]
+    ax.plot(x, [r["drive"] for r in rows], "o-", label="least peak drive (of its own line)")
+    ax.axhline(cap, color="tab:red", ls="--", label=f"drive cap {cap:g}")
+    for r in rows:
+        text = "not played" if r["hops"] is None else f"{r['hops']}/{r['of']} hops"
+        ax.annotate(text, (r["scale"], r["drive"]), textcoords="offset points",
+                    xytext=(4, 6), fontsize=8)
+    ax.set_xlabel("servo scale (x S777 torque, speed and gain), 330 Hz")
+    ax.set_ylabel("peak drive / DC line")
+    ax.set_title("What a stronger servo buys: the 10 x 10 mm hop to rest")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
