@@ -329,7 +329,7 @@ MONTE_CARLO = (50, 5, 0)   # trials, hops, seed (issue 13's acceptance run)
 ENDS_HOPS = 3              # hops of each run of the one-at-a-time study
 SCALES = (1.0, 1.25, 1.5, 1.75)   # servo scales at 330 Hz besides the strong servo's 2
 SLOW_NAMES = frozenset({"replay-s777", "replay-x2", "loop-s777", "loop-x2", "mc-x2", "ends-x2",
-                        "scales-330",
+                        "scales-330", "scales.least",
                         "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks",
                         "x2.hops", "x2.loop_hops", "x2.mc_share", "x2.table_bytes"})
 
@@ -348,11 +348,13 @@ def hops_table(hops, planned, head: str, good: int, n: int) -> str:
             "row.\n\n" + _footer(SLOW_COMMAND))
 
 
-def scales_table(robot: Robot, fw, step: float, strong, figure: Path) -> str:
+def scales_table(robot: Robot, fw, step: float, strong, figure: Path) -> tuple[str, str]:
     """The least servo that hops at 330 Hz: the cycle planned (from the stored seed)
     for each of SCALES x the S777 in torque, speed and gain, and the strong
     servo's (``strong``: its cycle and its loop's hops); each plan that keeps
-    every margin played by the firmware in the loop for 5 hops."""
+    every margin played by the firmware in the loop for 5 hops. Returns the
+    least scale whose plan keeps every margin and makes the 5 hops, and the
+    table (with the figure written to ``figure``)."""
     from hopbot.planfile import plan_file
     from hopbot.planner import hoprest as hr
     from hopbot.planner.hoprest_plan import CycleOptions, plan_cycle
@@ -380,7 +382,9 @@ def scales_table(robot: Robot, fw, step: float, strong, figure: Path) -> str:
                          f"{passed} of {len(checks)}", loop))
         points.append({"scale": x, "drive": cycle.solution.peak_use, "hops": hops, "of": 5})
     plot_servo_scales(points, hr.Margins().use, figure)
-    return ("`hopbot plan --servo-scale X --frame-rate 330 -o plan.json`, then "
+    ok = [p["scale"] for p in points if p["hops"] == p["of"]]
+    least = f"{min(ok):g}" if ok else "none of them"
+    return least, ("`hopbot plan --servo-scale X --frame-rate 330 -o plan.json`, then "
             "`hopbot sil plan.json --hops 5` (10 x 10 mm obstacle, drive cap 0.85):\n\n"
             + "\n".join(rows) + f"\n\n![the design table]({figure.relative_to(figure.parents[1])})"
             "\n\n" + _footer(SLOW_COMMAND))
@@ -442,8 +446,8 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
                          + (" (fell)" if t["fell"] else ""), why))
     v["ends-x2"] = (f"`hopbot robustness plan.json --ends --hops {ENDS_HOPS}`:\n\n"
                     + "\n".join(rows) + "\n\n" + _footer(SLOW_COMMAND))
-    v["scales-330"] = scales_table(robot, fw, step, (cycle, good["loop-x2"]),
-                                   root / "docs" / "figures" / "servo-scales.png")
+    v["scales.least"], v["scales-330"] = scales_table(
+        robot, fw, step, (cycle, good["loop-x2"]), root / "docs" / "figures" / "servo-scales.png")
     failed = [c for c in cycle.plan.checks if not c.ok]
     v |= {"x2.drive": f"{cycle.solution.peak_use:.3f}", "x2.joint": cycle.peak.joint,
           "x2.phase": cycle.peak.phase, "x2.failed": f"{len(failed)}",
