@@ -872,8 +872,9 @@ class HopToRest:
 
 
 # The scenarios come in by these fractions of their perturbation, each stage from
-# the last (the whole spread at once starts too far from feasible: IPOPT stalls).
-SCENARIO_PATH = (0.3, 0.6, 1.0)
+# the last (the whole spread at once starts too far from feasible, and so did
+# 60 % after 30 %: IPOPT stalls; docs/hop-to-rest.md).
+SCENARIO_PATH = (0.3, 0.45, 0.6, 0.8, 1.0)
 MAX_SHIFT = 3      # frames a scenario's lift-off or touchdown may move from the nominal
 # The scenario NLP ends on IPOPT's acceptable level: its perturbed cycles make the
 # last digits slow (the plan's checks re-simulate the nominal cycle regardless).
