@@ -159,6 +159,32 @@ def test_robustness_exits_1_below_the_required_share(ok, trials, require, code, 
     assert "contact 5.0 ms" in out
 
 
+def test_robustness_ends_runs_the_end_trials_by_name(tmp_path, monkeypatch, capsys,
+                                                    paper_plan):
+    """`--ends` hands the loop the one-at-a-time trials (robustness.end_trials of the
+    plan's servo) instead of random ones, and names each in the summary."""
+    from hopbot.planfile import read_plan
+    from hopbot.sim import robustness, sil
+
+    seen = {}
+
+    def fake(*args, drawn=None, **kwargs):
+        seen["drawn"] = drawn
+        return _FakeResult(len(drawn) - 1, len(drawn), 3)
+    monkeypatch.setattr(sil, "build_firmware", lambda *a, **k: None)
+    monkeypatch.setattr(robustness, "monte_carlo", fake)
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(paper_plan[1]))
+    assert main(["robustness", str(path), "--ends"]) == 1
+    ends = robustness.end_trials(read_plan(path).robot.servo,
+                                 contact_time=sil.SilOptions().model.solref[0])
+    assert seen["drawn"] == [t for _, t in ends]
+    out = capsys.readouterr().out
+    for label, _ in ends:
+        assert f"  {label}: " in out
+    assert f"  {ends[-1][0]}: 0/3 hops clear and land (fell); first failure: does not land" in out
+
+
 HEAVY = ("scipy", "matplotlib", "mujoco", "casadi")
 
 
