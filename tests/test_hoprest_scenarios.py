@@ -82,7 +82,7 @@ def test_a_heavier_scenario_feels_its_own_weight(robot, seeded):
     # hold its own weight: a posture of its own, in equilibrium
     g = _g_at(nlp, seed)
     assert np.abs(g[names == "rest equilibrium (heavy)"]).max() < 1e-8
-    rolled = nlp.rollout(sc, seed)["theta_rest"]
+    rolled = hr.rollout(sc, seed, layout, servo.frame)["theta_rest"]
     assert np.abs(rolled - seed.theta_rest).max() > 1e-3
 
 
@@ -113,7 +113,7 @@ def test_the_scenarios_follow_the_planned_servo(robot):
     assert weak.servo.frame_rate == 330.0
     assert weak.servo.stall_torque == pytest.approx(2 * robot.servo.stall_torque)
     assert weak.robot.total_mass == pytest.approx(1.1 * robot.total_mass)
-    assert dataclasses.replace(weak.margins) == hr.SCENARIO_MARGINS
+    assert weak.margins == hr.SCENARIO_MARGINS
 
 
 def test_a_seed_keeps_its_scenarios_and_is_preferred_for_them(seeded, tmp_path):
@@ -143,12 +143,12 @@ def test_the_rollout_of_the_nominal_robot_is_the_solution(robot, seeded):
     shooting nodes (the defects of an optimum are zero); a heavier robot under the
     same targets lands elsewhere."""
     servo, layout, seed = seeded
-    nlp = hr.HopToRest(robot, hr.Obstacle(), servo, hr.Margins(), layout, use_cap=3.0)
-    d = nlp.rollout(hr.Scenario("same", robot, servo, hr.Margins()), seed)
+    d = hr.rollout(hr.Scenario("same", robot, servo, hr.Margins()), seed, layout, servo.frame)
     for key in ("x_push", "x_flight", "x_land"):
         np.testing.assert_allclose(d[key], getattr(seed, key), atol=1e-5)
     heavy = Perturbation(mass_scale=(1.1,) * 3).robot(robot, servo)
-    h = nlp.rollout(hr.Scenario("heavy", heavy, heavy.servo, hr.SCENARIO_MARGINS), seed)
+    h = hr.rollout(hr.Scenario("heavy", heavy, heavy.servo, hr.SCENARIO_MARGINS), seed,
+                   layout, servo.frame)
     assert abs(h["x_flight"][-1][3] - seed.x_flight[-1][3]) > 1e-3
 
 

@@ -112,10 +112,16 @@ def test_the_ends_move_one_parameter_at_a_time(robot):
 
 def test_the_design_table_figure_marks_each_scale(tmp_path):
     """One point per servo scale at its drive, each labelled with its loop result
-    (or "not played"), and the cap as a line."""
-    from hopbot.sim.figures import plot_servo_scales
+    (or "not played"), and the cap as a horizontal line; written as a PNG."""
+    from hopbot.sim.figures import plot_servo_scales, servo_scales_figure
     rows = [{"scale": 1.0, "drive": 1.2, "hops": None, "of": 5},
-            {"scale": 2.0, "drive": 0.75, "hops": 5, "of": 5}]
+            {"scale": 2.0, "drive": 0.75, "hops": 3, "of": 5}]
+    ax = servo_scales_figure(rows, 0.85).axes[0]
+    curve, cap = ax.get_lines()
+    np.testing.assert_array_equal(curve.get_xydata(), [[1.0, 1.2], [2.0, 0.75]])
+    assert list(cap.get_ydata()) == [0.85, 0.85]
+    notes = {t.get_text(): t.xy for t in ax.texts}
+    assert notes == {"not played": (1.0, 1.2), "3/5 hops": (2.0, 0.75)}
     path = tmp_path / "scales.png"
     plot_servo_scales(rows, 0.85, path)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -668,14 +668,15 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     base = _sil_options(args, data)
     labels: dict[int, str] = {}
     drawn = None
+    trials = args.trials
     if args.ends:
         ends = end_trials((base.servo or data.robot.servo), contact_time=base.model.solref[0])
         labels = {t.index: label for label, t in ends}
         drawn = [t for _, t in ends]
-        args.trials = len(drawn)
-    with Progress("robustness", total=args.trials, unit="trial") as bar:
+        trials = len(drawn)
+    with Progress("robustness", total=trials, unit="trial") as bar:
         res = monte_carlo(
-            data, fw, args.trials, hops=args.hops, seed=args.seed, workers=args.workers,
+            data, fw, trials, hops=args.hops, seed=args.seed, workers=args.workers,
             base=base, drawn=drawn,
             on_trial=lambda t: bar.step(
                 f"trial {t['index']}: {t['ok_hops']}/{t['requested']} hops"))
@@ -696,11 +697,11 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
               + (f"; first failure: {why}" if why else ""))
     modes = "; ".join(f"{reason}: {n}" for reason, n in res.failure_modes.items())
     if res.interrupted:
-        print(f"interrupted after {len(res.trials)} of {args.trials} trials: "
+        print(f"interrupted after {len(res.trials)} of {trials} trials: "
               f"{res.share * 100:.1f} % of their hops {counted}; "
               f"{res.all_ok_share * 100:.1f} % of them do all {args.hops} (nothing written)")
         return EXIT_INTERRUPTED
-    print(f"{res.share * 100:.1f} % of {args.trials * args.hops} hops {counted}; "
+    print(f"{res.share * 100:.1f} % of {trials * args.hops} hops {counted}; "
           f"{res.all_ok_share * 100:.1f} % of trials do all {args.hops} "
           f"(required: {args.require * 100:.1f} %)")
     if modes:

@@ -374,8 +374,6 @@ def scales_table(robot: Robot, fw, step: float, strong, figure: Path) -> tuple[s
             data = plan_file(cycle.plan)
             hops = sil.run_sil(data, fw, sil.SilOptions(hops=5, servo=data.robot.servo)
                                ).consecutive_ok()
-        if cycle.binding:
-            hops = None
         loop = "not played: a margin is broken" if hops is None else f"{hops}"
         where = f"{cycle.peak.joint}, {cycle.peak.phase}" if cycle.peak else ""
         rows.append(_row(f"{x:g}", f"{cycle.solution.peak_use:.3f}", where,

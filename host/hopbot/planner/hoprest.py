@@ -217,6 +217,13 @@ class Model:
         k4 = f(x + h * k3, u)
         return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
+    @staticmethod
+    def simulate(f, x, u, h, n) -> np.ndarray:
+        """``x`` (numbers) after ``h`` s under the held target ``u``: ``n`` RK4 steps."""
+        for _ in range(n):
+            x = np.array(Model.rk4(f, ca.DM(x), ca.DM(u), h / n)).ravel()
+        return x
+
 
 @contextmanager
 def _interrupts():
@@ -388,7 +395,7 @@ class HopToRest:
         self.x_td, self.obstacle_x = nominal["x_td"], nominal["x0"]
         # Each scenario: the same targets drive a perturbed robot, which must
         # clear, land and settle too, within the scenario margins.
-        self.sv_vars = [self._cycle(_Body(sc.robot, sc.servo, Model(sc.robot, sc.servo),
+        self.scenario_vars = [self._cycle(_Body(sc.robot, sc.servo, Model(sc.robot, sc.servo),
                                           sc.margins, f" ({sc.name})"),
                                     U, u_rest, ca.DM([sc.margins.use] * 3),
                                     sc.margins.use, height, x0=nominal["x0"], shift=sc.shift)
@@ -670,8 +677,8 @@ class HopToRest:
             opti.set_initial(v["use"], init.peak_use)
             opti.set_initial(self.uses, init.peak_use)
             by_name = {sc.name: sc for sc in self.scenarios}
-            self._set_scenarios(lambda name: init.scenarios.get(name)
-                                or self.rollout(by_name[name], init))
+            self._set_scenarios(lambda name: init.scenarios.get(name) or rollout(
+                by_name[name], init, self.lay, self.sv.frame))
             return
         g = self.initial_guess()
         self._set(g)
@@ -687,14 +694,10 @@ class HopToRest:
             opti.set_initial(v[name], g[name])
         opti.set_initial(self.uses, g["use"])
 
-    def rollout(self, sc: Scenario, sol: Solution) -> dict:
-        """A scenario's motion under a solution's targets (:func:`rollout`)."""
-        return rollout(sc, sol, self.lay, self.sv.frame)
-
     def _set_scenarios(self, start) -> None:
         """Each scenario's motion from ``start(name)`` (a scenario's own, stored, or the
         nominal motion: the same targets move a perturbed robot nearly alike)."""
-        for sc, v in zip(self.scenarios, self.sv_vars):
+        for sc, v in zip(self.scenarios, self.scenario_vars):
             d = start(sc.name)
             for key, name in (("XP", "x_push"), ("XF", "x_flight"), ("XL", "x_land")):
                 self.opti.set_initial(v[key], np.asarray(d[name]).T)
@@ -738,10 +741,7 @@ class HopToRest:
                     if sv.deadband > 0 else 0.0)
             return S_MAP @ th + y / sv.kp + lead
 
-        def sim(f, x, u, h, n):
-            for _ in range(n):
-                x = np.array(m.rk4(f, ca.DM(x), ca.DM(u), h / n)).ravel()
-            return x
+        sim = Model.simulate
 
         def path_push(t):
             a = 2 * (th_to - th_rest) / Tp ** 2
@@ -858,7 +858,7 @@ class HopToRest:
                             "x_flight": np.array(val(sv["XF"])).T,
                             "x_land": np.array(val(sv["XL"])).T,
                             "hop": float(val(sv["x_td"][3])), "shift": sc.shift}
-                            for sc, sv in zip(self.scenarios, self.sv_vars)},
+                            for sc, sv in zip(self.scenarios, self.scenario_vars)},
                         values={"active": self.active_limits(lam_g),
                                 "variables": int(self.opti.nx),
                                 "constraints": int(self.opti.ng),
@@ -904,55 +904,54 @@ def rollout(sc: Scenario, sol: Solution, layout: Layout, T: float,
         return np.array(m.f_stance(ca.DM(np.r_[th, 0, 0, 0]), ca.DM(sol.u_rest))).ravel()[3:]
     th_rest = least_squares(still, sol.theta_rest).x
 
-    def sim(f, x, u, h, n):
-        for _ in range(n):
-            x = np.array(Model.rk4(f, ca.DM(x), ca.DM(u), h / n)).ravel()
-        return x
+    sim = Model.simulate
 
-    def normal(x, a, h):
-        y = sim(m.f_stance, x, target(a), h, layout.sub_stance)
-        return float(m.f_stance_out(ca.DM(y), ca.DM(target(a)))[0][1])
-    # push-off
-    x = np.r_[th_rest, 0, 0, 0]
-    XP = [x]
+    def load(x, a):
+        return float(m.f_stance_out(ca.DM(x), ca.DM(target(a)))[0][1])
+
+    def normal(h, x, a):
+        return load(sim(m.f_stance, x, target(a), h, layout.sub_stance), a)
+
+    def foot_y(h, x, a):
+        return sim(m.f_flight, x, target(a), h, layout.sub_flight)[4]
+    # push-off: the frame starts, then the lift-off frame's part up to h_lo
+    XP = [np.r_[th_rest, 0, 0, 0]]
     d, h_lo = sc.shift[0], sol.h_lo
     if find_shift:
-        d, x = 0, XP[0]
+        d = 0
         for a in range(nP0 + MAX_SHIFT):
-            if normal(x, a, T) <= 0:          # the foot unloads within frame a
-                if abs(a - (nP0 - 1)) <= MAX_SHIFT and normal(x, a, 1e-6) > 0:
+            y = sim(m.f_stance, XP[-1], target(a), T, layout.sub_stance)
+            if load(y, a) <= 0:               # the foot unloads within frame a
+                if abs(a - (nP0 - 1)) <= MAX_SHIFT and normal(1e-6, XP[-1], a) > 0:
                     d = a - (nP0 - 1)
-                    h_lo = brentq(lambda h: normal(x, a, h), 1e-6, T, xtol=1e-7)
+                    h_lo = brentq(normal, 1e-6, T, args=(XP[-1], a), xtol=1e-7)
                 break
-            x = sim(m.f_stance, x, target(a), T, layout.sub_stance)
+            XP.append(y)
     nP = nP0 + d
-    x = XP[0]
-    for a in range(nP):
-        x = sim(m.f_stance, x, target(a), T if a < nP - 1 else h_lo, layout.sub_stance)
-        XP.append(x)
-    # flight
+    del XP[nP:]
+    while len(XP) < nP:
+        XP.append(sim(m.f_stance, XP[-1], target(len(XP) - 1), T, layout.sub_stance))
+    XP.append(sim(m.f_stance, XP[-1], target(nP - 1), h_lo, layout.sub_stance))
+    # flight: the lift-off frame's rest, the frame starts, the touchdown frame's part
     xlo = XP[-1]
-    first = max(1, layout.sub_flight // 2)
     x = np.r_[xlo[:3], 0, 0, xlo[0], xlo[3:], 0, 0, xlo[3]]
-    XF = [x, sim(m.f_flight, x, target(nP - 1), T - h_lo, first)]
+    XF = [x, sim(m.f_flight, x, target(nP - 1), T - h_lo, max(1, layout.sub_flight // 2))]
     e, h_td = sc.shift[1], sol.h_td
     if find_shift:
-        e, x = 0, XF[1]
-
-        def foot_y(h, x0, a):
-            return sim(m.f_flight, x0, target(a), h, layout.sub_flight)[4]
+        e = 0
         for a in range(nP, nP0 + nF0 + MAX_SHIFT):
-            y = sim(m.f_flight, x, target(a), T, layout.sub_flight)
+            y = sim(m.f_flight, XF[-1], target(a), T, layout.sub_flight)
             if y[4] <= 0 and y[10] < 0:       # the foot reaches the floor within frame a
-                if abs(a - j_land) <= MAX_SHIFT and x[4] > 0:
+                if abs(a - j_land) <= MAX_SHIFT and XF[-1][4] > 0:
                     e = a - j_land
-                    h_td = brentq(foot_y, 1e-6, T, args=(x, a), xtol=1e-7)
+                    h_td = brentq(foot_y, 1e-6, T, args=(XF[-1], a), xtol=1e-7)
                 break
-            x = y
+            XF.append(y)
     nF = nF0 - d + e
-    for i in range(1, nF + 1):
-        a = nP - 1 + i
-        XF.append(sim(m.f_flight, XF[-1], target(a), T if i < nF else h_td, layout.sub_flight))
+    del XF[nF + 1:]
+    while len(XF) < nF + 1:
+        XF.append(sim(m.f_flight, XF[-1], target(nP + len(XF) - 2), T, layout.sub_flight))
+    XF.append(sim(m.f_flight, XF[-1], target(nP + nF - 1), h_td, layout.sub_flight))
     xtd = XF[-1]
     XL = [np.r_[xtd[:3], np.array(m.f_impact(ca.DM(xtd))[0]).ravel()]]
     XL.append(sim(m.f_stance, XL[0], target(nP + nF - 1), T - h_td,
@@ -1009,7 +1008,7 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap, saturate=lev,
                         scenarios=tuple(replace(sc, shift=seed.scenarios[sc.name]["shift"])
                                         for sc in scenarios))
-        sol = nlp.solve(seed, verbose=verbose)
+        sol = nlp.solve(seed, verbose=verbose, ipopt_options=SCENARIO_IPOPT)
         out.append(replace(sol, values={**sol.values, "stage": "from the stored seed, "
                                         "through the scenarios " + ", ".join(names)}))
         if sol.ok:

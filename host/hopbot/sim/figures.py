@@ -320,6 +320,10 @@ def plot_robustness(trials: Sequence[dict[str, Any]], path: Path,
 
 
 def plot_servo_scales(rows: Sequence[Mapping[str, Any]], cap: float, path: Path) -> None:
+    servo_scales_figure(rows, cap).savefig(path)
+
+
+def servo_scales_figure(rows: Sequence[Mapping[str, Any]], cap: float) -> Figure:
     """The design table as a figure: the least peak drive against the servo scale,
     the drive cap, and each plan's hops that count in the loop (rows: ``scale``,
     ``drive``, ``hops`` (None: not played), ``of``)."""
@@ -338,4 +342,4 @@ def plot_servo_scales(rows: Sequence[Mapping[str, Any]], cap: float, path: Path)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path)
+    return fig
