@@ -112,7 +112,7 @@ docs-all: docs
 # The hop-to-rest study table of docs/hop-to-rest.md (IPOPT, several minutes).
 docs-hoprest: $(STAMP)
 	$(PY) -c "from hopbot.model import load_robot; \
-	from hopbot.planner.hoprest import write_study; \
+	from hopbot.planner.hoprest_study import write_study; \
 	write_study('docs/hop-to-rest.md', load_robot())"
 
 # After a green `make test` on newer versions: write them into the lock.

@@ -16,12 +16,13 @@ import pytest
 from hopbot.model.spread import Perturbation, Spread, corners
 from hopbot.planner import hoprest as hr
 from hopbot.planner import hoprest_plan as hp
+from hopbot.planner import hoprest_seed as seeds
 
 
 @pytest.fixture(scope="module")
 def seeded(robot):
     servo, layout = hp.cycle_servo(robot, hp.CycleOptions())
-    seed = hr.load_seed(servo, layout)
+    seed = seeds.load_seed(servo, layout)
     assert seed is not None
     return servo, layout, seed
 
@@ -127,15 +128,15 @@ def test_a_seed_keeps_its_scenarios_and_is_preferred_for_them(seeded, tmp_path):
     with_weak = dataclasses.replace(seed, scenarios={"weak": motion})
     ob = hr.Obstacle()
     a, b = tmp_path / "a.json", tmp_path / "b.json"
-    a.write_text(json.dumps(hr.solution_to_dict(seed, servo, ob)))
-    b.write_text(json.dumps(hr.solution_to_dict(with_weak, servo, ob)))
-    back = hr.solution_from_dict(json.loads(b.read_text()))
+    a.write_text(json.dumps(seeds.solution_to_dict(seed, servo, ob)))
+    b.write_text(json.dumps(seeds.solution_to_dict(with_weak, servo, ob)))
+    back = seeds.solution_from_dict(json.loads(b.read_text()))
     np.testing.assert_array_equal(back.scenarios["weak"]["x_land"], seed.x_land)
     assert back.scenarios["weak"]["h_lo"] == 0.5 * seed.h_lo
-    assert hr.load_seed(servo, layout, [a, b]).scenarios == {}
-    assert set(hr.load_seed(servo, layout, [a, b], scenarios=("weak",)).scenarios) == {"weak"}
+    assert seeds.load_seed(servo, layout, [a, b]).scenarios == {}
+    assert set(seeds.load_seed(servo, layout, [a, b], scenarios=("weak",)).scenarios) == {"weak"}
     # a scenario no seed carries: the first seed that fits, as without scenarios
-    assert hr.load_seed(servo, layout, [a, b], scenarios=("strong",)).scenarios == {}
+    assert seeds.load_seed(servo, layout, [a, b], scenarios=("strong",)).scenarios == {}
 
 
 def test_the_rollout_of_the_nominal_robot_is_the_solution(robot, seeded):

@@ -10,6 +10,7 @@ import pytest
 from hopbot import cli
 from hopbot.planfile import read_plan
 from hopbot.planner import hoprest as hr
+from hopbot.planner import hoprest_seed as seeds
 from hopbot.planner.hoprest_plan import CycleOptions, cycle_servo, plan_cycle
 from hopbot.poly import evaluate
 
@@ -18,7 +19,7 @@ def test_the_stored_seed_is_the_default_problems_solution(robot, default_cycle):
     """Warm-started from the stored seed, IPOPT stays where the seed is: the seed is
     this robot's optimum (after a change of the model `make seeds` rewrites it)."""
     servo, layout = cycle_servo(robot, CycleOptions())
-    seed = hr.load_seed(servo, layout)
+    seed = seeds.load_seed(servo, layout)
     assert seed is not None
     sol = default_cycle.solution
     assert default_cycle.stages[0].values["stage"].startswith("from the stored seed")
@@ -45,23 +46,23 @@ def test_the_s777_cannot_keep_the_drive_margin_and_the_planner_says_so(default_c
 
 def test_a_seed_from_another_frame_grid_is_not_used(robot, tmp_path):
     servo, layout = cycle_servo(robot, CycleOptions(frame_rate=100.0))
-    assert hr.load_seed(servo, layout) is None
+    assert seeds.load_seed(servo, layout) is None
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
-    assert hr.load_seed(*cycle_servo(robot, CycleOptions()), paths=[bad]) is None
+    assert seeds.load_seed(*cycle_servo(robot, CycleOptions()), paths=[bad]) is None
 
 
 def test_solution_files_round_trip_and_refuse_other_files(robot, default_cycle):
-    d = hr.solution_to_dict(default_cycle.solution, default_cycle.servo, hr.Obstacle())
-    back = hr.solution_from_dict(json.loads(json.dumps(d)))
+    d = seeds.solution_to_dict(default_cycle.solution, default_cycle.servo, hr.Obstacle())
+    back = seeds.solution_from_dict(json.loads(json.dumps(d)))
     np.testing.assert_array_equal(back.targets, default_cycle.solution.targets)
     np.testing.assert_array_equal(back.lam_g, default_cycle.solution.lam_g)
     assert back.layout == default_cycle.solution.layout
     with pytest.raises(ValueError, match="not a hopbot-hoprest-solution version 2"):
-        hr.solution_from_dict({**d, "version": 1})
+        seeds.solution_from_dict({**d, "version": 1})
     del d["nodes"]
     with pytest.raises(ValueError, match="nodes"):
-        hr.solution_from_dict(d)
+        seeds.solution_from_dict(d)
 
 
 def test_cli_plan_exits_3_naming_the_drive_and_writes_the_best_attempt(
@@ -85,7 +86,7 @@ def test_cli_plan_exits_3_naming_the_drive_and_writes_the_best_attempt(
     assert "from the stored seed" in captured.out
     plan = read_plan(out)
     assert plan.method == "hoprest"
-    assert hr.solution_from_dict(json.loads(sol.read_text())).ok
+    assert seeds.solution_from_dict(json.loads(sol.read_text())).ok
 
 
 @pytest.mark.parametrize("argv, flag", [
@@ -127,7 +128,7 @@ def test_the_height_objective_runs_after_the_seed_stage(robot, monkeypatch):
     height stage with the drive capped at the margin (IPOPT replaced by a stand-in
     that returns its start: what is under test is the sequence of problems)."""
     servo, layout = cycle_servo(robot, CycleOptions())
-    seed = hr.load_seed(servo, layout)
+    seed = seeds.load_seed(servo, layout)
     posed = []
 
     def solve(self, init=None, max_iter=3000, verbose=False, ipopt_options=None):

@@ -220,6 +220,7 @@ def test_planner_checks_read_the_toml(changed):
 
 def test_hoprest_reads_the_toml(changed):
     from hopbot.planner import hoprest as hr
+    from hopbot.planner.hoprest_study import Case, case_servo
 
     sv = hr.Servo.of(changed)
     assert sv is changed.servo and sv.frame == pytest.approx(0.01)
@@ -227,7 +228,7 @@ def test_hoprest_reads_the_toml(changed):
     out = float(hr.Model(changed, sv, saturate=1.0).f_servo(1.0, 0.0)[0])
     assert out == pytest.approx(5.0, rel=1e-5)
     # the study's layout keeps its durations at the robot's 100 Hz: twice the frames
-    case_sv, lay = hr.case_servo(hr.Case("toml"), sv)
+    case_sv, lay = case_servo(Case("toml"), sv)
     assert case_sv.frame == pytest.approx(0.01) and lay.n_push == 2 * hr.Layout().n_push
 
 

@@ -136,7 +136,8 @@ _PAPER_ONLY = {"takeoff": "--takeoff", "touchdown": "--touchdown",
                "obstacle_distance": "--obstacle-distance", "servo_limit": "--servo-limit"}
 _HOPREST_ONLY = {"frame_rate": "--frame-rate", "servo_scale": "--servo-scale",
                  "gain": "--gain", "rotor_inertia": "--rotor-inertia", "drive": "--drive",
-                 "cop_margin": "--cop-margin", "friction_use": "--friction-use",
+                 "cop_margin": "--cop-margin", "capture_margin": "--capture-margin",
+                 "friction_use": "--friction-use",
                  "normal_force": "--normal-force", "rest": "--rest",
                  "solution_out": "--solution-out", "replay": "--replay"}
 
@@ -170,6 +171,9 @@ def _add_cycle_args(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
     g.add_argument("--cop-margin", type=_nonnegative, default=None, metavar="M",
                    help="centre of pressure kept this far inside each end of the sole "
                         "(default 0.008 m)")
+    g.add_argument("--capture-margin", type=float, default=None, metavar="M",
+                   help="capture point kept this far inside each end of the sole "
+                        "through the landing")
     g.add_argument("--friction-use", type=_positive, default=None, metavar="FRACTION",
                    help="largest share of the friction coefficient used (default 0.8)")
     g.add_argument("--normal-force", type=_nonnegative, default=None, metavar="FRACTION",
@@ -265,7 +269,8 @@ def _cycle_options(args: argparse.Namespace, objective: str = "use"):
     margins = replace(d, use=pick(args.drive, d.use), cop=pick(args.cop_margin, d.cop),
                       friction=pick(args.friction_use, d.friction),
                       normal=pick(args.normal_force, d.normal),
-                      clearance=pick(args.clearance, d.clearance))
+                      clearance=pick(args.clearance, d.clearance),
+                      capture=pick(args.capture_margin, d.capture))
     return CycleOptions(margins=margins, frame_rate=args.frame_rate,
                         servo_scale=pick(args.servo_scale, 1.0), gain=args.gain,
                         rotor_inertia=args.rotor_inertia,
@@ -390,6 +395,7 @@ def _solve_cycle(args: argparse.Namespace, height: float, objective: str):
 
     from hopbot.model.robot import load_robot
     from hopbot.planner import hoprest as hr
+    from hopbot.planner import hoprest_seed as seeds
     from hopbot.planner.hoprest_plan import plan_cycle
     from hopbot.table import layout
 
@@ -409,7 +415,7 @@ def _solve_cycle(args: argparse.Namespace, height: float, objective: str):
     print(cycle_summary(cycle))
     if args.solution_out:
         _output_file(args.solution_out).write_text(json.dumps(
-            hr.solution_to_dict(cycle.solution, cycle.servo, obstacle), indent=1))
+            seeds.solution_to_dict(cycle.solution, cycle.servo, obstacle), indent=1))
         print(f"solution written to {args.solution_out}")
     return cycle
 

@@ -55,6 +55,7 @@ class Margins:
     range: float = 0.02                # rad inside the joint ranges
     pulse_us: float = 0.5              # the pulse resolution the contact limits must survive
     unloading: float = 0.02            # s before lift-off where they need not (the foot unloads)
+    capture: float | None = None       # m: capture point this far inside the sole in the landing
 
 
 @dataclass(frozen=True)
@@ -208,6 +209,9 @@ class Model:
             self.L[0] * _u(th[0]) + self.L[1] * _u(th[1]) + self.L[2] * _u(th[2]))])
         self.f_cog = ca.Function("cog", [th], [sum((self.c[j] * _u(th[j]) for j in range(3)),
                                                   ca.DM.zeros(2, 1))])
+        cog = self.f_cog(th)
+        vx = (self.f_DHG(th, thd)[3] @ thd)[0]
+        self.f_capture = ca.Function("capture", [x], [cog[0] + vx * ca.sqrt(cog[1] / self.g)])
 
     @staticmethod
     def rk4(f, x, u, h):
@@ -532,6 +536,10 @@ class HopToRest:
         ends = [shoot(first, XL[:, 0], at(nP + nF - 1), T - h_td, p_land),
                 shoot(robust, XL[:, 1:nL + 1], U[:, j + 1:j + nL + 1], T, p_land)]
         con(XL[:, 1:] == ca.horzcat(*ends), "landing continuity")
+        if mg.capture is not None:
+            cp = m.f_capture.map(nL + 2)(XL)
+            con(opti.bounded(-r.heel + mg.capture, cp, r.toe - mg.capture),
+                "landing capture point in the sole")
         end = XL[:, nL + 1]
         if not tag:
             con(end == x_rest, "settle to rest")
@@ -1104,186 +1112,3 @@ def peak_of(robot: Robot, servo: Servo, sol: Solution) -> Peak:
                  for j, v in enumerate(volt)]
     use, phase, joint, t = max(rows)
     return Peak(use=float(use), phase=phase, joint=("ankle", "knee", "hip")[joint], time=t)
-
-
-@dataclass(frozen=True)
-class Case:
-    """One servo configuration of the study."""
-
-    label: str
-    frame_rate: float | None = None   # Hz (None: the servo's)
-    scale: float = 1.0                # stall torque, no-load speed and gain together
-    kp: float | None = None           # position gain, N m/rad (None: the servo's)
-
-
-STUDY = (Case("S777, 50 Hz (as specified)"),
-         Case("S777 servo gain 20 N m/rad, 50 Hz", kp=20.0),
-         Case("S777, 100 Hz frames", frame_rate=100.0),
-         Case("S777 line, digital 330 Hz", frame_rate=330.0),
-         Case("1.3 x S777, 50 Hz", scale=1.3),
-         Case("2 x S777, 50 Hz", scale=2.0),
-         Case("2 x S777, digital 330 Hz", frame_rate=330.0, scale=2.0))
-
-
-def case_servo(case: Case, base: Servo) -> tuple[Servo, Layout]:
-    """The servo and the frame layout (same phase durations) of a study case."""
-    rate = base.frame_rate if case.frame_rate is None else case.frame_rate
-    sv = replace(base, frame_rate=rate,
-                 stall_torque=base.stall_torque * case.scale,
-                 no_load_speed=base.no_load_speed * case.scale,
-                 kp=(base.kp if case.kp is None else case.kp) * case.scale)
-    n = rate / LAYOUT_RATE
-    lay = Layout()
-    sub = max(1, round(lay.sub_stance / n))
-    return sv, Layout(n_push=round(lay.n_push * n), n_flight=round(lay.n_flight * n),
-                      n_land=round(lay.n_land * n), sub_stance=sub,
-                      # at least three clearance checks a frame: the sweep margin
-                      # between checks grows with their spacing (docs/hop-to-rest.md)
-                      sub_flight=max(3, round(lay.sub_flight / n)))
-
-
-def study_rows(robot: Robot, cases=STUDY, obstacle: Obstacle = Obstacle(),
-               margins: Margins = Margins()) -> list[dict]:
-    """Least peak servo drive of the hop-to-rest cycle for each case."""
-    rows = []
-    for case in cases:
-        sv, lay = case_servo(case, Servo.of(robot))
-        stages = solve_staged(robot, obstacle, sv, margins, lay)
-        sol = stages[-1]
-        peak = peak_of(robot, sv, sol) if sol.ok else None
-        rows.append({"case": case.label, "ok": sol.ok, "stages": len(stages),
-                     "status": sol.status,
-                     "use": sol.peak_use, "phase_use": sol.values.get("phase_use"),
-                     "peak": peak, "hop": sol.values.get("hop"),
-                     "seconds": sum(s.solve_time for s in stages),
-                     "meets_margin": bool(sol.ok and sol.peak_use <= margins.use)})
-    return rows
-
-
-STUDY_BEGIN = "<!-- hop-to-rest study: written by `make docs-hoprest`, do not edit -->"
-STUDY_END = "<!-- end of study -->"
-
-
-def study_markdown(rows: list[dict], margins: Margins = Margins()) -> str:
-    """The study as a markdown table (what `make docs-hoprest` writes)."""
-    lines = [STUDY_BEGIN, "",
-             f"Obstacle 10 x 10 mm, margins: drive <= {margins.use}, CoP {margins.cop * 1e3:g} mm "
-             f"inside the sole, friction <= {margins.friction} mu, N >= "
-             f"{margins.normal:.0%} of the weight, clearance {margins.clearance * 1e3:g} mm.",
-             "",
-             "| servos | least peak drive | push-off / flight / landing | where it peaks | "
-             f"meets {margins.use} | IPOPT |",
-             "| --- | --- | --- | --- | --- | --- |"]
-    for r in rows:
-        if r["ok"]:
-            pu = " / ".join(f"{u:.2f}" for u in r["phase_use"])
-            pk = r["peak"]
-            where = f"{pk.joint}, {pk.phase}, t = {pk.time:.2f} s"
-            lines.append(f"| {r['case']} | {r['use']:.2f} | {pu} | {where} | "
-                         f"{'yes' if r['meets_margin'] else 'no'} | {r['seconds']:.0f} s |")
-        else:
-            lines.append(f"| {r['case']} | no solution (stage {r['stages']}: {r['status']}) "
-                         f"| | | no | {r['seconds']:.0f} s |")
-    lines += ["", STUDY_END]
-    return "\n".join(lines)
-
-
-def write_study(path: str, robot: Robot) -> None:
-    """Replace the study block of ``path`` by a fresh run of the study."""
-    from pathlib import Path
-    text = Path(path).read_text()
-    if STUDY_BEGIN not in text or STUDY_END not in text:
-        raise ValueError(f"{path} has no study block ({STUDY_BEGIN!r} ... {STUDY_END!r})")
-    head, rest = text.split(STUDY_BEGIN, 1)
-    tail = rest.split(STUDY_END, 1)[1]
-    Path(path).write_text(head + study_markdown(study_rows(robot)) + tail)
-
-
-SOLUTION_FORMAT = "hopbot-hoprest-solution"
-SOLUTION_VERSION = 2     # 2: the layout's substeps and the constraints' multipliers
-# (an optional "scenarios" section: each scenario's motion, for a scenario NLP's seed)
-
-
-def solution_to_dict(sol: Solution, servo: Servo, obstacle: Obstacle) -> dict:
-    """A solution as JSON: per-frame targets (rad, servo time), the shooting nodes and
-    the multipliers (so it can seed a neighbouring problem, :func:`load_seed`)."""
-    lay = sol.layout
-    return {"format": SOLUTION_FORMAT, "version": SOLUTION_VERSION, "ok": sol.ok,
-            "status": sol.status, "frame": servo.frame, "peak_drive": sol.peak_use,
-            "phase_drive": sol.values.get("phase_use"),
-            "obstacle": {"height": obstacle.height, "length": obstacle.length,
-                         "near_edge_x": sol.values.get("obstacle_x")},
-            "layout": {"push": lay.n_push, "flight": lay.n_flight, "land": lay.n_land,
-                       "sub_stance": lay.sub_stance, "sub_flight": lay.sub_flight},
-            "liftoff_in_frame": sol.h_lo, "touchdown_in_frame": sol.h_td,
-            "hop_length": sol.values.get("hop"),
-            "rest": {"theta": sol.theta_rest.tolist(), "targets": sol.u_rest.tolist()},
-            "targets": sol.targets.tolist(),
-            "nodes": {"push": sol.x_push.tolist(), "flight": sol.x_flight.tolist(),
-                      "land": sol.x_land.tolist()},
-            "multipliers": None if sol.lam_g is None else sol.lam_g.tolist(),
-            "scenarios": {name: {k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                                 for k, v in d.items()} for name, d in sol.scenarios.items()},
-            "solve_seconds": sol.solve_time}
-
-
-def solution_from_dict(d: dict) -> Solution:
-    """The inverse of :func:`solution_to_dict` (ValueError names what is wrong)."""
-    if d.get("format") != SOLUTION_FORMAT or d.get("version") != SOLUTION_VERSION:
-        raise ValueError(f"not a {SOLUTION_FORMAT} version {SOLUTION_VERSION} file "
-                         f"(format {d.get('format')!r}, version {d.get('version')!r})")
-    try:
-        lay, n = d["layout"], d["nodes"]
-        layout = Layout(n_push=int(lay["push"]), n_flight=int(lay["flight"]),
-                        n_land=int(lay["land"]), sub_stance=int(lay["sub_stance"]),
-                        sub_flight=int(lay["sub_flight"]))
-        lam = d.get("multipliers")
-        return Solution(ok=bool(d["ok"]), status=str(d["status"]),
-                        targets=np.array(d["targets"], float),
-                        u_rest=np.array(d["rest"]["targets"], float),
-                        theta_rest=np.array(d["rest"]["theta"], float),
-                        h_lo=float(d["liftoff_in_frame"]), h_td=float(d["touchdown_in_frame"]),
-                        layout=layout, peak_use=float(d["peak_drive"]),
-                        x_push=np.array(n["push"], float), x_flight=np.array(n["flight"], float),
-                        x_land=np.array(n["land"], float),
-                        solve_time=float(d.get("solve_seconds", 0.0)),
-                        values={"hop": d.get("hop_length"),
-                                "obstacle_x": d["obstacle"].get("near_edge_x"),
-                                "phase_use": d.get("phase_drive"),
-                                "height": d["obstacle"]["height"]},
-                        lam_g=None if lam is None else np.array(lam, float),
-                        scenarios={name: {k: (tuple(int(i) for i in v) if k == "shift"
-                                              else np.array(v, float) if isinstance(v, list)
-                                              else float(v)) for k, v in sc.items()}
-                                   for name, sc in (d.get("scenarios") or {}).items()})
-    except (KeyError, TypeError) as exc:
-        raise ValueError(f"solution file lacks or mangles {exc}") from None
-
-
-SEEDS = "seeds"     # hopbot/data/seeds/*.json: stored cycles to start from (`make seeds`)
-
-
-def load_seed(servo: Servo, layout: Layout, paths=None,
-              scenarios: tuple[str, ...] = ()) -> Solution | None:
-    """A stored solution to start from: the first of ``paths`` (default: the stored
-    seeds) solved on the same frame grid (frame period and layout), one that
-    carries the motion of every named scenario first; None if none is, and the
-    stages start from scratch. A seed is only a start: the problem (robot,
-    servo, obstacle, margins) may differ from the seed's."""
-    import json
-    from importlib.resources import files
-    if paths is None:
-        folder = files("hopbot.data") / SEEDS
-        paths = sorted((f for f in folder.iterdir() if f.name.endswith(".json")),
-                       key=lambda f: f.name) if folder.is_dir() else []
-    fits: list[Solution] = []
-    for source in paths:
-        try:
-            d = json.loads(source.read_text())
-            sol = solution_from_dict(d)
-        except (OSError, ValueError):
-            continue
-        if sol.ok and sol.layout == layout and abs(float(d["frame"]) - servo.frame) < 1e-12:
-            fits.append(sol)
-    with_all = [s for s in fits if scenarios and set(scenarios) <= set(s.scenarios)]
-    return (with_all or fits or [None])[0]

@@ -38,6 +38,8 @@ from hopbot.model.servo import Servo
 from hopbot.model.spread import Spread, corners
 from hopbot.planner import checks as chk
 from hopbot.planner import hoprest as hr
+from hopbot.planner import hoprest_seed as seeds
+from hopbot.planner.hoprest_study import Case, case_servo
 
 PIECE_FRAMES = 7            # a sextic through 7 frame values is exact
 # s of the stand between landing and push-off: after the landing the robot sways
@@ -406,13 +408,13 @@ class Cycle:
 
 
 def cycle_servo(robot: Robot, options: CycleOptions) -> tuple[Servo, hr.Layout]:
-    """The servo and frame layout ``options`` ask for (``hr.case_servo``)."""
+    """The servo and frame layout ``options`` ask for (``hoprest_study.case_servo``)."""
     base = robot.servo
     if options.rotor_inertia is not None:
         base = replace(base, rotor_inertia=options.rotor_inertia)
-    case = hr.Case(label="plan", frame_rate=options.frame_rate, scale=options.servo_scale,
+    case = Case(label="plan", frame_rate=options.frame_rate, scale=options.servo_scale,
                    kp=options.gain)
-    return hr.case_servo(case, base)
+    return case_servo(case, base)
 
 
 def cycle_scenarios(robot: Robot, servo: Servo, names: tuple[str, ...],
@@ -444,7 +446,7 @@ def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = Cycl
     so that it can be inspected.
     """
     servo, layout = cycle_servo(robot, options)
-    seed = None if options.cold else hr.load_seed(servo, layout, scenarios=options.robust)
+    seed = None if options.cold else seeds.load_seed(servo, layout, scenarios=options.robust)
     stages = hr.solve_staged(robot, obstacle, servo, options.margins, layout,
                              saturate=options.saturate, objective=options.objective, seed=seed,
                              scenarios=cycle_scenarios(robot, servo, options.robust))
