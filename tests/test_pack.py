@@ -159,25 +159,27 @@ def test_a_hop_to_rest_run_ends_in_its_rest_posture(default_cycle):
     """The default plan (hop-to-rest, 50 Hz): its stance's stop_frames is one past the
     first frame of its rest, where the plan's targets reach the stand (within the
     landing), and the firmware then sends the stand (the idle posture) in every
-    frame to the push-off: holding the last played frame is the plan's rest. Packed
-    at 100 Hz the same holds of that table's own frames. `hops` 0 hops on."""
+    frame to the push-off: holding the last played frame is the plan's rest. `hops` 0
+    hops on. Its targets are one per planned frame: another frame rate is refused."""
     from hopbot.planfile import plan_file
     cycle = default_cycle.plan
     plan = plan_file(cycle)
     start = fs.rest_start(cycle)
     assert start < cycle.solution.layout.n_land
-    for rate in (None, 100.0):
+    for rate in (None, 50.0):
         table, report = pack_plan(plan, PackOptions(frame_rate=rate))
         stop = table.phases[2].stop_frames
         assert [p.stop_frames for p in table.phases] == [0, 0, stop]
-        if rate is None:
-            assert stop == start + 1
-            assert (f"the stance after touchdown 5 plays {stop} frames ({stop / 50:.3f} s) "
-                    "and holds the last") in report.describe()
+        assert stop == start + 1
+        assert (f"the stance after touchdown 5 plays {stop} frames ({stop / 50:.3f} s) "
+                "and holds the last") in report.describe()
         sent = fm.phase_pulses(table.phases[2])
         stand = [j.stand_tick for j in table.joints]
         push = table.phases[2].frames - table.phases[0].frames   # the push-off's start
         assert (sent[stop - 1:push] == stand).all() and (sent[stop - 2] != stand).any()
+    with pytest.raises(PackError, match=r"planned at 50 Hz frames.*cannot be packed at "
+                                        r"100 Hz.*hopbot plan --frame-rate 100"):
+        pack_plan(plan, PackOptions(frame_rate=100.0))
     _, report = pack_plan(plan, PackOptions(hops=0))
     assert "end of a run: none" in report.describe()
 

@@ -56,6 +56,7 @@ class Margins:
     pulse_us: float = 0.5              # the pulse resolution the contact limits must survive
     unloading: float = 0.02            # s before lift-off where they need not (the foot unloads)
     capture: float | None = None       # m: capture point this far inside the sole in the landing
+    touchdown_rate: float | None = None    # rad/s: segments and sole turn at most this at touchdown
 
 
 @dataclass(frozen=True)
@@ -520,6 +521,12 @@ class HopToRest:
         con(x_td[4] == 0, "touchdown on the floor")
         con(x_td[0] - x_td[5] == 0, "touchdown foot flat")
         con(x_td[10] <= -0.05, "touchdown descending")         # descending
+        if mg.touchdown_rate is not None:
+            # A touchdown that comes early or late finds the robot in the same
+            # attitude and shape when nothing turns: segments and sole still.
+            w = mg.touchdown_rate
+            con(opti.bounded(-w, ca.vertcat(x_td[6:9], x_td[6] - x_td[11]), w),
+                "touchdown still")
         thd_plus, lam = m.f_impact(x_td)
         mu = r.friction * mg.friction
         con(lam[1] >= 0, "impact pushes")

@@ -243,6 +243,13 @@ def pack_plan(plan: PlanFile, options: PackOptions = PackOptions(),
     cals = robot.servo.calibration
     rate = robot.servo.frame_rate if options.frame_rate is None else options.frame_rate
     frame_ticks = frame_ticks_for(rate)
+    if plan.method == "hoprest" and frame_ticks != frame_ticks_for(robot.servo.frame_rate):
+        # its phases are one target per planned frame, and the motion it
+        # predicts holds each for that frame: another frame plays another motion
+        raise PackError(f"the plan was planned at {robot.servo.frame_rate:g} Hz frames; its "
+                        f"targets are per-frame setpoints and cannot be packed at {rate:g} "
+                        f"Hz: drop --frame-rate, or replan with hopbot plan --frame-rate "
+                        f"{rate:g}")
     T = Fraction(frame_ticks, L.TIMER_HZ)
     joints = []
     for name, cal in zip(JOINTS, cals):
