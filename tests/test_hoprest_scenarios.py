@@ -189,3 +189,58 @@ def test_a_scenario_comes_in_by_fractions_of_its_perturbation(robot):
     nominal = weak.toward(0.0, robot, servo)
     assert nominal.servo == servo and nominal.robot.total_mass == pytest.approx(robot.total_mass)
     assert weak.toward(1.0, robot, servo) is weak
+
+
+def test_the_landing_margin_rows_are_the_capture_point_and_the_cog(robot, seeded):
+    """Margins.capture: at every landing node the COG and its capture point
+    (x + vx sqrt(y / g), the point over which the COG comes to rest with the
+    centre of pressure held there) keep that far inside the sole. At the seed
+    the rows equal the same figures from the kinematics (model/kinematics.py,
+    the COG velocity by central differences), and a margin the seed's landing
+    breaks shows as rows outside their bounds."""
+    from hopbot.model import kinematics as kin
+    servo, layout, seed = seeded
+    nlp = hr.HopToRest(robot, hr.Obstacle(), servo, hr.Margins(capture=0.01), layout,
+                       use_cap=3.0)
+    g = _g_at(nlp, seed)
+    names = np.array(nlp.names)
+    n = seed.x_land.shape[0]
+    eps = 1e-6
+    want_cg, want_cp = [], []
+    for x in seed.x_land:
+        th, thd = x[:3], x[3:]
+        c = kin.cog(robot, th)
+        vx = (kin.cog(robot, th + eps * thd)[0] - kin.cog(robot, th - eps * thd)[0]) / (2 * eps)
+        want_cg.append(c[0])
+        want_cp.append(c[0] + vx * np.sqrt(c[1] / robot.gravity))
+    lb = np.array(nlp.opti.value(nlp.opti.lbg)).ravel()
+    ub = np.array(nlp.opti.value(nlp.opti.ubg)).ravel()
+    for name, want in (("landing capture point in the sole", want_cp),
+                       ("landing COG over the sole", want_cg)):
+        rows = names == name
+        # each figure twice: against the heel-side bound, then the toe side
+        np.testing.assert_allclose(g[rows], np.r_[want, want], rtol=0, atol=1e-7)
+        np.testing.assert_allclose(lb[rows][:n], -robot.heel + 0.01)
+        np.testing.assert_allclose(ub[rows][n:], robot.toe - 0.01)
+    # the seed lands with its COG behind the heel: those rows break the margin
+    assert min(want_cg) < -robot.heel
+
+
+def test_the_plan_checks_its_landing_margin_on_the_predicted_motion(robot, seeded):
+    """With Margins.capture the plan's checks hold the predicted landing (every
+    sample, not only the nodes) to it: the seed lands with its COG behind the
+    heel, so the COG's heel check fails by at least what its nodes show; without
+    the margin there is no such check."""
+    from hopbot.model import kinematics as kin
+    servo, layout, seed = seeded
+    m = hr.Margins(capture=0.01)
+    checks = {c.name: c for c in hp.make_plan(robot, servo, seed, hr.Obstacle(), m,
+                                               best_attempt=True).checks}
+    names = {f"landing_{w}_{e}" for w in ("cog", "capture") for e in ("toe", "heel")}
+    assert names <= set(checks)
+    behind = -min(kin.cog(robot, x[:3])[0] for x in seed.x_land)     # m behind the ankle
+    heel = checks["landing_cog_heel"]
+    assert not heel.ok and heel.limit == pytest.approx(robot.heel - 0.01)
+    assert heel.value >= behind - 1e-9
+    plain = hp.make_plan(robot, servo, seed, hr.Obstacle(), hr.Margins(), best_attempt=True)
+    assert not names & {c.name for c in plain.checks}

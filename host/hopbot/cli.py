@@ -172,8 +172,8 @@ def _add_cycle_args(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
                    help="centre of pressure kept this far inside each end of the sole "
                         "(default 0.008 m)")
     g.add_argument("--capture-margin", type=float, default=None, metavar="M",
-                   help="capture point kept this far inside each end of the sole "
-                        "through the landing")
+                   help="the COG and its capture point kept this far inside each end "
+                        "of the sole from the touchdown on (default: no such limit)")
     g.add_argument("--friction-use", type=_positive, default=None, metavar="FRACTION",
                    help="largest share of the friction coefficient used (default 0.8)")
     g.add_argument("--normal-force", type=_nonnegative, default=None, metavar="FRACTION",

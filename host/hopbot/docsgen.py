@@ -25,7 +25,7 @@ from __future__ import annotations
 import re
 import sys
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -328,7 +328,14 @@ STRONG_COMMAND = "hopbot plan --servo-scale 2 --frame-rate 330 --replay 5"
 MONTE_CARLO = (50, 5, 0)   # trials, hops, seed (issue 13's acceptance run)
 ENDS_HOPS = 3              # hops of each run of the one-at-a-time study
 SCALES = (1.0, 1.25, 1.5, 1.75)   # servo scales at 330 Hz besides the strong servo's 2
+# The strong servo's plan with a landing that tolerates the spread: the COG and its
+# capture point 10 mm inside the sole from the touchdown on, 8 mm of clearance.
+LANDING = dict(capture=0.01, clearance=0.008)
+LANDING_COMMAND = ("hopbot plan --servo-scale 2 --frame-rate 330 --capture-margin 0.01 "
+                   "--clearance 0.008 -o landing.json")
 SLOW_NAMES = frozenset({"replay-s777", "replay-x2", "loop-s777", "loop-x2", "mc-x2", "ends-x2",
+                        "ends-landing", "mc-landing", "landing.drive", "landing.checks",
+                        "landing.failed", "landing.mc_share",
                         "scales-330", "scales.least",
                         "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks",
                         "x2.hops", "x2.loop_hops", "x2.mc_share", "x2.table_bytes"})
@@ -388,6 +395,38 @@ def scales_table(robot: Robot, fw, step: float, strong, figure: Path) -> tuple[s
             "\n\n" + _footer(SLOW_COMMAND))
 
 
+def mc_text(mc, plan: str) -> str:
+    """The Monte Carlo's share and failure modes (MONTE_CARLO's run) in a sentence."""
+    trials, hops, seed = MONTE_CARLO
+    modes = ", ".join(f"{k} {n}" for k, n in mc.failure_modes.items()) or "none"
+    return (f"`hopbot robustness {plan} --trials {trials} --hops {hops} --seed {seed}`: "
+            f"**{mc.all_ok_share * 100:.0f} % of the trials make all {hops} hops**, "
+            f"{mc.share * 100:.1f} % of the {trials * hops} hops count; the trials that do "
+            f"not, by the reasons of their first failing hop: {modes}.\n\n"
+            + _footer(SLOW_COMMAND))
+
+
+def ends_table(data, fw, plan: str) -> str:
+    """``hopbot robustness PLAN --ends``: each uncertainty alone at each end."""
+    from hopbot.sim import sil
+    from hopbot.sim.robustness import end_trials, monte_carlo
+
+    base = sil.SilOptions(servo=data.robot.servo)
+    ends = end_trials(data.robot.servo, contact_time=base.model.solref[0])
+    study = monte_carlo(data, fw, len(ends), hops=ENDS_HOPS, base=base,
+                        drawn=[t for _, t in ends])
+    label = {t.index: name for name, t in ends}
+    rows = ["| robot | hops that count | first failure |", "| --- | --- | --- |"]
+    for t in study.trials:
+        why = next((w for w in t["why"] if w), "")
+        rows.append(_row(label[t["index"]], f"{t['ok_hops']} of {ENDS_HOPS}"
+                         + (" (fell)" if t["fell"] else ""), why))
+    made = sum(t["ok_hops"] == ENDS_HOPS for t in study.trials)
+    return (f"`hopbot robustness {plan} --ends --hops {ENDS_HOPS}`:\n\n" + "\n".join(rows)
+            + f"\n\n{made} of {len(study.trials)} runs make {ENDS_HOPS} of {ENDS_HOPS}.\n\n"
+            + _footer(SLOW_COMMAND))
+
+
 def slow_values(root: Path, robot: Robot) -> dict[str, str]:
     """The numbers of runs that take minutes each (``make docs-all``): the default
     plan and the strong servo's, replayed in MuJoCo through the servo model and
@@ -397,7 +436,7 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
     from hopbot.planner.hoprest_plan import CycleOptions, plan_cycle
     from hopbot.sim import sil
     from hopbot.sim.judge import planned_figures
-    from hopbot.sim.robustness import end_trials, monte_carlo
+    from hopbot.sim.robustness import monte_carlo
     from hopbot.sim.servo_replay import ReplayOptions, replay
     from hopbot.table.layout import TIMER_HZ
     from hopbot.table.pack import pack_plan
@@ -426,24 +465,19 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
     trials, hops, seed = MONTE_CARLO
     mc = monte_carlo(strong, fw, trials, hops=hops, seed=seed,
                      base=sil.SilOptions(servo=strong.robot.servo))
-    modes = ", ".join(f"{k} {n}" for k, n in mc.failure_modes.items()) or "none"
-    v["mc-x2"] = (f"`hopbot robustness plan.json --trials {trials} --hops {hops} --seed {seed}`: "
-                  f"**{mc.all_ok_share * 100:.0f} % of the trials make all {hops} hops**, "
-                  f"{mc.share * 100:.1f} % of the {trials * hops} hops count; the trials that do "
-                  f"not, by the reasons of their first failing hop: {modes}.\n\n"
-                  + _footer(SLOW_COMMAND))
-    base = sil.SilOptions(servo=strong.robot.servo)
-    ends = end_trials(strong.robot.servo, contact_time=base.model.solref[0])
-    study = monte_carlo(strong, fw, len(ends), hops=ENDS_HOPS, base=base,
-                        drawn=[t for _, t in ends])
-    label = {t.index: name for name, t in ends}
-    rows = ["| robot | hops that count | first failure |", "| --- | --- | --- |"]
-    for t in study.trials:
-        why = next((w for w in t["why"] if w), "")
-        rows.append(_row(label[t["index"]], f"{t['ok_hops']} of {ENDS_HOPS}"
-                         + (" (fell)" if t["fell"] else ""), why))
-    v["ends-x2"] = (f"`hopbot robustness plan.json --ends --hops {ENDS_HOPS}`:\n\n"
-                    + "\n".join(rows) + "\n\n" + _footer(SLOW_COMMAND))
+    v["mc-x2"] = mc_text(mc, "plan.json")
+    v["ends-x2"] = ends_table(strong, fw, "plan.json")
+    landing = plan_cycle(robot, hr.Obstacle(), CycleOptions(
+        **STRONG, margins=replace(hr.Margins(), **LANDING)), pulse_step_us=step)
+    soft = plan_file(landing.plan)
+    lmc = monte_carlo(soft, fw, trials, hops=hops, seed=seed,
+                      base=sil.SilOptions(servo=soft.robot.servo))
+    v |= {"ends-landing": ends_table(soft, fw, "landing.json"),
+          "mc-landing": mc_text(lmc, "landing.json"),
+          "landing.drive": f"{landing.solution.peak_use:.3f}",
+          "landing.checks": f"{len(landing.plan.checks)}",
+          "landing.failed": f"{sum(not c.ok for c in landing.plan.checks)}",
+          "landing.mc_share": f"{lmc.all_ok_share * 100:.0f}"}
     v["scales.least"], v["scales-330"] = scales_table(
         robot, fw, step, (cycle, good["loop-x2"]), root / "docs" / "figures" / "servo-scales.png")
     failed = [c for c in cycle.plan.checks if not c.ok]

@@ -55,8 +55,7 @@ class Margins:
     range: float = 0.02                # rad inside the joint ranges
     pulse_us: float = 0.5              # the pulse resolution the contact limits must survive
     unloading: float = 0.02            # s before lift-off where they need not (the foot unloads)
-    capture: float | None = None       # m: capture point this far inside the sole in the landing
-    touchdown_rate: float | None = None    # rad/s: segments and sole turn at most this at touchdown
+    capture: float | None = None       # m: landing COG and capture point inside the sole
 
 
 @dataclass(frozen=True)
@@ -210,6 +209,8 @@ class Model:
             self.L[0] * _u(th[0]) + self.L[1] * _u(th[1]) + self.L[2] * _u(th[2]))])
         self.f_cog = ca.Function("cog", [th], [sum((self.c[j] * _u(th[j]) for j in range(3)),
                                                   ca.DM.zeros(2, 1))])
+        # the capture point of the linear inverted pendulum at the COG's height:
+        # with the CoP held there the COG comes to rest over it
         cog = self.f_cog(th)
         vx = (self.f_DHG(th, thd)[3] @ thd)[0]
         self.f_capture = ca.Function("capture", [x], [cog[0] + vx * ca.sqrt(cog[1] / self.g)])
@@ -521,12 +522,6 @@ class HopToRest:
         con(x_td[4] == 0, "touchdown on the floor")
         con(x_td[0] - x_td[5] == 0, "touchdown foot flat")
         con(x_td[10] <= -0.05, "touchdown descending")         # descending
-        if mg.touchdown_rate is not None:
-            # A touchdown that comes early or late finds the robot in the same
-            # attitude and shape when nothing turns: segments and sole still.
-            w = mg.touchdown_rate
-            con(opti.bounded(-w, ca.vertcat(x_td[6:9], x_td[6] - x_td[11]), w),
-                "touchdown still")
         thd_plus, lam = m.f_impact(x_td)
         mu = r.friction * mg.friction
         con(lam[1] >= 0, "impact pushes")
@@ -544,9 +539,15 @@ class HopToRest:
                 shoot(robust, XL[:, 1:nL + 1], U[:, j + 1:j + nL + 1], T, p_land)]
         con(XL[:, 1:] == ca.horzcat(*ends), "landing continuity")
         if mg.capture is not None:
+            # Where the landing's COG and its capture point lie, the robot comes
+            # to rest over the sole with the CoP there: a touchdown a little
+            # slower, faster or further off (the robot's spread) still does.
             cp = m.f_capture.map(nL + 2)(XL)
-            con(opti.bounded(-r.heel + mg.capture, cp, r.toe - mg.capture),
-                "landing capture point in the sole")
+            cg = m.f_cog.map(nL + 2)(XL[:3, :])[0, :]
+            for v, name in ((cp, "landing capture point in the sole"),
+                            (cg, "landing COG over the sole")):
+                con(-r.heel + mg.capture <= v, name)
+                con(v <= r.toe - mg.capture, name)
         end = XL[:, nL + 1]
         if not tag:
             con(end == x_rest, "settle to rest")
@@ -1050,6 +1051,7 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         sol = nlp.solve(out[-1], verbose=verbose)
         out.append(replace(sol, values={**sol.values, "stage": "highest obstacle within "
                                         f"{margins.use:g} of the line"}))
+
     if scenarios and out[-1].ok:
         # the nominal optimum, then the same targets made to carry every scenario,
         # each started from its rollout (where it lifts off and lands under them)

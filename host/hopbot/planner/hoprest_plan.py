@@ -78,6 +78,7 @@ class Prediction:
     cop: np.ndarray
     liftoff_frame_t: float       # s from the impact to the frame in which the foot lifts
     unloading_t: float           # s from the impact to the frames that unload the foot
+    landing_t: float             # s from the impact to the end of the landing (the rest)
 
 
 @dataclass(frozen=True)
@@ -219,6 +220,7 @@ def predict(m: hr.Model, sol: hr.Solution, rest: float, dt: float = 5e-4,
     for i in range(nL + 1):
         h = T - sol.h_td if i == 0 else T
         stance(sol.x_land[i], U[j0 + i], h)
+    landing_t = t
     n_rest = round(rest / T)
     for _ in range(n_rest):
         stance(sol.x_land[nL + 1], sol.u_rest, T)
@@ -243,7 +245,7 @@ def predict(m: hr.Model, sol: hr.Solution, rest: float, dt: float = 5e-4,
                       servo=arr[5], foot=foot, foot_angle=fa, cog=cog,
                       torque=arr[8], grf=arr[9], drive=arr[10], cop=arr[11],
                       liftoff_frame_t=liftoff_frame_t,
-                      unloading_t=unloading_t)
+                      unloading_t=unloading_t, landing_t=landing_t)
 
 
 def plan_checks(model: hr.Model, margins: hr.Margins, pred: Prediction,
@@ -297,6 +299,20 @@ def plan_checks(model: hr.Model, margins: hr.Margins, pred: Prediction,
     i = int(np.argmax(excess))
     out.append(chk.Check("unloading_contact", bool(excess[i] <= 1e-6), float(excess[i]), 0.0,
                          float(t[lift][i])))
+    if margins.capture is not None:
+        # the landing's COG and capture point over the sole (Margins.capture)
+        land = st & (t <= pred.landing_t)
+        th, thd = pred.theta[land], pred.theta_dot[land]
+        x = kin.cog(robot, th)
+        vx = np.einsum("nj,nj->n", kin.cog_jacobian(robot, th)[:, 0, :], thd)
+        capture = x[:, 0] + vx * np.sqrt(x[:, 1] / robot.gravity)
+        for what, v in (("cog", x[:, 0]), ("capture", capture)):
+            for end, sign, limit in (("toe", 1.0, robot.toe), ("heel", -1.0, robot.heel)):
+                i = int(np.argmax(sign * v))
+                out.append(chk.Check(f"landing_{what}_{end}",
+                                     bool(sign * v[i] <= limit - margins.capture + 1e-6),
+                                     float(sign * v[i]), limit - margins.capture,
+                                     float(t[land][i])))
     lo, hi = robot.range_min + margins.range, robot.range_max - margins.range
     for j, name in enumerate(JOINTS):
         s = pred.servo[:, j]
