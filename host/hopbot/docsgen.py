@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import re
 import sys
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -335,7 +336,7 @@ LANDING_COMMAND = ("hopbot plan --servo-scale 2 --frame-rate 330 --capture-margi
                    "--clearance 0.008 -o landing.json")
 SLOW_NAMES = frozenset({"replay-s777", "replay-x2", "loop-s777", "loop-x2", "mc-x2", "ends-x2",
                         "ends-landing", "mc-landing", "landing.drive", "landing.checks",
-                        "landing.failed", "landing.mc_share",
+                        "landing.failed", "landing.mc_share", "landing.mc_minutes",
                         "scales-330", "scales.least",
                         "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks",
                         "x2.hops", "x2.loop_hops", "x2.mc_share", "x2.table_bytes"})
@@ -470,14 +471,17 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
     landing = plan_cycle(robot, hr.Obstacle(), CycleOptions(
         **STRONG, margins=replace(hr.Margins(), **LANDING)), pulse_step_us=step)
     soft = plan_file(landing.plan)
+    t0 = time.perf_counter()
     lmc = monte_carlo(soft, fw, trials, hops=hops, seed=seed,
                       base=sil.SilOptions(servo=soft.robot.servo))
+    mc_seconds = time.perf_counter() - t0
     v |= {"ends-landing": ends_table(soft, fw, "landing.json"),
           "mc-landing": mc_text(lmc, "landing.json"),
           "landing.drive": f"{landing.solution.peak_use:.3f}",
           "landing.checks": f"{len(landing.plan.checks)}",
           "landing.failed": f"{sum(not c.ok for c in landing.plan.checks)}",
-          "landing.mc_share": f"{lmc.all_ok_share * 100:.0f}"}
+          "landing.mc_share": f"{lmc.all_ok_share * 100:.0f}",
+          "landing.mc_minutes": f"{mc_seconds / 60:.1f}"}
     v["scales.least"], v["scales-330"] = scales_table(
         robot, fw, step, (cycle, good["loop-x2"]), root / "docs" / "figures" / "servo-scales.png")
     failed = [c for c in cycle.plan.checks if not c.ok]
