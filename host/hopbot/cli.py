@@ -171,7 +171,7 @@ def _add_cycle_args(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
     g.add_argument("--cop-margin", type=_nonnegative, default=None, metavar="M",
                    help="centre of pressure kept this far inside each end of the sole "
                         "(default 0.008 m)")
-    g.add_argument("--capture-margin", type=float, default=None, metavar="M",
+    g.add_argument("--capture-margin", type=_nonnegative, default=None, metavar="M",
                    help="the COG and its capture point kept this far inside each end "
                         "of the sole from the touchdown on (default: no such limit)")
     g.add_argument("--friction-use", type=_positive, default=None, metavar="FRACTION",
