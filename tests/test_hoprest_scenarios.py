@@ -194,36 +194,53 @@ def test_a_scenario_comes_in_by_fractions_of_its_perturbation(robot):
 def test_the_landing_margin_rows_are_the_capture_point_and_the_cog(robot, seeded):
     """Margins.capture: at every landing node the COG and its capture point
     (x + vx sqrt(y / g), the point over which the COG comes to rest with the
-    centre of pressure held there) keep that far inside the sole. At the seed
-    the rows equal the same figures from the kinematics (model/kinematics.py,
-    the COG velocity by central differences), and a margin the seed's landing
-    breaks shows as rows outside their bounds."""
+    centre of pressure held there) keep that far inside the sole, and by half a
+    frame's sweep more (|rate| T / 2: between nodes a figure may pass its node
+    value by that much). At the seed the rows equal the same figures from the
+    kinematics (model/kinematics.py): the COG's rate by central differences
+    along the joint speeds, the capture point's by central differences along
+    the stance dynamics integrated a microsecond either way under the node's
+    held target; and the seed's landing breaks the margin."""
     from hopbot.model import kinematics as kin
     servo, layout, seed = seeded
     nlp = hr.HopToRest(robot, hr.Obstacle(), servo, hr.Margins(capture=0.01), layout,
                        use_cap=3.0)
     g = _g_at(nlp, seed)
     names = np.array(nlp.names)
-    n = seed.x_land.shape[0]
-    eps = 1e-6
-    want_cg, want_cp = [], []
-    for x in seed.x_land:
-        th, thd = x[:3], x[3:]
-        c = kin.cog(robot, th)
-        vx = (kin.cog(robot, th + eps * thd)[0] - kin.cog(robot, th - eps * thd)[0]) / (2 * eps)
-        want_cg.append(c[0])
-        want_cp.append(c[0] + vx * np.sqrt(c[1] / robot.gravity))
     lb = np.array(nlp.opti.value(nlp.opti.lbg)).ravel()
     ub = np.array(nlp.opti.value(nlp.opti.ubg)).ravel()
-    for name, want in (("landing capture point in the sole", want_cp),
-                       ("landing COG over the sole", want_cg)):
+    lay, T = layout, servo.frame
+    j = lay.n_push + lay.n_flight - 1
+    held = [seed.targets[j]] + [seed.targets[j + k] for k in range(1, lay.n_land + 1)] \
+        + [seed.targets[j + lay.n_land]]
+
+    def figures(x):
+        c = kin.cog(robot, x[:3])
+        vx = kin.cog_jacobian(robot, x[:3])[0] @ x[3:]
+        return c[0], c[0] + vx * np.sqrt(c[1] / robot.gravity)
+
+    eps, model = 1e-6, nlp.m
+    cg, cp, cg_rate, cp_rate = [], [], [], []
+    for x, u in zip(seed.x_land, held):
+        a, b = figures(x)
+        cg.append(a)
+        cp.append(b)
+        ahead = figures(hr.Model.simulate(model.f_stance, x, u, eps, 1))
+        back = figures(hr.Model.simulate(model.f_stance, x, u, -eps, 1))
+        cg_rate.append((ahead[0] - back[0]) / (2 * eps))
+        cp_rate.append((ahead[1] - back[1]) / (2 * eps))
+    n = len(cg)
+    for name, v, w in (("landing capture point in the sole", cp, cp_rate),
+                       ("landing COG over the sole", cg, cg_rate)):
         rows = names == name
-        # each figure twice: against the heel-side bound, then the toe side
-        np.testing.assert_allclose(g[rows], np.r_[want, want], rtol=0, atol=1e-7)
+        sweep = 0.5 * T * np.abs(w)
+        # against the heel-side bound, then the toe side
+        np.testing.assert_allclose(g[rows], np.r_[np.array(v) - sweep, np.array(v) + sweep],
+                                   rtol=0, atol=1e-6)
         np.testing.assert_allclose(lb[rows][:n], -robot.heel + 0.01)
         np.testing.assert_allclose(ub[rows][n:], robot.toe - 0.01)
     # the seed lands with its COG behind the heel: those rows break the margin
-    assert min(want_cg) < -robot.heel
+    assert min(cg) < -robot.heel
 
 
 def test_the_plan_checks_its_landing_margin_on_the_predicted_motion(robot, seeded):

@@ -210,10 +210,16 @@ class Model:
         self.f_cog = ca.Function("cog", [th], [sum((self.c[j] * _u(th[j]) for j in range(3)),
                                                   ca.DM.zeros(2, 1))])
         # the capture point of the linear inverted pendulum at the COG's height:
-        # with the CoP held there the COG comes to rest over it
+        # with the CoP held there the COG comes to rest over it. With their
+        # rates under the held target u (a sweep between the frames' nodes).
         cog = self.f_cog(th)
-        vx = (self.f_DHG(th, thd)[3] @ thd)[0]
-        self.f_capture = ca.Function("capture", [x], [cog[0] + vx * ca.sqrt(cog[1] / self.g)])
+        Jg = self.f_DHG(th, thd)[3]
+        v = Jg @ thd
+        acc = self.f_stance_out(x, u)[0] / self.M - ca.vertcat(0, self.g)
+        tc = ca.sqrt(cog[1] / self.g)
+        cp = cog[0] + v[0] * tc
+        cp_rate = v[0] + acc[0] * tc + v[0] * v[1] / (2 * ca.sqrt(cog[1] * self.g))
+        self.f_capture = ca.Function("capture", [x, u], [cp, cp_rate, cog[0], v[0]])
 
     @staticmethod
     def rk4(f, x, u, h):
@@ -542,12 +548,16 @@ class HopToRest:
             # Where the landing's COG and its capture point lie, the robot comes
             # to rest over the sole with the CoP there: a touchdown a little
             # slower, faster or further off (the robot's spread) still does.
-            cp = m.f_capture.map(nL + 2)(XL)
-            cg = m.f_cog.map(nL + 2)(XL[:3, :])[0, :]
-            for v, name in ((cp, "landing capture point in the sole"),
-                            (cg, "landing COG over the sole")):
-                con(-r.heel + mg.capture <= v, name)
-                con(v <= r.toe - mg.capture, name)
+            # at every node, each held one frame (the touchdown's, the landing's,
+            # the last one's); between nodes a figure moving at rate w may pass
+            # its node value by w T / 2, so the margin grows by that sweep
+            Un = ca.horzcat(at(nP + nF - 1), U[:, j + 1:j + nL + 1], U[:, j + nL])
+            cp, cp_rate, cg, cg_rate = m.f_capture.map(nL + 2)(XL, Un)
+            for v, w, name in ((cp, cp_rate, "landing capture point in the sole"),
+                               (cg, cg_rate, "landing COG over the sole")):
+                sweep = 0.5 * T * ca.sqrt(w ** 2 + 1e-8)
+                con(-r.heel + mg.capture <= v - sweep, name)
+                con(v + sweep <= r.toe - mg.capture, name)
         end = XL[:, nL + 1]
         if not tag:
             con(end == x_rest, "settle to rest")
