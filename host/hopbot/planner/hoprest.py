@@ -545,12 +545,11 @@ class HopToRest:
                 shoot(robust, XL[:, 1:nL + 1], U[:, j + 1:j + nL + 1], T, p_land)]
         con(XL[:, 1:] == ca.horzcat(*ends), "landing continuity")
         if mg.capture is not None:
-            # Where the landing's COG and its capture point lie, the robot comes
-            # to rest over the sole with the CoP there: a touchdown a little
-            # slower, faster or further off (the robot's spread) still does.
-            # at every node, each held one frame (the touchdown's, the landing's,
-            # the last one's); between nodes a figure moving at rate w may pass
-            # its node value by w T / 2, so the margin grows by that sweep
+            # With the landing's COG and capture point over the sole, the robot
+            # comes to rest on it with its CoP there, and so does a touchdown a
+            # little slower, faster or further off (the robot's spread). Held at
+            # every node under its frame's target; between nodes a figure moving
+            # at rate w may pass its node value by w T / 2: that sweep is added.
             Un = ca.horzcat(at(nP + nF - 1), U[:, j + 1:j + nL + 1], U[:, j + nL])
             cp, cp_rate, cg, cg_rate = m.f_capture.map(nL + 2)(XL, Un)
             for v, w, name in ((cp, cp_rate, "landing capture point in the sole"),
@@ -1061,7 +1060,6 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         sol = nlp.solve(out[-1], verbose=verbose)
         out.append(replace(sol, values={**sol.values, "stage": "highest obstacle within "
                                         f"{margins.use:g} of the line"}))
-
     if scenarios and out[-1].ok:
         # the nominal optimum, then the same targets made to carry every scenario,
         # each started from its rollout (where it lifts off and lands under them)
