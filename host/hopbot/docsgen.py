@@ -332,10 +332,12 @@ SCALES = (1.0, 1.25, 1.5, 1.75)   # servo scales at 330 Hz besides the strong se
 # The strong servo's plan with a landing that tolerates the spread: the COG and its
 # capture point 10 mm inside the sole from the touchdown on, 8 mm of clearance.
 LANDING = dict(capture=0.01, clearance=0.008)
-LANDING_COMMAND = ("hopbot plan --servo-scale 2 --frame-rate 330 --capture-margin 0.01 "
-                   "--clearance 0.008 -o landing.json")
+LANDING_COMMAND = (f"hopbot plan --servo-scale {STRONG['servo_scale']:g} --frame-rate "
+                   f"{STRONG['frame_rate']:g} --capture-margin {LANDING['capture']:g} "
+                   f"--clearance {LANDING['clearance']:g} -o landing.json")
 SLOW_NAMES = frozenset({"replay-s777", "replay-x2", "loop-s777", "loop-x2", "mc-x2", "ends-x2",
-                        "ends-landing", "mc-landing", "landing.drive", "landing.checks",
+                        "ends-landing", "mc-landing", "landing.command", "landing.drive",
+                        "landing.checks",
                         "landing.failed", "landing.mc_share", "landing.mc_minutes",
                         "scales-330", "scales.least",
                         "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks",
@@ -475,7 +477,8 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
     lmc = monte_carlo(soft, fw, trials, hops=hops, seed=seed,
                       base=sil.SilOptions(servo=soft.robot.servo))
     mc_seconds = time.perf_counter() - t0
-    v |= {"ends-landing": ends_table(soft, fw, "landing.json"),
+    v |= {"landing.command": f"`{LANDING_COMMAND}`",
+          "ends-landing": ends_table(soft, fw, "landing.json"),
           "mc-landing": mc_text(lmc, "landing.json"),
           "landing.drive": f"{landing.solution.peak_use:.3f}",
           "landing.checks": f"{len(landing.plan.checks)}",
