@@ -256,6 +256,8 @@ BAD_ARGUMENTS = [
     (["plan", "--cop-margin", "-0.001"], "--cop-margin"),
     (["plan", "--capture-margin", "-0.01"], "--capture-margin"),
     (["plan", "--method", "paper", "--capture-margin", "0.01"], "--capture-margin"),
+    (["plan", "--method", "paper", "--objective", "margin"], "--objective"),
+    (["plan", "--objective", "height"], "--objective"),
     (["plan", "--method", "paper", "--robust"], "--robust"),
     (["upload", "T", "--port", "P", "--baud", "0"], "--baud"),
     (["upload", "T", "--port", "P", "--baud", "-9600"], "--baud"),

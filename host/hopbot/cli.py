@@ -139,6 +139,7 @@ _HOPREST_ONLY = {"frame_rate": "--frame-rate", "servo_scale": "--servo-scale",
                  "cop_margin": "--cop-margin", "capture_margin": "--capture-margin",
                  "friction_use": "--friction-use",
                  "normal_force": "--normal-force", "rest": "--rest",
+                 "objective": "--objective",
                  "solution_out": "--solution-out", "replay": "--replay"}
 
 
@@ -200,6 +201,10 @@ def _add_plan_args(p: argparse.ArgumentParser) -> None:
                    help="hoprest: the hop-to-rest cycle through the servo model, CasADi + "
                         "IPOPT (default); paper: the paper's steady cycle as published")
     g = _add_cycle_args(p)
+    g.add_argument("--objective", choices=("use", "margin"), default=None,
+                   help="use: least peak servo drive (default); margin: then the most "
+                        "extra distance on the CoP, clearance and rest-COG margins "
+                        "within the drive cap (`hopbot limits`: the highest obstacle)")
     g.add_argument("--rest", type=_positive, default=None, metavar="S",
                    help="time the stand is held between landing and the next push-off "
                         "(default 2 s: the landed robot sways on its servos for about 1 s)")
@@ -345,6 +350,12 @@ def cycle_summary(cycle) -> str:
         lines.append(f"peak drive {sol.peak_use:.3f} of the line at the {pk.joint}, {pk.phase}, "
                      f"t = {pk.time:.3f} s (push-off {pu[0]:.2f}, flight {pu[1]:.2f}, "
                      f"landing {pu[2]:.2f}); hop {sol.values['hop'] * 1e3:.1f} mm")
+    if sol.values.get("extra"):
+        mg = cycle.plan.margins
+        lines.append(f"most margin: {cycle.extra * 1e3:.2f} mm more on the CoP, clearance "
+                     f"and rest-COG margins (now {mg.cop * 1e3:.2f}, "
+                     f"{mg.clearance * 1e3:.2f} and {mg.stand_cog * 1e3:.2f} mm; "
+                     f"{sol.values['extra'] * 1e3:.2f} mm at the optimizer's nodes)")
     active = sol.values.get("active") or []
     if active:
         lines.append("active limits at the optimum: " + ", ".join(n for n, _ in active))
@@ -426,7 +437,7 @@ def _plan_cycle(args: argparse.Namespace) -> int:
     1 when the replay fails."""
     from hopbot.planfile import plan_file, write_plan
 
-    cycle = _solve_cycle(args, args.obstacle_height, "use")
+    cycle = _solve_cycle(args, args.obstacle_height, args.objective or "use")
     if cycle is None:
         return EXIT_INTERRUPTED
     if args.output:

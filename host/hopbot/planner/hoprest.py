@@ -57,6 +57,14 @@ class Margins:
     unloading: float = 0.02            # s before lift-off where they need not (the foot unloads)
     capture: float | None = None       # m: landing COG and capture point inside the sole
 
+    def widened(self, extra: float) -> "Margins":
+        """These margins with ``extra`` m more on each distance: the CoP inside the
+        sole (stance and impact), the whole-robot clearance, the rest COG inside
+        the sole, and the landing's capture margin when it is set."""
+        return replace(self, cop=self.cop + extra, clearance=self.clearance + extra,
+                       stand_cog=self.stand_cog + extra,
+                       capture=None if self.capture is None else self.capture + extra)
+
 
 @dataclass(frozen=True)
 class Layout:
@@ -69,7 +77,10 @@ class Layout:
     sub_flight: int = 4
 
 
-OBJECTIVES = ("use", "height")     # least peak servo drive | highest obstacle within the cap
+# least peak servo drive | highest obstacle within the cap | most distance margin
+# within the cap (Margins.widened)
+OBJECTIVES = ("use", "height", "margin")
+MAX_EXTRA = 0.05        # m: a bound on the margin objective's extra distance
 # Without a band on the body angle the optimizer folds the body flat (notes).
 BODY_BAND = (0.9, 2.2)
 FRICTION_SPEED = 0.1
@@ -397,12 +408,18 @@ class HopToRest:
             opti.set_initial(height, self.ob.height)
         else:
             height = self.ob.height
-        self.height, self.uses = height, uses
+        if self.objective == "margin":
+            extra = opti.variable()
+            self._con(opti.bounded(0.0, extra, MAX_EXTRA), "extra margin in its bounds")
+            opti.set_initial(extra, 0.0)
+        else:
+            extra = 0.0
+        self.height, self.uses, self.extra = height, uses, extra
         # The motor current stays below stall (braking included); when the
         # drive may saturate, the drive fraction is no longer the use.
         mot_cap = float(self.saturate) if self.saturate else use
         body = _Body(r, self.sv, self.m, mg, "")
-        nominal = self._cycle(body, U, u_rest, uses, mot_cap, height)
+        nominal = self._cycle(body, U, u_rest, uses, mot_cap, height, extra=extra)
         self.v = dict(U=U, u_rest=u_rest, use=use, **nominal)
         self.x_td, self.obstacle_x = nominal["x_td"], nominal["x0"]
         # Each scenario: the same targets drive a perturbed robot, which must
@@ -420,6 +437,9 @@ class HopToRest:
         if self.objective == "height":
             # the highest obstacle of this length the servos clear within use_cap
             opti.minimize(-100.0 * height + self.reg)
+        elif self.objective == "margin":
+            # the most distance to the contact and obstacle limits within use_cap
+            opti.minimize(-100.0 * extra + self.reg)
         else:
             opti.minimize(use + self.reg + 0.1 * ca.sum1(uses))
         assert len(self.names) == opti.ng
@@ -429,7 +449,7 @@ class HopToRest:
         self.names += [name] * (self.opti.ng - len(self.names))
 
     def _cycle(self, b: "_Body", U, u_rest, uses, mot_cap, height, x0=None,
-               shift: tuple[int, int] = (0, 0)) -> dict:
+               shift: tuple[int, int] = (0, 0), extra=0.0) -> dict:
         """One robot's cycle under the targets ``U``: its rest, push-off, flight, impact
         and landing, with their limits. ``x0`` (a scenario's): the obstacle's near
         edge, where the nominal cycle put it. ``shift`` (a scenario's): its lift-off
@@ -438,7 +458,8 @@ class HopToRest:
         lift-off pushes with the first flight targets, an early one flies with the
         last push-off targets, and a touchdown past the flight's frames holds its
         last target; the landing starts at the touchdown, on the landing's
-        targets, whenever that comes."""
+        targets, whenever that comes. ``extra`` (the margin objective's variable)
+        widens this robot's distance margins (Margins.widened)."""
         r, m, mg, lay, T, opti = b.robot, b.m, b.margins, self.lay, self.sv.frame, self.opti
         tag = b.tag
 
@@ -467,8 +488,8 @@ class HopToRest:
         # rest: equilibrium with u_rest, COG over the sole
         con(m.f_stance(x_rest, u_rest)[3:] == 0, "rest equilibrium")
         cog_rest = m.f_cog(th_rest)
-        con(opti.bounded(-r.heel + mg.stand_cog, cog_rest[0], r.toe - mg.stand_cog),
-            "rest COG over the sole")
+        con(opti.bounded(-r.heel + mg.stand_cog + extra, cog_rest[0],
+                         r.toe - mg.stand_cog - extra), "rest COG over the sole")
         con(XP[:, 0] == x_rest, "push-off from rest")
         con(opti.bounded(r.range_min + mg.range, S @ th_rest, r.range_max - mg.range),
             "rest in range")
@@ -490,13 +511,13 @@ class HopToRest:
             self.n_robust = n_robust
         robust = self._stance_interval(b, lay.sub_stance, robust=True)
         nominal = self._stance_interval(b, lay.sub_stance, robust=False)
-        p_push = ca.vertcat(uses[0], mot_cap, mg.normal * W)
+        p_push = ca.vertcat(uses[0], mot_cap, mg.normal * W, extra)
         ends = []
         for F, a, z in ((robust, 0, max(0, n_robust)), (nominal, max(0, n_robust), nP - 1)):
             if z > a:
                 ends.append(shoot(F, XP[:, a:z], at(a, z), T, p_push))
         ends.append(shoot(nominal, XP[:, nP - 1], at(nP - 1), h_lo,
-                          ca.vertcat(uses[0], mot_cap, 0.0)))
+                          ca.vertcat(uses[0], mot_cap, 0.0, extra)))
         con(XP[:, 1:] == ca.horzcat(*ends), "push-off continuity")
         grf_lo = m.f_stance_out(XP[:, nP], at(nP - 1))[0]
         con(grf_lo[1] == 0, "lift-off at N = 0")
@@ -505,7 +526,7 @@ class HopToRest:
         xlo = XP[:, nP]
         x0f = ca.vertcat(xlo[:3], 0, 0, xlo[0], xlo[3:], 0, 0, xlo[3])
         con(XF[:, 0] == x0f, "flight from lift-off")
-        ob, cl = self.ob, mg.clearance
+        ob, cl = self.ob, mg.clearance + extra
         x_td = XF[:, nF + 1]
         hop = x_td[3]
         if x0 is None:
@@ -513,7 +534,7 @@ class HopToRest:
             x0 = r.toe + gap
         else:
             gap = x0 - r.toe
-        p_fl = ca.vertcat(uses[1], mot_cap, x0, height)
+        p_fl = ca.vertcat(uses[1], mot_cap, x0, height, extra)
         first = self._flight_interval(b, max(1, lay.sub_flight // 2))
         whole = self._flight_interval(b, lay.sub_flight)
         ends = [shoot(first, XF[:, 0], at(nP - 1), T - h_lo, p_fl)]
@@ -532,14 +553,14 @@ class HopToRest:
         mu = r.friction * mg.friction
         con(lam[1] >= 0, "impact pushes")
         con(opti.bounded(-mu * lam[1], lam[0], mu * lam[1]), "impact friction")
-        con(lam[2] <= (r.toe - mg.cop) * lam[1], "impact CoP toe")
-        con(lam[2] >= -(r.heel - mg.cop) * lam[1], "impact CoP heel")
+        con(lam[2] <= (r.toe - mg.cop - extra) * lam[1], "impact CoP toe")
+        con(lam[2] >= -(r.heel - mg.cop - extra) * lam[1], "impact CoP heel")
         con(hop - r.heel >= x0 + ob.length + cl, "landing heel past the far edge")
         con(gap >= cl, "take-off toe before the near edge")
         con(XL[:, 0] == ca.vertcat(x_td[:3], thd_plus), "impact map")
         # landing
         j = j_land
-        p_land = ca.vertcat(uses[2], mot_cap, mg.normal * W)
+        p_land = ca.vertcat(uses[2], mot_cap, mg.normal * W, extra)
         first = self._stance_interval(b, max(1, lay.sub_stance // 2), robust=True)
         ends = [shoot(first, XL[:, 0], at(nP + nF - 1), T - h_td, p_land),
                 shoot(robust, XL[:, 1:nL + 1], U[:, j + 1:j + nL + 1], T, p_land)]
@@ -555,8 +576,8 @@ class HopToRest:
             for v, w, name in ((cp, cp_rate, "landing capture point in the sole"),
                                (cg, cg_rate, "landing COG over the sole")):
                 sweep = 0.5 * T * ca.sqrt(w ** 2 + 1e-8)
-                con(-r.heel + mg.capture <= v - sweep, name)
-                con(v + sweep <= r.toe - mg.capture, name)
+                con(-r.heel + mg.capture + extra <= v - sweep, name)
+                con(v + sweep <= r.toe - mg.capture - extra, name)
         end = XL[:, nL + 1]
         if not tag:
             con(end == x_rest, "settle to rest")
@@ -617,10 +638,10 @@ class HopToRest:
 
     def _stance_interval(self, b: "_Body", n: int, robust: bool
                          ) -> tuple[ca.Function, ca.DM, ca.DM, list[str]]:
-        """Foot flat; p = (phase drive bound, motor current cap, least normal force)."""
+        """Foot flat; p = (phase drive bound, motor current cap, least normal force,
+        extra CoP margin)."""
         r, m, mg, inf = b.robot, b.m, b.margins, ca.inf
         mu = r.friction * mg.friction
-        toe_in, heel_in = r.toe - mg.cop, r.heel - mg.cop
         S = ca.DM(S_MAP)
         # Half a pulse is kp times that angle in torque. Where the foot must stay
         # flat, the contact limits hold for every such torque error (its worst
@@ -631,6 +652,7 @@ class HopToRest:
 
         def path(x, u, dt, p, rows):
             pu, mot_cap, n_min = p[0], p[1], p[2]
+            toe_in, heel_in = r.toe - mg.cop - p[3], r.heel - mg.cop - p[3]
             grf, tau, volt, mot, cop, _ = m.f_stance_out(x, u)
             self._common_path(b, S @ x[:3], x[2], x[1], volt, mot, pu, mot_cap, rows)
             rows.append((grf[1] - n_min, 0.0, inf, "normal force"))
@@ -650,15 +672,17 @@ class HopToRest:
                          (mu * grf[1] + grf[0], 0.0, inf, "friction"),
                          (toe_in * grf[1] - tau[0], 0.0, inf, "CoP toe"),
                          (tau[0] + heel_in * grf[1], 0.0, inf, "CoP heel")]
-        return self._interval("stance", m.f_stance, 6, n, path, 3)
+        return self._interval("stance", m.f_stance, 6, n, path, 4)
 
     def _flight_interval(self, b: "_Body", n: int) -> tuple[ca.Function, ca.DM, ca.DM, list[str]]:
-        """p = (phase drive bound, motor current cap, obstacle's near edge x, its height)."""
+        """p = (phase drive bound, motor current cap, obstacle's near edge x, its height,
+        extra clearance)."""
         r, m, mg, inf = b.robot, b.m, b.margins, ca.inf
         ob, cl = self.ob, mg.clearance
 
         def path(x, u, dt, p, rows):
             pu, mot_cap, x0, height = p[0], p[1], p[2], p[3]
+            cl_all = cl + p[4]
             tau, volt, mot = m.f_flight_out(x, u)
             s = ca.vertcat(x[5], x[1] - x[0], x[2] - x[1])
             self._common_path(b, s, x[2], x[1], volt, mot, pu, mot_cap, rows)
@@ -676,7 +700,7 @@ class HopToRest:
                 spin = ca.sqrt((x[6] - x[11]) ** 2 + 1e-6) * max(r.toe, r.heel)
                 # (smoothed at 0: the foot starts the flight at rest)
                 sweep = 0.5 * dt * (ca.sqrt(x[9] ** 2 + x[10] ** 2 + 1e-6) + spin)
-                cs = cl + sweep
+                cs = cl_all + sweep
                 top = height + cs
                 for pt, name in ((toe, "toe"), (heel, "heel")):
                     rows.append((smax([x0 - cs - pt[0], pt[0] - (x0 + ob.length + cs),
@@ -685,7 +709,7 @@ class HopToRest:
                     ys = yf + (cx - xf) * sn / c
                     rows.append((smax([heel[0] - cx - cs, cx - toe[0] - cs, ys - top], k),
                                  0.0, inf, f"clearance sole over the {name} edge"))
-        return self._interval("flight", m.f_flight, 12, n, path, 4)
+        return self._interval("flight", m.f_flight, 12, n, path, 5)
 
     # ----------------------------------------------------------------- guess
     def guess(self, init: "Solution | None" = None):
@@ -893,7 +917,9 @@ class HopToRest:
                                 "phase_use": np.array(val(self.uses)).ravel().tolist(),
                                 "height": (float(val(self.height))
                                            if self.objective == "height"
-                                           else self.ob.height)})
+                                           else self.ob.height),
+                                "extra": (float(val(self.extra))
+                                          if self.objective == "margin" else 0.0)})
 
 
 # The scenarios come in by these fractions of their perturbation, each stage from
@@ -1000,7 +1026,9 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
                  scenarios: tuple[Scenario, ...] = ()) -> list[Solution]:
     """Least peak servo drive, in warm-started stages (one Solution each); with
     ``objective="height"`` a last stage raises the obstacle as far as the
-    servos clear it within ``margins.use`` (the servos' drive then binds).
+    servos clear it within ``margins.use`` (the servos' drive then binds), with
+    ``objective="margin"`` it widens the distance margins as far as they go
+    within ``margins.use`` (Margins.widened; the extra is ``values["extra"]``).
 
     With a ``seed`` (a stored solution of a neighbouring problem of the same
     layout, :func:`load_seed`) the whole problem is solved from it at once,
@@ -1053,13 +1081,16 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         out.append(replace(sol, values={**sol.values, "stage": _stage_name(with_ob, lev, sv)}))
         if not sol.ok:
             break
-    if objective == "height" and out[-1].ok:
+    if objective in ("height", "margin") and out[-1].ok:
         sv, _, lev = whole
         nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=margins.use,
-                        saturate=lev, objective="height")
+                        saturate=lev, objective=objective)
         sol = nlp.solve(out[-1], verbose=verbose)
-        out.append(replace(sol, values={**sol.values, "stage": "highest obstacle within "
+        what = "highest obstacle" if objective == "height" else "most margin"
+        out.append(replace(sol, values={**sol.values, "stage": f"{what} within "
                                         f"{margins.use:g} of the line"}))
+        # the scenario stages keep the margin found
+        margins = margins.widened(kept_extra(sol))
     if scenarios and out[-1].ok:
         # the nominal optimum, then the same targets made to carry every scenario,
         # each started from its rollout (where it lifts off and lands under them)
@@ -1081,6 +1112,17 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
             if not sol.ok:
                 break
     return out
+
+
+def floor_extra(extra: float) -> float:
+    """An extra distance rounded down to 0.01 mm (and not below 0): the margins a
+    plan is checked against then hold with the optimizer's tolerance to spare."""
+    return math.floor(max(0.0, extra) * 1e5 + 1e-6) / 1e5
+
+
+def kept_extra(sol: Solution) -> float:
+    """The margin objective's extra distance (floor_extra)."""
+    return floor_extra(sol.values.get("extra", 0.0))
 
 
 def _stage_name(with_obstacle: bool, level: float, servo: Servo) -> str:

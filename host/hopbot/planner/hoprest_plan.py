@@ -417,6 +417,7 @@ class Cycle:
     plan: HopRestPlan | None
     peak: hr.Peak | None
     binding: str                    # '' when every margin holds
+    extra: float = 0.0              # m the margin objective widened the distance margins by
 
     @property
     def solution(self) -> hr.Solution:
@@ -453,8 +454,9 @@ def cycle_scenarios(robot: Robot, servo: Servo, names: tuple[str, ...],
 
 def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = CycleOptions(),
                pulse_step_us: float | None = None) -> Cycle:
-    """Plan the hop-to-rest cycle: least servo drive (or the highest obstacle
-    within the drive cap), from a stored seed when one fits, else in stages.
+    """Plan the hop-to-rest cycle: least servo drive (or the highest obstacle, or
+    the most distance margin, within the drive cap), from a stored seed when one
+    fits, else in stages.
 
     ``binding`` names the limit that keeps the cycle from the margins and by how
     much (the drive's peak over its cap, or IPOPT's failure and the checks the
@@ -470,9 +472,20 @@ def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = Cycl
     if options.objective == "height" and sol.ok:
         obstacle = replace(obstacle, height=float(sol.values["height"]))
     planned = replace(robot, servo=servo)
-    plan = make_plan(planned, servo, sol, obstacle, options.margins, rest=options.rest,
-                     saturate=1.0 if options.saturate else 0.0, pulse_step_us=pulse_step_us,
-                     best_attempt=True)
+
+    def plan_with(extra: float) -> HopRestPlan:
+        return make_plan(planned, servo, sol, obstacle, options.margins.widened(extra),
+                         rest=options.rest, saturate=1.0 if options.saturate else 0.0,
+                         pulse_step_us=pulse_step_us, best_attempt=True)
+    extra = hr.kept_extra(sol) if options.objective == "margin" and sol.ok else 0.0
+    plan = plan_with(extra)
+    short = distance_shortfall(plan.checks)
+    if extra > 0 and short > 0:
+        # The optimizer keeps the extra at its nodes; between them (the 20 ms hold's
+        # CoP sawtooth, the pulses' rounding) the predicted motion may come closer.
+        # The plan keeps, and is checked against, what holds densely.
+        extra = hr.floor_extra(extra - short)
+        plan = plan_with(extra)
     peak = hr.peak_of(robot, servo, sol)
     failed = [c for c in plan.checks if not c.ok]
     cap = options.margins.use
@@ -488,4 +501,16 @@ def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = Cycl
     else:
         binding = ""
     return Cycle(robot=planned, servo=servo, obstacle=obstacle, stages=tuple(stages),
-                 plan=plan, peak=peak, binding=binding)
+                 plan=plan, peak=peak, binding=binding, extra=extra)
+
+
+# The checks of a distance margin (Margins.widened): each limit moves 1:1 with it.
+DISTANCE_CHECKS = ("cop_", "clearance_", "landing_cog_", "landing_capture_",
+                   "takeoff_before", "landing_beyond")
+
+
+def distance_shortfall(checks) -> float:
+    """How far (m) the worst failed distance-margin check is on the wrong side of
+    its limit (0 when they all pass)."""
+    return max([abs(c.value - c.limit) for c in checks
+                if not c.ok and c.name.startswith(DISTANCE_CHECKS)], default=0.0)
