@@ -76,11 +76,13 @@ def test_the_extra_distance_tightens_exactly_the_distance_margins(robot, rows):
     # of the clearance rows shifts with all its pieces)
     dist = np.isin(names, distance)
     np.testing.assert_allclose(change[dist], -E, atol=1e-12)
-    # a moment about the ankle: E times the load, the same at both ends of the sole
+    # a moment about the ankle: E times the load (0 where the foot lifts off), the
+    # same at both ends of the sole
     weight = robot.total_mass * robot.gravity
     toe, heel = names == "CoP toe", names == "CoP heel"
     load = -change[toe] / E
-    assert np.all(load > 0) and np.all(load < 3 * weight)
+    assert np.all(load > -1e-9) and np.all(load < 3 * weight)
+    assert np.sum(load < 1e-9) <= 1       # the lift-off node
     np.testing.assert_allclose(change[heel], change[toe], atol=1e-12)
     impulse = g0[names == "impact pushes"][0]
     for end in ("impact CoP toe", "impact CoP heel"):
@@ -176,3 +178,38 @@ def test_the_margin_objective_widens_the_margins_of_a_real_solve(robot):
     assert cycle.solution.peak_use == pytest.approx(2.3, abs=1e-3)
     assert cycle.plan.margins == hr.Margins(use=2.3).widened(cycle.extra)
     assert all(c.ok for c in cycle.plan.checks)
+
+
+def test_a_margin_seed_keeps_its_objective_and_serves_only_its_own(seeded, tmp_path):
+    """The solution file carries the objective and the extra distance; the margin
+    objective takes a margin seed first and a least-drive one else, the least-drive
+    objective never a margin seed (it would start far from its optimum)."""
+    import json
+    servo, layout, seed = seeded
+    margin = dataclasses.replace(seed, values={**seed.values, "objective": "margin",
+                                               "extra": 0.00606})
+    use, wide = tmp_path / "a-use.json", tmp_path / "a-margin.json"
+    use.write_text(json.dumps(seeds.solution_to_dict(seed, servo, hr.Obstacle())))
+    wide.write_text(json.dumps(seeds.solution_to_dict(margin, servo, hr.Obstacle())))
+    back = seeds.solution_from_dict(json.loads(wide.read_text()))
+    assert (back.values["objective"], back.values["extra"]) == ("margin", 0.00606)
+    both = [wide, use]
+    assert seeds.load_seed(servo, layout, both, objective="margin").values["extra"] == 0.00606
+    assert seeds.load_seed(servo, layout, both).values["objective"] == "use"
+    assert seeds.load_seed(servo, layout, [use], objective="margin").values["objective"] == "use"
+    assert seeds.load_seed(servo, layout, [wide]) is None
+
+
+def test_a_margin_seed_is_solved_at_once(robot, seeded, monkeypatch):
+    servo, layout, seed = seeded
+    margin = dataclasses.replace(seed, values={**seed.values, "objective": "margin"})
+    posed = []
+
+    def solve(self, init=None, max_iter=3000, verbose=False, ipopt_options=None):
+        posed.append((self.objective, self.use_cap, init is margin))
+        return init
+    monkeypatch.setattr(hr.HopToRest, "solve", solve)
+    stages = hr.solve_staged(robot, hr.Obstacle(), servo, hr.Margins(), layout,
+                             objective="margin", seed=margin)
+    assert posed == [("margin", 0.85, True)]
+    assert stages[0].values["stage"] == "from the stored seed, most margin within 0.85 of the line"

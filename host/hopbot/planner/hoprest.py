@@ -516,7 +516,11 @@ class HopToRest:
         for F, a, z in ((robust, 0, max(0, n_robust)), (nominal, max(0, n_robust), nP - 1)):
             if z > a:
                 ends.append(shoot(F, XP[:, a:z], at(a, z), T, p_push))
-        ends.append(shoot(nominal, XP[:, nP - 1], at(nP - 1), h_lo,
+        # The lift-off frame's limits are checked twice as densely: the normal force
+        # falls to 0 in it, and between sparser nodes the friction ratio of a plan
+        # held tight at them rose past mu (the margin objective's, at 330 Hz).
+        lift = self._stance_interval(b, 2 * lay.sub_stance, robust=False)
+        ends.append(shoot(lift, XP[:, nP - 1], at(nP - 1), h_lo,
                           ca.vertcat(uses[0], mot_cap, 0.0, extra)))
         con(XP[:, 1:] == ca.horzcat(*ends), "push-off continuity")
         grf_lo = m.f_stance_out(XP[:, nP], at(nP - 1))[0]
@@ -919,7 +923,8 @@ class HopToRest:
                                            if self.objective == "height"
                                            else self.ob.height),
                                 "extra": (float(val(self.extra))
-                                          if self.objective == "margin" else 0.0)})
+                                          if self.objective == "margin" else 0.0),
+                                "objective": self.objective})
 
 
 # The scenarios come in by these fractions of their perturbation, each stage from
@@ -961,7 +966,7 @@ def rollout(sc: Scenario, sol: Solution, layout: Layout, T: float,
         return float(m.f_stance_out(ca.DM(x), ca.DM(target(a)))[0][1])
 
     def normal(h, x, a):
-        return load(sim(m.f_stance, x, target(a), h, layout.sub_stance), a)
+        return load(sim(m.f_stance, x, target(a), h, 2 * layout.sub_stance), a)
 
     def foot_y(h, x, a):
         return sim(m.f_flight, x, target(a), h, layout.sub_flight)[4]
@@ -982,7 +987,7 @@ def rollout(sc: Scenario, sol: Solution, layout: Layout, T: float,
     del XP[nP:]
     while len(XP) < nP:
         XP.append(sim(m.f_stance, XP[-1], target(len(XP) - 1), T, layout.sub_stance))
-    XP.append(sim(m.f_stance, XP[-1], target(nP - 1), h_lo, layout.sub_stance))
+    XP.append(sim(m.f_stance, XP[-1], target(nP - 1), h_lo, 2 * layout.sub_stance))
     # flight: the lift-off frame's rest, the frame starts, the touchdown frame's part
     xlo = XP[-1]
     x = np.r_[xlo[:3], 0, 0, xlo[0], xlo[3:], 0, 0, xlo[3]]
@@ -1064,6 +1069,17 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         sol = nlp.solve(seed, verbose=verbose, ipopt_options=SCENARIO_IPOPT)
         out.append(replace(sol, values={**sol.values, "stage": "from the stored seed, "
                                         "through the scenarios " + ", ".join(names)}))
+        if sol.ok:
+            return out
+    if (seed is not None and objective == "margin" and not scenarios
+            and seed.values.get("objective") == "margin"):
+        # a seed of the margin objective starts its problem itself, primal and dual
+        sv, _, lev = whole
+        nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=margins.use,
+                        saturate=lev, objective="margin")
+        sol = nlp.solve(seed, verbose=verbose)
+        out.append(replace(sol, values={**sol.values, "stage": "from the stored seed, most "
+                                        f"margin within {margins.use:g} of the line"}))
         if sol.ok:
             return out
     if seed is not None:

@@ -464,7 +464,8 @@ def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = Cycl
     so that it can be inspected.
     """
     servo, layout = cycle_servo(robot, options)
-    seed = None if options.cold else seeds.load_seed(servo, layout, scenarios=options.robust)
+    seed = None if options.cold else seeds.load_seed(servo, layout, scenarios=options.robust,
+                                                     objective=options.objective)
     stages = hr.solve_staged(robot, obstacle, servo, options.margins, layout,
                              saturate=options.saturate, objective=options.objective, seed=seed,
                              scenarios=cycle_scenarios(robot, servo, options.robust))

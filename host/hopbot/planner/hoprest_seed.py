@@ -30,6 +30,8 @@ def solution_to_dict(sol: Solution, servo: Servo, obstacle: Obstacle) -> dict:
                        "sub_stance": lay.sub_stance, "sub_flight": lay.sub_flight},
             "liftoff_in_frame": sol.h_lo, "touchdown_in_frame": sol.h_td,
             "hop_length": sol.values.get("hop"),
+            "objective": sol.values.get("objective", "use"),
+            "extra_margin": sol.values.get("extra", 0.0),
             "rest": {"theta": sol.theta_rest.tolist(), "targets": sol.u_rest.tolist()},
             "targets": sol.targets.tolist(),
             "nodes": {"push": sol.x_push.tolist(), "flight": sol.x_flight.tolist(),
@@ -63,7 +65,9 @@ def solution_from_dict(d: dict) -> Solution:
                         values={"hop": d.get("hop_length"),
                                 "obstacle_x": d["obstacle"].get("near_edge_x"),
                                 "phase_use": d.get("phase_drive"),
-                                "height": d["obstacle"]["height"]},
+                                "height": d["obstacle"]["height"],
+                                "objective": str(d.get("objective", "use")),
+                                "extra": float(d.get("extra_margin", 0.0))},
                         lam_g=None if lam is None else np.array(lam, float),
                         scenarios={name: {k: (tuple(int(i) for i in v) if k == "shift"
                                               else np.array(v, float) if isinstance(v, list)
@@ -77,11 +81,13 @@ SEEDS = "seeds"     # hopbot/data/seeds/*.json: stored cycles to start from (`ma
 
 
 def load_seed(servo: Servo, layout: Layout, paths=None,
-              scenarios: tuple[str, ...] = ()) -> Solution | None:
+              scenarios: tuple[str, ...] = (), objective: str = "use") -> Solution | None:
     """A stored solution to start from: the first of ``paths`` (default: the stored
     seeds) solved on the same frame grid (frame period and layout), one that
     carries the motion of every named scenario first; None if none is, and the
-    stages start from scratch. A seed is only a start: the problem (robot,
+    stages start from scratch. The margin objective starts from a seed of its
+    own objective if there is one, else from a least-drive seed; the others
+    from a least-drive seed only. A seed is only a start: the problem (robot,
     servo, obstacle, margins) may differ from the seed's."""
     if paths is None:
         folder = files("hopbot.data") / SEEDS
@@ -96,5 +102,7 @@ def load_seed(servo: Servo, layout: Layout, paths=None,
             continue
         if sol.ok and sol.layout == layout and abs(float(d["frame"]) - servo.frame) < 1e-12:
             fits.append(sol)
+    own = [s for s in fits if s.values["objective"] == objective]
+    fits = own + [s for s in fits if s.values["objective"] == "use" and objective == "margin"]
     with_all = [s for s in fits if scenarios and set(scenarios) <= set(s.scenarios)]
     return (with_all or fits or [None])[0]
