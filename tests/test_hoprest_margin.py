@@ -213,3 +213,16 @@ def test_a_margin_seed_is_solved_at_once(robot, seeded, monkeypatch):
                              objective="margin", seed=margin)
     assert posed == [("margin", 0.85, True)]
     assert stages[0].values["stage"] == "from the stored seed, most margin within 0.85 of the line"
+
+
+@pytest.mark.slow
+def test_the_stored_margin_seed_is_the_strong_servos_margin_optimum(robot):
+    """From its stored seed the strong servo's margin problem stays where the seed
+    is (after a change of the model `make seeds` rewrites it), every check passing."""
+    options = hp.CycleOptions(objective="margin", servo_scale=2.0, frame_rate=330.0)
+    seed = seeds.load_seed(*hp.cycle_servo(robot, options), objective="margin")
+    assert seed is not None and seed.values["objective"] == "margin"
+    cycle = hp.plan_cycle(robot, hr.Obstacle(), options, pulse_step_us=0.5)
+    assert len(cycle.stages) == 1 and cycle.solution.ok and not cycle.binding
+    assert cycle.solution.values["extra"] == pytest.approx(seed.values["extra"], abs=5e-5)
+    assert cycle.extra == pytest.approx(hr.floor_extra(seed.values["extra"]), abs=1e-5)

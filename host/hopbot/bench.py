@@ -43,13 +43,17 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     # The hop-to-rest cycle of the default robot (the S777 at 50 Hz): from the stored
     # seed (what `hopbot plan` does), a neighbouring obstacle from the same seed, and
-    # every stage from scratch (`--cold`, minutes: once).
+    # every stage from scratch (`--cold`, minutes: once); then the margin objective.
     cases = [("hop-to-rest plan, warm from the stored seed, 10 x 10 mm",
               hr.Obstacle(), CycleOptions(), max(1, args.repeat // 3)),
              ("hop-to-rest plan, warm from the stored seed, 12 x 10 mm",
               hr.Obstacle(0.012, 0.01), CycleOptions(), max(1, args.repeat // 3)),
              ("hop-to-rest plan, cold (every stage), 10 x 10 mm",
-              hr.Obstacle(), CycleOptions(cold=True), 1)]
+              hr.Obstacle(), CycleOptions(cold=True), 1),
+             # the most-margin plan of a servo that hops, from its own stored seed
+             ("most-margin plan, 2 x S777 at 330 Hz, warm from its stored seed",
+              hr.Obstacle(), CycleOptions(servo_scale=2.0, frame_rate=330.0,
+                                          objective="margin"), 1)]
     for name, obstacle, opts, repeat in cases:
         rows.append(_row(name, _times(lambda: plan_cycle(robot, obstacle, opts), repeat)))
     rows.append(_row("plan (paper), 0.01 x 0.01 m",

@@ -335,13 +335,19 @@ LANDING = dict(capture=0.01, clearance=0.008)
 LANDING_COMMAND = (f"hopbot plan --servo-scale {STRONG['servo_scale']:g} --frame-rate "
                    f"{STRONG['frame_rate']:g} --capture-margin {LANDING['capture']:g} "
                    f"--clearance {LANDING['clearance']:g} -o landing.json")
-SLOW_NAMES = frozenset({"replay-s777", "replay-x2", "loop-s777", "loop-x2", "mc-x2", "ends-x2",
-                        "ends-landing", "mc-landing", "landing.command", "landing.drive",
-                        "landing.checks",
-                        "landing.failed", "landing.mc_share", "landing.mc_minutes",
-                        "scales-330", "scales.least",
-                        "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks",
-                        "x2.hops", "x2.loop_hops", "x2.mc_share", "x2.table_bytes"})
+# The strong servo's plan with the most distance margin within the drive cap.
+MARGIN_COMMAND = (f"hopbot plan --servo-scale {STRONG['servo_scale']:g} --frame-rate "
+                  f"{STRONG['frame_rate']:g} --objective margin -o margin.json")
+MARGIN_NAMES = ("margin.command", "margin.extra", "margin.nodes", "margin.cop",
+                "margin.clearance", "margin.stand", "margin.drive", "margin.checks",
+                "margin.failed", "margin.seconds", "margin.hops", "margin.loop_hops",
+                "margin.mc_share", "ends-margin", "mc-margin")
+SLOW_NAMES = frozenset(MARGIN_NAMES) | frozenset({
+    "replay-s777", "replay-x2", "loop-s777", "loop-x2", "mc-x2", "ends-x2",
+    "ends-landing", "mc-landing", "landing.command", "landing.drive", "landing.checks",
+    "landing.failed", "landing.mc_share", "landing.mc_minutes", "scales-330", "scales.least",
+    "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks", "x2.hops", "x2.loop_hops",
+    "x2.mc_share", "x2.table_bytes"})
 
 
 def hops_table(hops, planned, head: str, good: int, n: int) -> str:
@@ -485,6 +491,7 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
           "landing.failed": f"{sum(not c.ok for c in landing.plan.checks)}",
           "landing.mc_share": f"{lmc.all_ok_share * 100:.0f}",
           "landing.mc_minutes": f"{mc_seconds / 60:.1f}"}
+    v |= margin_values(robot, fw, step)
     v["scales.least"], v["scales-330"] = scales_table(
         robot, fw, step, (cycle, good["loop-x2"]), root / "docs" / "figures" / "servo-scales.png")
     failed = [c for c in cycle.plan.checks if not c.ok]
@@ -494,6 +501,39 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
           "x2.loop_hops": f"{good['loop-x2']}", "x2.mc_share": f"{mc.all_ok_share * 100:.0f}",
           "x2.table_bytes": f"{pack_plan(strong)[1].table_bytes}"}
     return v
+
+
+def margin_values(robot: Robot, fw, step: float) -> dict[str, str]:
+    """The strong servo's most-margin plan (MARGIN_COMMAND): what it keeps, its
+    replay, the loop, the one-at-a-time study and the Monte Carlo."""
+    from hopbot.planfile import plan_file
+    from hopbot.planner import hoprest as hr
+    from hopbot.planner.hoprest_plan import CycleOptions, plan_cycle
+    from hopbot.sim import sil
+    from hopbot.sim.robustness import monte_carlo
+    from hopbot.sim.servo_replay import ReplayOptions, replay
+
+    cycle = plan_cycle(robot, hr.Obstacle(), CycleOptions(**STRONG, objective="margin"),
+                       pulse_step_us=step)
+    data = plan_file(cycle.plan)
+    trials, hops, seed = MONTE_CARLO
+    base = sil.SilOptions(servo=data.robot.servo)
+    mc = monte_carlo(data, fw, trials, hops=hops, seed=seed, base=base)
+    loop = sil.run_sil(data, fw, sil.SilOptions(hops=hops, servo=data.robot.servo))
+    mg, sol = cycle.plan.margins, cycle.solution
+    return {"margin.command": f"`{MARGIN_COMMAND}`",
+            "margin.extra": f"{cycle.extra * 1e3:.2f}",
+            "margin.nodes": f"{sol.values['extra'] * 1e3:.2f}",
+            "margin.cop": f"{mg.cop * 1e3:.2f}", "margin.clearance": f"{mg.clearance * 1e3:.2f}",
+            "margin.stand": f"{mg.stand_cog * 1e3:.2f}", "margin.drive": f"{sol.peak_use:.3f}",
+            "margin.checks": f"{len(cycle.plan.checks)}",
+            "margin.failed": f"{sum(not c.ok for c in cycle.plan.checks)}",
+            "margin.seconds": f"{sum(st.solve_time for st in cycle.stages):.0f}",
+            "margin.hops": f"{replay(data, ReplayOptions(hops=hops)).good_hops}",
+            "margin.loop_hops": f"{loop.consecutive_ok()}",
+            "margin.mc_share": f"{mc.all_ok_share * 100:.0f}",
+            "ends-margin": ends_table(data, fw, "margin.json"),
+            "mc-margin": mc_text(mc, "margin.json")}
 
 
 # --- writing and checking ---------------------------------------------------------------
