@@ -58,6 +58,17 @@ def plan_files(plan_dicts):
 
 
 @pytest.fixture(scope="session")
+def seeded(robot):
+    """The default robot's servo, frame layout and stored least-drive seed."""
+    from hopbot.planner import hoprest_plan as hp
+    from hopbot.planner import hoprest_seed as seeds
+    servo, layout = hp.cycle_servo(robot, hp.CycleOptions())
+    seed = seeds.load_seed(servo, layout)
+    assert seed is not None
+    return servo, layout, seed
+
+
+@pytest.fixture(scope="session")
 def default_cycle(robot):
     """The default plan: the hop-to-rest cycle of the default robot over 10 x 10 mm,
     from the stored seed (seconds)."""

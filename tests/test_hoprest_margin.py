@@ -19,14 +19,6 @@ E = 0.002
 
 
 @pytest.fixture(scope="module")
-def seeded(robot):
-    servo, layout = hp.cycle_servo(robot, hp.CycleOptions())
-    seed = seeds.load_seed(servo, layout)
-    assert seed is not None
-    return servo, layout, seed
-
-
-@pytest.fixture(scope="module")
 def rows(robot, seeded):
     """The margin NLP's rows at the seed with e = 0 and e = E, their bounds, names."""
     servo, layout, seed = seeded

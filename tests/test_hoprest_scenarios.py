@@ -19,14 +19,6 @@ from hopbot.planner import hoprest_plan as hp
 from hopbot.planner import hoprest_seed as seeds
 
 
-@pytest.fixture(scope="module")
-def seeded(robot):
-    servo, layout = hp.cycle_servo(robot, hp.CycleOptions())
-    seed = seeds.load_seed(servo, layout)
-    assert seed is not None
-    return servo, layout, seed
-
-
 def _g_at(nlp: hr.HopToRest, seed: hr.Solution) -> np.ndarray:
     nlp.guess(seed)
     return np.array(nlp.opti.value(nlp.opti.g, nlp.opti.initial())).ravel()
