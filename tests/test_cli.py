@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hopbot.cli import EXIT_INPUT, EXIT_VIOLATIONS, main
+from hopbot.cli import EXIT_INFEASIBLE, EXIT_INPUT, EXIT_VIOLATIONS, main
 from hopbot.model import default_robot_text, load_robot
 from hopbot.model import dynamics as dyn
 
@@ -211,3 +211,14 @@ print(" ".join(sorted({{m.split(".")[0] for m in sys.modules}})))
     assert res.returncode == 0, res.stderr
     loaded = set(res.stdout.split())
     assert "hopbot" in loaded and not loaded & set(HEAVY), loaded & set(HEAVY)
+
+
+@pytest.mark.parametrize("argv", [["limits"], ["plan", "--objective", "margin"]])
+def test_the_s777_objectives_name_the_drive(argv, capsys):
+    """The S777 needs 2.08 of its line at its least drive: the highest obstacle
+    and the most margin are refused after the least-drive stage alone (seconds),
+    naming the drive, not after minutes of an infeasible objective stage."""
+    assert main(argv) == EXIT_INFEASIBLE
+    out, err = capsys.readouterr()
+    assert "servo drive: 2.08 of the DC line" in err and "0.85 allowed" in err
+    assert "most margin within" not in out and "highest obstacle within" not in out

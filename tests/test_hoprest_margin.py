@@ -106,7 +106,7 @@ def test_the_margin_stage_follows_the_seed_and_its_margin_is_kept(robot, seeded,
             return dataclasses.replace(init, values={**init.values, "extra": 0.0031234})
         if self.scenarios:      # the first scenario stage fails: the sequence ends
             return dataclasses.replace(init, ok=False)
-        return init
+        return dataclasses.replace(init, peak_use=0.8)      # within the cap
     monkeypatch.setattr(hr.HopToRest, "solve", solve)
     margins = hr.Margins()
     weak = hp.cycle_scenarios(robot, servo, ("weak",))
@@ -190,6 +190,9 @@ def test_a_margin_seed_keeps_its_objective_and_serves_only_its_own(seeded, tmp_p
     assert seeds.load_seed(servo, layout, both).values["objective"] == "use"
     assert seeds.load_seed(servo, layout, [use], objective="margin").values["objective"] == "use"
     assert seeds.load_seed(servo, layout, [wide]) is None
+    for objective in ("use", "height"):
+        assert seeds.load_seed(servo, layout, both, objective=objective
+                               ).values["objective"] == "use"
 
 
 def test_a_margin_seed_is_solved_at_once(robot, seeded, monkeypatch):
@@ -218,3 +221,19 @@ def test_the_stored_margin_seed_is_the_strong_servos_margin_optimum(robot):
     assert len(cycle.stages) == 1 and cycle.solution.ok and not cycle.binding
     assert cycle.solution.values["extra"] == pytest.approx(seed.values["extra"], abs=5e-5)
     assert cycle.extra == pytest.approx(hr.floor_extra(seed.values["extra"]), abs=1e-5)
+
+
+@pytest.mark.parametrize("objective", ["margin", "height"])
+def test_no_objective_stage_above_the_cap(robot, seeded, monkeypatch, objective):
+    """When even the least drive is above the cap (the S777: 2.08 of its line) the
+    objective's stage is not posed: it could only fail, after minutes of IPOPT."""
+    servo, layout, seed = seeded
+    posed = []
+
+    def solve(self, init=None, max_iter=3000, verbose=False, ipopt_options=None):
+        posed.append(self.objective)
+        return dataclasses.replace(init, peak_use=2.08)
+    monkeypatch.setattr(hr.HopToRest, "solve", solve)
+    stages = hr.solve_staged(robot, hr.Obstacle(), servo, hr.Margins(), layout,
+                             objective=objective, seed=seed)
+    assert posed == ["use"] and len(stages) == 1

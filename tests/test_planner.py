@@ -2,6 +2,7 @@
 what it says when the robot cannot keep the margins, and the command line;
 the paper method's steady cycle where the two share machinery."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -126,14 +127,15 @@ def test_a_cold_solve_finds_the_stored_seed(robot, default_cycle):
 def test_the_height_objective_runs_after_the_seed_stage(robot, monkeypatch):
     """`hopbot limits` from a seed: the least-drive stage from the seed, then the
     height stage with the drive capped at the margin (IPOPT replaced by a stand-in
-    that returns its start: what is under test is the sequence of problems)."""
+    that returns its start, at a drive within the cap: what is under test is the
+    sequence of problems)."""
     servo, layout = cycle_servo(robot, CycleOptions())
     seed = seeds.load_seed(servo, layout)
     posed = []
 
     def solve(self, init=None, max_iter=3000, verbose=False, ipopt_options=None):
         posed.append((self.objective, self.use_cap, self.with_obstacle, init is seed))
-        return init
+        return dataclasses.replace(init, peak_use=0.8)
     monkeypatch.setattr(hr.HopToRest, "solve", solve)
     margins = hr.Margins()
     stages = hr.solve_staged(robot, hr.Obstacle(), servo, margins, layout,

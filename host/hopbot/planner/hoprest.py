@@ -1097,7 +1097,9 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         out.append(replace(sol, values={**sol.values, "stage": _stage_name(with_ob, lev, sv)}))
         if not sol.ok:
             break
-    if objective in ("height", "margin") and out[-1].ok:
+    # Above the cap at its least drive, no plan keeps the cap: the objective's
+    # stage would search an infeasible problem for minutes (the S777's).
+    if objective in ("height", "margin") and out[-1].ok and out[-1].peak_use <= margins.use:
         sv, _, lev = whole
         nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=margins.use,
                         saturate=lev, objective=objective)

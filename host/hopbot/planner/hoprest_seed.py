@@ -102,7 +102,8 @@ def load_seed(servo: Servo, layout: Layout, paths=None,
             continue
         if sol.ok and sol.layout == layout and abs(float(d["frame"]) - servo.frame) < 1e-12:
             fits.append(sol)
-    own = [s for s in fits if s.values["objective"] == objective]
-    fits = own + [s for s in fits if s.values["objective"] == "use" and objective == "margin"]
+    # the height objective starts from a least-drive seed like the least-drive one
+    own = [s for s in fits if objective == "margin" and s.values["objective"] == "margin"]
+    fits = own + [s for s in fits if s.values["objective"] == "use"]
     with_all = [s for s in fits if scenarios and set(scenarios) <= set(s.scenarios)]
     return (with_all or fits or [None])[0]
