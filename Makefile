@@ -72,7 +72,8 @@ default-table: $(STAMP)
 
 # The stored solutions `hopbot plan` starts from (host/hopbot/data/seeds/): every
 # stage from scratch, for the default robot and for 2 x S777 at 330 Hz (minutes
-# and tens of minutes), then that servo's most-margin plan from its seed (~40 min). After a change of the model: tests/test_planner.py says so.
+# and tens of minutes), then that servo's most-margin plan from its seed (about
+# 5 min). After a change of the model: tests/test_planner.py says so.
 # A cold solve may end in a worse local optimum than the committed seed: compare
 # the peak drives before committing (docs/hop-to-rest.md, "Stored seeds").
 seeds: $(STAMP)

@@ -685,8 +685,7 @@ class HopToRest:
         ob, cl = self.ob, mg.clearance
 
         def path(x, u, dt, p, rows):
-            pu, mot_cap, x0, height = p[0], p[1], p[2], p[3]
-            cl_all = cl + p[4]
+            pu, mot_cap, x0, height, extra = p[0], p[1], p[2], p[3], p[4]
             tau, volt, mot = m.f_flight_out(x, u)
             s = ca.vertcat(x[5], x[1] - x[0], x[2] - x[1])
             self._common_path(b, s, x[2], x[1], volt, mot, pu, mot_cap, rows)
@@ -704,7 +703,7 @@ class HopToRest:
                 spin = ca.sqrt((x[6] - x[11]) ** 2 + 1e-6) * max(r.toe, r.heel)
                 # (smoothed at 0: the foot starts the flight at rest)
                 sweep = 0.5 * dt * (ca.sqrt(x[9] ** 2 + x[10] ** 2 + 1e-6) + spin)
-                cs = cl_all + sweep
+                cs = cl + extra + sweep
                 top = height + cs
                 for pt, name in ((toe, "toe"), (heel, "heel")):
                     rows.append((smax([x0 - cs - pt[0], pt[0] - (x0 + ob.length + cs),
