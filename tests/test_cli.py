@@ -1,5 +1,6 @@
 """The hopbot CLI: plan JSON contents, exit codes and error messages."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -183,6 +184,50 @@ def test_robustness_ends_runs_the_end_trials_by_name(tmp_path, monkeypatch, caps
     for label, _ in ends:
         assert f"  {label}: " in out
     assert f"  {ends[-1][0]}: 0/3 hops clear and land (fell); first failure: does not land" in out
+
+
+def test_robustness_spread_narrows_the_draws_and_the_ends(tmp_path, monkeypatch, capsys,
+                                                        paper_plan):
+    """`--spread F` hands the Monte Carlo Spread().narrowed(F) about the plan's servo
+    and the loop's contact, and `--ends` moves each parameter to that narrowed
+    spread's ends; without it the whole spread."""
+    from hopbot.model.spread import Spread
+    from hopbot.planfile import read_plan
+    from hopbot.sim import robustness, sil
+
+    seen = []
+
+    def fake(*args, drawn=None, spread=None, **kwargs):
+        seen.append((spread, drawn))
+        return _FakeResult(1, 1 if drawn is None else len(drawn), 3)
+    monkeypatch.setattr(sil, "build_firmware", lambda *a, **k: None)
+    monkeypatch.setattr(robustness, "monte_carlo", fake)
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(paper_plan[1]))
+    servo, contact = read_plan(path).robot.servo, sil.SilOptions().model.solref[0]
+    assert main(["robustness", str(path), "--trials", "1", "--spread", "0.25"]) == 0
+    assert main(["robustness", str(path), "--trials", "1"]) == 0
+    assert main(["robustness", str(path), "--ends", "--spread", "0.5"]) == 1
+    quarter = Spread().narrowed(0.25, servo, contact)
+    assert seen[0] == (quarter, None) and quarter.gain == pytest.approx(0.075)
+    assert seen[1][0] == Spread().narrowed(1.0, servo, contact)
+    half = Spread().narrowed(0.5, servo, contact)
+    assert seen[2][1] == [t for _, t in robustness.end_trials(servo, half, contact)]
+    assert dict(robustness.end_trials(servo, half, contact))["gain low"].servo_gain == 0.85
+
+
+def test_the_margin_flags_reach_the_cycles_margins():
+    """Each margin flag of `hopbot plan` sets its field of Margins, the others keep
+    their defaults."""
+    from hopbot.cli import _cycle_options, build_parser
+    from hopbot.planner import hoprest as hr
+
+    d = hr.Margins()
+    for flag, field, value in (("--stand-margin", "stand_cog", 0.02),
+                               ("--capture-margin", "capture", 0.01),
+                               ("--normal-force", "normal", 0.6)):
+        got = _cycle_options(build_parser().parse_args(["plan", flag, str(value)])).margins
+        assert got == dataclasses.replace(d, **{field: value}), flag
 
 
 HEAVY = ("scipy", "matplotlib", "mujoco", "casadi")

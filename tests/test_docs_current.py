@@ -93,3 +93,20 @@ def test_fill_rewrites_values_and_blocks_and_keeps_skipped_ones():
 def test_fill_refuses_markers_it_cannot_write(doc, problem):
     with pytest.raises(docsgen.DocsError, match=problem):
         docsgen.fill(doc, {"t": "", "u": ""})
+
+
+def test_the_documented_landing_command_asks_for_the_plan_the_docs_measure():
+    """docs/closed-loop.md prints LANDING_COMMAND beside the numbers of the plan
+    docsgen makes from STRONG and LANDING: the CLI, given that command, must ask
+    for the same cycle (servo and every margin)."""
+    from dataclasses import replace
+
+    from hopbot.cli import _cycle_options, build_parser
+    from hopbot.planner import hoprest as hr
+    from hopbot.planner.hoprest_plan import CycleOptions
+
+    argv = docsgen.LANDING_COMMAND.split()[1:]
+    assert argv[0] == "plan"
+    got = _cycle_options(build_parser().parse_args(argv))
+    want = CycleOptions(**docsgen.STRONG, margins=replace(hr.Margins(), **docsgen.LANDING))
+    assert got == want

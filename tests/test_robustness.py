@@ -110,6 +110,34 @@ def test_the_ends_move_one_parameter_at_a_time(robot):
     assert [t.index for _, t in ends] == list(range(len(ends)))
 
 
+def test_a_narrowed_spread_shrinks_each_range_about_the_nominal_robot(robot):
+    """Half the spread: factors half as far from 1, the deadband and friction
+    ranges halfway to the servo's own values, the rotor inertia and the contact
+    time halfway in log; the whole spread is the spread itself, none of it the
+    nominal robot alone, and a fraction outside [0, 1] is refused."""
+    servo = dataclasses.replace(robot.servo, deadband_us=4.0, rotor_inertia=1e-2,
+                                friction=0.2)
+    full = rb.Spread()
+    half = full.narrowed(0.5, servo, contact_time=0.002)
+    assert (half.mass, half.inertia, half.gain, half.speed) == pytest.approx(
+        (0.05, 0.05, 0.15, 0.10))
+    assert half.deadband_us == pytest.approx((3.0, 5.0))
+    assert half.friction == pytest.approx((0.15, 0.30))
+    assert half.rotor_inertia == pytest.approx((1e-2 * 0.3 ** 0.5, 1e-2 * 3.0 ** 0.5))
+    assert half.contact_time == pytest.approx((0.002, 0.002 * 10 ** 0.5))
+    assert half.max_delay == pytest.approx(0.0025)
+    whole = full.narrowed(1.0, servo, contact_time=0.002)
+    for f in dataclasses.fields(rb.Spread):
+        assert getattr(whole, f.name) == pytest.approx(getattr(full, f.name)), f.name
+    none = full.narrowed(0.0, servo, contact_time=0.002)
+    trials = rb.draw_trials(5, 0, none)
+    assert {t.servo_gain for t in trials} == {1.0}
+    assert [t.rotor_inertia for t in trials] == pytest.approx([1e-2] * 5)
+    assert [t.contact_time for t in trials] == pytest.approx([0.002] * 5)
+    with pytest.raises(ValueError, match="fraction in \\[0, 1\\]"):
+        full.narrowed(1.5, servo)
+
+
 def test_the_design_table_figure_marks_each_scale(tmp_path):
     """One point per servo scale at its drive, each labelled with its loop result
     (or "not played"), and the cap as a horizontal line; written as a PNG."""

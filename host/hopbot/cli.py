@@ -137,7 +137,7 @@ _PAPER_ONLY = {"takeoff": "--takeoff", "touchdown": "--touchdown",
 _HOPREST_ONLY = {"frame_rate": "--frame-rate", "servo_scale": "--servo-scale",
                  "gain": "--gain", "rotor_inertia": "--rotor-inertia", "drive": "--drive",
                  "cop_margin": "--cop-margin", "capture_margin": "--capture-margin",
-                 "friction_use": "--friction-use",
+                 "stand_margin": "--stand-margin", "friction_use": "--friction-use",
                  "normal_force": "--normal-force", "rest": "--rest",
                  "objective": "--objective",
                  "solution_out": "--solution-out", "replay": "--replay"}
@@ -175,6 +175,9 @@ def _add_cycle_args(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
     g.add_argument("--capture-margin", type=_nonnegative, default=None, metavar="M",
                    help="the COG and its capture point kept this far inside each end "
                         "of the sole from the touchdown on (default: no such limit)")
+    g.add_argument("--stand-margin", type=_nonnegative, default=None, metavar="M",
+                   help="the rest posture's COG kept this far inside each end of the "
+                        "sole (default 0.010 m)")
     g.add_argument("--friction-use", type=_positive, default=None, metavar="FRACTION",
                    help="largest share of the friction coefficient used (default 0.8)")
     g.add_argument("--normal-force", type=_nonnegative, default=None, metavar="FRACTION",
@@ -275,7 +278,8 @@ def _cycle_options(args: argparse.Namespace, objective: str = "use"):
                       friction=pick(args.friction_use, d.friction),
                       normal=pick(args.normal_force, d.normal),
                       clearance=pick(args.clearance, d.clearance),
-                      capture=pick(args.capture_margin, d.capture))
+                      capture=pick(args.capture_margin, d.capture),
+                      stand_cog=pick(args.stand_margin, d.stand_cog))
     return CycleOptions(margins=margins, frame_rate=args.frame_rate,
                         servo_scale=pick(args.servo_scale, 1.0), gain=args.gain,
                         rotor_inertia=args.rotor_inertia,
@@ -686,15 +690,19 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     labels: dict[int, str] = {}
     drawn = None
     trials = args.trials
+    from hopbot.model.spread import Spread
+    spread = Spread().narrowed(args.spread, base.servo or data.robot.servo,
+                               contact_time=base.model.solref[0])
     if args.ends:
-        ends = end_trials((base.servo or data.robot.servo), contact_time=base.model.solref[0])
+        ends = end_trials((base.servo or data.robot.servo), spread=spread,
+                          contact_time=base.model.solref[0])
         labels = {t.index: label for label, t in ends}
         drawn = [t for _, t in ends]
         trials = len(drawn)
     with Progress("robustness", total=trials, unit="trial") as bar:
         res = monte_carlo(
             data, fw, trials, hops=args.hops, seed=args.seed, workers=args.workers,
-            base=base, drawn=drawn,
+            spread=spread, base=base, drawn=drawn,
             on_trial=lambda t: bar.step(
                 f"trial {t['index']}: {t['ok_hops']}/{t['requested']} hops"))
     # A hop-to-rest plan's hops count by the hop-to-rest judgement (judge.py).
@@ -727,6 +735,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
         from hopbot.sim.figures import plot_robustness, write_index
         (out / "robustness.json").write_text(json.dumps(
             {"share": res.share, "all_ok_share": res.all_ok_share, "hops": res.hops,
+             "spread": args.spread,
              "failure_modes": res.failure_modes, "trials": list(res.trials)}, indent=1))
         plot_robustness(res.trials, out / "robustness.png", res.failure_modes)
         write_index(out, [out / "robustness.png", out / "robustness.json"],
@@ -1073,6 +1082,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="instead of random trials: the nominal robot, then each parameter "
                         "at each end of its range, the others nominal (17 runs; --trials "
                         "and --seed unused): which uncertainty breaks the plan")
+    p.add_argument("--spread", type=_fraction, default=1.0, metavar="FRACTION",
+                   help="the spread narrowed to this share of its width about the "
+                        "nominal robot (default 1: issue 13's ranges): what measuring "
+                        "the built robot to that share buys")
     p.add_argument("-o", "--output", metavar="DIR", help="robustness.json and .png here")
     p.set_defaults(func=_cmd_robustness)
     p = _command(sub, "upload", "send a table (or a plan JSON, packed) to the board, verify "

@@ -331,10 +331,19 @@ ENDS_HOPS = 3              # hops of each run of the one-at-a-time study
 SCALES = (1.0, 1.25, 1.5, 1.75)   # servo scales at 330 Hz besides the strong servo's 2
 # The strong servo's plan with a landing that tolerates the spread: the COG and its
 # capture point 10 mm inside the sole from the touchdown on, 8 mm of clearance.
-LANDING = dict(capture=0.01, clearance=0.008)
+# The foot loaded with 0.6 of the weight through the push-off (the 0.1 default lets
+# the perturbed push-offs skip, docs/closed-loop.md).
+LANDING = dict(capture=0.01, clearance=0.008, normal=0.6)
+MARGIN_FLAGS = {"capture": "--capture-margin", "clearance": "--clearance",
+                "normal": "--normal-force", "stand_cog": "--stand-margin"}
 LANDING_COMMAND = (f"hopbot plan --servo-scale {STRONG['servo_scale']:g} --frame-rate "
-                   f"{STRONG['frame_rate']:g} --capture-margin {LANDING['capture']:g} "
-                   f"--clearance {LANDING['clearance']:g} -o landing.json")
+                   f"{STRONG['frame_rate']:g} "
+                   + " ".join(f"{MARGIN_FLAGS[k]} {v:g}" for k, v in LANDING.items())
+                   + " -o landing.json")
+# The landing plan's Monte Carlo again with the spread narrowed about the nominal
+# robot to these shares of issue 13's (model/spread.Spread.narrowed): what measuring
+# the built robot buys.
+SPREADS = (0.25, 0.35, 0.5)
 # The strong servo's plan with the most distance margin within the drive cap.
 MARGIN_COMMAND = (f"hopbot plan --servo-scale {STRONG['servo_scale']:g} --frame-rate "
                   f"{STRONG['frame_rate']:g} --objective margin -o margin.json")
@@ -346,6 +355,7 @@ SLOW_NAMES = frozenset(MARGIN_NAMES) | frozenset({
     "replay-s777", "replay-x2", "loop-s777", "loop-x2", "mc-x2", "ends-x2",
     "ends-landing", "mc-landing", "landing.command", "landing.drive", "landing.checks",
     "landing.failed", "landing.mc_share", "landing.mc_minutes", "scales-330", "scales.least",
+    "mc-spread", "spread.least", "spread.least_share",
     "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks", "x2.hops", "x2.loop_hops",
     "x2.mc_share", "x2.table_bytes"})
 
@@ -413,6 +423,36 @@ def mc_text(mc, plan: str) -> str:
             f"{mc.share * 100:.1f} % of the {trials * hops} hops count; the trials that do "
             f"not, by the reasons of their first failing hop: {modes}.\n\n"
             + _footer(SLOW_COMMAND))
+
+
+def spread_table(data, fw, full, plan: str) -> tuple[str, str]:
+    """The Monte Carlo (MONTE_CARLO's draws) of ``data`` with the spread narrowed to
+    each of SPREADS, beside ``full``, the run over the whole spread. Returns the
+    share of trials that make every hop at the narrowest spread, and the table."""
+    from hopbot.model.spread import Spread
+    from hopbot.sim import sil
+    from hopbot.sim.robustness import monte_carlo
+
+    trials, hops, seed = MONTE_CARLO
+    base = sil.SilOptions(servo=data.robot.servo)
+    rows = ["| spread (share of issue 13's) | servo gain | rotor inertia (kg m^2) | "
+            "contact time (ms) | trials that make all 5 hops | hops that count | "
+            "first failures (trials) |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    runs = [(1.0, full)] + [(f, monte_carlo(data, fw, trials, hops=hops, seed=seed, base=base,
+                                             spread=Spread().narrowed(
+                                                 f, data.robot.servo, base.model.solref[0])))
+                            for f in SPREADS]
+    for f, mc in sorted(runs, key=lambda r: r[0]):
+        sp = Spread().narrowed(f, data.robot.servo, base.model.solref[0])
+        modes = ", ".join(f"{k} {n}" for k, n in mc.failure_modes.items()) or "none"
+        rows.append(_row(f"{f:g}", f"x{1 - sp.gain:.3g} to x{1 + sp.gain:.3g}",
+                         f"{sp.rotor_inertia[0]:.2g} to {sp.rotor_inertia[1]:.2g}",
+                         f"{sp.contact_time[0] * 1e3:.3g} to {sp.contact_time[1] * 1e3:.3g}",
+                         f"{mc.all_ok_share * 100:.0f} %", f"{mc.share * 100:.1f} %", modes))
+    narrowest = min(runs, key=lambda r: r[0])[1]
+    return f"{narrowest.all_ok_share * 100:.0f}", (
+        f"`hopbot robustness {plan} --trials {trials} --hops {hops} --seed {seed} --spread "
+        "F`:\n\n" + "\n".join(rows) + "\n\n" + _footer(SLOW_COMMAND))
 
 
 def ends_table(data, fw, plan: str) -> str:
@@ -491,6 +531,8 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
           "landing.failed": f"{sum(not c.ok for c in landing.plan.checks)}",
           "landing.mc_share": f"{lmc.all_ok_share * 100:.0f}",
           "landing.mc_minutes": f"{mc_seconds / 60:.1f}"}
+    v["spread.least_share"], v["mc-spread"] = spread_table(soft, fw, lmc, "landing.json")
+    v["spread.least"] = f"{min(SPREADS):g}"
     v |= margin_values(robot, fw, step)
     v["scales.least"], v["scales-330"] = scales_table(
         robot, fw, step, (cycle, good["loop-x2"]), root / "docs" / "figures" / "servo-scales.png")

@@ -31,6 +31,27 @@ class Spread:
     max_delay: float = 0.005     # s, foot switch
     contact_time: tuple[float, float] = (0.002, 0.020)      # s, MuJoCo solref[0]
 
+    def narrowed(self, fraction: float, servo: Servo,
+                 contact_time: float = 0.002) -> Spread:
+        """This spread shrunk to ``fraction`` of its width about the nominal robot:
+        ``servo``'s own deadband, rotor inertia and friction, no switch delay, the
+        floor's ``contact_time`` (the loop's). What is left of the uncertainty once
+        the built robot is measured to that share of it. The rotor inertia and the
+        contact time shrink geometrically (their ranges span a decade), the rest
+        linearly; 1 is this spread, 0 the nominal robot alone."""
+        f = float(fraction)
+        if not 0.0 <= f <= 1.0:
+            raise ValueError(f"a spread narrows by a fraction in [0, 1], not {fraction:g}")
+        lin = lambda r, v: (v + f * (r[0] - v), v + f * (r[1] - v))  # noqa: E731
+        geo = lambda r, v: (v * (r[0] / v) ** f, v * (r[1] / v) ** f)  # noqa: E731
+        return Spread(mass=f * self.mass, inertia=f * self.inertia, gain=f * self.gain,
+                      deadband_us=lin(self.deadband_us, servo.deadband_us),
+                      speed=f * self.speed,
+                      rotor_inertia=geo(self.rotor_inertia, servo.rotor_inertia),
+                      friction=lin(self.friction, servo.friction),
+                      max_delay=f * self.max_delay,
+                      contact_time=geo(self.contact_time, contact_time))
+
 
 @dataclass(frozen=True)
 class Perturbation:
