@@ -110,3 +110,13 @@ def test_the_documented_landing_command_asks_for_the_plan_the_docs_measure():
     got = _cycle_options(build_parser().parse_args(argv))
     want = CycleOptions(**docsgen.STRONG, margins=replace(hr.Margins(), **docsgen.LANDING))
     assert got == want
+
+
+@pytest.mark.parametrize("shares, want", [
+    ({0.25: 0.92, 0.35: 0.84, 0.5: 0.70, 1.0: 0.16}, (0.35, 0.84)),
+    ({0.25: 0.92, 0.35: 0.78, 0.5: 0.81, 1.0: 0.16}, (0.25, 0.92)),   # not past a miss
+    ({0.25: 0.79, 0.5: 0.90}, None),
+    ({0.5: 0.80, 1.0: 0.95}, (1.0, 0.95)),
+])
+def test_the_widest_spread_that_meets_the_acceptance(shares, want):
+    assert docsgen.widest_met(shares, 0.80) == want

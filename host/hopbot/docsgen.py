@@ -344,6 +344,7 @@ LANDING_COMMAND = (f"hopbot plan --servo-scale {STRONG['servo_scale']:g} --frame
 # robot to these shares of issue 13's (model/spread.Spread.narrowed): what measuring
 # the built robot buys.
 SPREADS = (0.25, 0.35, 0.5)
+ACCEPTANCE = 0.80      # issue 13: the share of the trials that make all 5 hops
 # The strong servo's plan with the most distance margin within the drive cap.
 MARGIN_COMMAND = (f"hopbot plan --servo-scale {STRONG['servo_scale']:g} --frame-rate "
                   f"{STRONG['frame_rate']:g} --objective margin -o margin.json")
@@ -355,7 +356,7 @@ SLOW_NAMES = frozenset(MARGIN_NAMES) | frozenset({
     "replay-s777", "replay-x2", "loop-s777", "loop-x2", "mc-x2", "ends-x2",
     "ends-landing", "mc-landing", "landing.command", "landing.drive", "landing.checks",
     "landing.failed", "landing.mc_share", "landing.mc_minutes", "scales-330", "scales.least",
-    "mc-spread", "spread.least", "spread.least_share",
+    "mc-spread", "spread.met", "spread.met_share",
     "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks", "x2.hops", "x2.loop_hops",
     "x2.mc_share", "x2.table_bytes"})
 
@@ -425,10 +426,23 @@ def mc_text(mc, plan: str) -> str:
             + _footer(SLOW_COMMAND))
 
 
-def spread_table(data, fw, full, plan: str) -> tuple[str, str]:
+def widest_met(shares: dict[float, float], acceptance: float = ACCEPTANCE
+               ) -> tuple[float, float] | None:
+    """The widest spread (its fraction and share) whose share of trials that make
+    every hop reaches ``acceptance``, where every narrower one does too; None if
+    the narrowest does not."""
+    met = None
+    for f in sorted(shares):
+        if shares[f] < acceptance:
+            break
+        met = (f, shares[f])
+    return met
+
+
+def spread_table(data, fw, full, plan: str) -> dict[str, str]:
     """The Monte Carlo (MONTE_CARLO's draws) of ``data`` with the spread narrowed to
-    each of SPREADS, beside ``full``, the run over the whole spread. Returns the
-    share of trials that make every hop at the narrowest spread, and the table."""
+    each of SPREADS, beside ``full``, the run over the whole spread: the table, and
+    the widest spread that meets the acceptance (``widest_met``)."""
     from hopbot.model.spread import Spread
     from hopbot.sim import sil
     from hopbot.sim.robustness import monte_carlo
@@ -449,10 +463,12 @@ def spread_table(data, fw, full, plan: str) -> tuple[str, str]:
                          f"{sp.rotor_inertia[0]:.2g} to {sp.rotor_inertia[1]:.2g}",
                          f"{sp.contact_time[0] * 1e3:.3g} to {sp.contact_time[1] * 1e3:.3g}",
                          f"{mc.all_ok_share * 100:.0f} %", f"{mc.share * 100:.1f} %", modes))
-    narrowest = min(runs, key=lambda r: r[0])[1]
-    return f"{narrowest.all_ok_share * 100:.0f}", (
-        f"`hopbot robustness {plan} --trials {trials} --hops {hops} --seed {seed} --spread "
-        "F`:\n\n" + "\n".join(rows) + "\n\n" + _footer(SLOW_COMMAND))
+    met = widest_met({f: mc.all_ok_share for f, mc in runs})
+    return {"spread.met": "none" if met is None else f"{met[0]:g}",
+            "spread.met_share": "" if met is None else f"{met[1] * 100:.0f}",
+            "mc-spread": f"`hopbot robustness {plan} --trials {trials} --hops {hops} --seed "
+                         f"{seed} --spread F`:\n\n" + "\n".join(rows) + "\n\n"
+                         + _footer(SLOW_COMMAND)}
 
 
 def ends_table(data, fw, plan: str) -> str:
@@ -531,8 +547,7 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
           "landing.failed": f"{sum(not c.ok for c in landing.plan.checks)}",
           "landing.mc_share": f"{lmc.all_ok_share * 100:.0f}",
           "landing.mc_minutes": f"{mc_seconds / 60:.1f}"}
-    v["spread.least_share"], v["mc-spread"] = spread_table(soft, fw, lmc, "landing.json")
-    v["spread.least"] = f"{min(SPREADS):g}"
+    v |= spread_table(soft, fw, lmc, "landing.json")
     v |= margin_values(robot, fw, step)
     v["scales.least"], v["scales-330"] = scales_table(
         robot, fw, step, (cycle, good["loop-x2"]), root / "docs" / "figures" / "servo-scales.png")
