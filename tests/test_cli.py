@@ -206,7 +206,9 @@ def test_robustness_spread_narrows_the_draws_and_the_ends(tmp_path, monkeypatch,
     path.write_text(json.dumps(paper_plan[1]))
     servo, contact = read_plan(path).robot.servo, sil.SilOptions().model.solref[0]
     assert main(["robustness", str(path), "--trials", "1", "--spread", "0.25"]) == 0
+    assert "the spread narrowed to 0.25 of its width" in capsys.readouterr().out
     assert main(["robustness", str(path), "--trials", "1"]) == 0
+    assert "narrowed" not in capsys.readouterr().out
     assert main(["robustness", str(path), "--ends", "--spread", "0.5"]) == 1
     quarter = Spread().narrowed(0.25, servo, contact)
     assert seen[0] == (quarter, None) and quarter.gain == pytest.approx(0.075)

@@ -675,6 +675,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     """Monte Carlo of the closed loop (robustness.py)."""
     import json
 
+    from hopbot.model.spread import Spread
     from hopbot.planfile import read_plan
     from hopbot.progress import Progress
     from hopbot.sim import sil
@@ -690,7 +691,6 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     labels: dict[int, str] = {}
     drawn = None
     trials = args.trials
-    from hopbot.model.spread import Spread
     spread = Spread().narrowed(args.spread, base.servo or data.robot.servo,
                                contact_time=base.model.solref[0])
     if args.ends:
@@ -728,7 +728,8 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     print(f"{res.share * 100:.1f} % of {trials * args.hops} hops {counted}; "
           f"{res.all_ok_share * 100:.1f} % of trials do all {args.hops} "
-          f"(required: {args.require * 100:.1f} %)")
+          f"(required: {args.require * 100:.1f} %)"
+          + (f", the spread narrowed to {args.spread:g} of its width" if args.spread < 1 else ""))
     if modes:
         print(f"failure modes (trials, by their first hop that fails): {modes}")
     if out:
