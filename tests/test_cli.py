@@ -212,7 +212,7 @@ def test_robustness_spread_narrows_the_draws_and_the_ends(tmp_path, monkeypatch,
     assert main(["robustness", str(path), "--ends", "--spread", "0.5"]) == 1
     quarter = Spread().narrowed(0.25, servo, contact)
     assert seen[0] == (quarter, None) and quarter.gain == pytest.approx(0.075)
-    assert seen[1][0] == Spread().narrowed(1.0, servo, contact)
+    assert seen[1][0] is not None and seen[1][0] == Spread()
     half = Spread().narrowed(0.5, servo, contact)
     assert seen[2][1] == [t for _, t in robustness.end_trials(servo, half, contact)]
     assert dict(robustness.end_trials(servo, half, contact))["gain low"].servo_gain == 0.85

@@ -126,9 +126,7 @@ def test_a_narrowed_spread_shrinks_each_range_about_the_nominal_robot(robot):
     assert half.rotor_inertia == pytest.approx((1e-2 * 0.3 ** 0.5, 1e-2 * 3.0 ** 0.5))
     assert half.contact_time == pytest.approx((0.002, 0.002 * 10 ** 0.5))
     assert half.max_delay == pytest.approx(0.0025)
-    whole = full.narrowed(1.0, servo, contact_time=0.002)
-    for f in dataclasses.fields(rb.Spread):
-        assert getattr(whole, f.name) == pytest.approx(getattr(full, f.name)), f.name
+    assert full.narrowed(1.0, servo, contact_time=0.002) == full
     none = full.narrowed(0.0, servo, contact_time=0.002)
     trials = rb.draw_trials(5, 0, none)
     assert {t.servo_gain for t in trials} == {1.0}

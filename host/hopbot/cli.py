@@ -691,11 +691,10 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     labels: dict[int, str] = {}
     drawn = None
     trials = args.trials
-    spread = Spread().narrowed(args.spread, base.servo or data.robot.servo,
-                               contact_time=base.model.solref[0])
+    servo, contact = base.servo or data.robot.servo, base.model.solref[0]
+    spread = Spread().narrowed(args.spread, servo, contact_time=contact)
     if args.ends:
-        ends = end_trials((base.servo or data.robot.servo), spread=spread,
-                          contact_time=base.model.solref[0])
+        ends = end_trials(servo, spread=spread, contact_time=contact)
         labels = {t.index: label for label, t in ends}
         drawn = [t for _, t in ends]
         trials = len(drawn)

@@ -452,18 +452,19 @@ def spread_table(data, fw, full, plan: str) -> dict[str, str]:
     rows = ["| spread (share of issue 13's) | servo gain | rotor inertia (kg m^2) | "
             "contact time (ms) | trials that make all 5 hops | hops that count | "
             "first failures (trials) |", "| --- | --- | --- | --- | --- | --- | --- |"]
-    runs = [(1.0, full)] + [(f, monte_carlo(data, fw, trials, hops=hops, seed=seed, base=base,
-                                             spread=Spread().narrowed(
-                                                 f, data.robot.servo, base.model.solref[0])))
-                            for f in SPREADS]
-    for f, mc in sorted(runs, key=lambda r: r[0]):
-        sp = Spread().narrowed(f, data.robot.servo, base.model.solref[0])
+    spreads = {f: Spread().narrowed(f, data.robot.servo, base.model.solref[0])
+               for f in sorted(SPREADS + (1.0,))}
+    runs = {f: full if f == 1.0 else monte_carlo(data, fw, trials, hops=hops, seed=seed,
+                                                 base=base, spread=sp)
+            for f, sp in spreads.items()}
+    for f, mc in runs.items():
+        sp = spreads[f]
         modes = ", ".join(f"{k} {n}" for k, n in mc.failure_modes.items()) or "none"
         rows.append(_row(f"{f:g}", f"x{1 - sp.gain:.3g} to x{1 + sp.gain:.3g}",
                          f"{sp.rotor_inertia[0]:.2g} to {sp.rotor_inertia[1]:.2g}",
                          f"{sp.contact_time[0] * 1e3:.3g} to {sp.contact_time[1] * 1e3:.3g}",
                          f"{mc.all_ok_share * 100:.0f} %", f"{mc.share * 100:.1f} %", modes))
-    met = widest_met({f: mc.all_ok_share for f, mc in runs})
+    met = widest_met({f: mc.all_ok_share for f, mc in runs.items()})
     return {"spread.met": "none" if met is None else f"{met[0]:g}",
             "spread.met_share": "" if met is None else f"{met[1] * 100:.0f}",
             "mc-spread": f"`hopbot robustness {plan} --trials {trials} --hops {hops} --seed "

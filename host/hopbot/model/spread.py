@@ -42,6 +42,8 @@ class Spread:
         f = float(fraction)
         if not 0.0 <= f <= 1.0:
             raise ValueError(f"a spread narrows by a fraction in [0, 1], not {fraction:g}")
+        if f == 1.0:
+            return self     # exactly: the whole spread draws the same trials as before
         lin = lambda r, v: (v + f * (r[0] - v), v + f * (r[1] - v))  # noqa: E731
         geo = lambda r, v: (v * (r[0] / v) ** f, v * (r[1] / v) ** f)  # noqa: E731
         return Spread(mass=f * self.mass, inertia=f * self.inertia, gain=f * self.gain,
