@@ -221,14 +221,15 @@ def test_robustness_spread_narrows_the_draws_and_the_ends(tmp_path, monkeypatch,
 def test_the_margin_flags_reach_the_cycles_margins():
     """Each margin flag of `hopbot plan` sets its field of Margins, the others keep
     their defaults."""
-    from hopbot.cli import _cycle_options, build_parser
+    from hopbot.cli import build_parser
+    from hopbot.cli.args import cycle_options
     from hopbot.planner import hoprest as hr
 
     d = hr.Margins()
     for flag, field, value in (("--stand-margin", "stand_cog", 0.02),
                                ("--capture-margin", "capture", 0.01),
                                ("--normal-force", "normal", 0.6)):
-        got = _cycle_options(build_parser().parse_args(["plan", flag, str(value)])).margins
+        got = cycle_options(build_parser().parse_args(["plan", flag, str(value)])).margins
         assert got == dataclasses.replace(d, **{field: value}), flag
 
 

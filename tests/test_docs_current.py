@@ -101,13 +101,14 @@ def test_the_documented_landing_command_asks_for_the_plan_the_docs_measure():
     for the same cycle (servo and every margin)."""
     from dataclasses import replace
 
-    from hopbot.cli import _cycle_options, build_parser
+    from hopbot.cli import build_parser
+    from hopbot.cli.args import cycle_options
     from hopbot.planner import hoprest as hr
     from hopbot.planner.hoprest_plan import CycleOptions
 
     argv = docsgen.LANDING_COMMAND.split()[1:]
     assert argv[0] == "plan"
-    got = _cycle_options(build_parser().parse_args(argv))
+    got = cycle_options(build_parser().parse_args(argv))
     want = CycleOptions(**docsgen.STRONG, margins=replace(hr.Margins(), **docsgen.LANDING))
     assert got == want
 

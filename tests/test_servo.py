@@ -262,9 +262,9 @@ def test_an_old_plan_file_reads_with_the_default_drive_train(robot, plan_dicts):
                                         (["plan", "--method", "paper", "--servo-limit", "line"],
                                          "line")])
 def test_the_cli_servo_limit_replaces_the_robots(argv, limit):
-    from hopbot import cli
+    from hopbot.cli import build_parser
+    from hopbot.cli.args import robot
 
-    args = cli.build_parser().parse_args(argv)
-    r = cli._robot(args)
+    r = robot(build_parser().parse_args(argv))
     assert r.servo.limit == limit
     assert dataclasses.replace(r.servo, limit="box") == load_robot().servo
