@@ -263,8 +263,8 @@ def test_an_old_plan_file_reads_with_the_default_drive_train(robot, plan_dicts):
                                          "line")])
 def test_the_cli_servo_limit_replaces_the_robots(argv, limit):
     from hopbot.cli import build_parser
-    from hopbot.cli.args import robot
+    from hopbot.cli.args import robot_of
 
-    r = robot(build_parser().parse_args(argv))
+    r = robot_of(build_parser().parse_args(argv))
     assert r.servo.limit == limit
     assert dataclasses.replace(r.servo, limit="box") == load_robot().servo

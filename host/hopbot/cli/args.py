@@ -246,7 +246,7 @@ def reject(args: argparse.Namespace, options: dict[str, str], method: str) -> No
                          f"it or choose --method {other} (`hopbot plan --help`)")
 
 
-def robot(args: argparse.Namespace) -> Robot:
+def robot_of(args: argparse.Namespace) -> Robot:
     """The robot of --robot, with the servo limit of --servo-limit when given."""
     from hopbot.model.robot import load_robot
 
@@ -256,7 +256,7 @@ def robot(args: argparse.Namespace) -> Robot:
     return replace(robot, servo=replace(robot.servo, limit=args.servo_limit))
 
 
-def options(args: argparse.Namespace) -> PlanOptions:
+def paper_options(args: argparse.Namespace) -> PlanOptions:
     from hopbot.planner.planner import PAPER_TOUCHDOWN, PlanOptions
     from hopbot.planner.posture import Interpretation
 

@@ -10,10 +10,10 @@ from hopbot.cli.args import (
     HOPREST_ONLY,
     PAPER_ONLY,
     cycle_options,
-    options,
     output_file,
+    paper_options,
     reject,
-    robot,
+    robot_of,
 )
 from hopbot.cli.exits import EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_OK, EXIT_VIOLATIONS
 from hopbot.cli.loop import print_servo_replay
@@ -118,10 +118,11 @@ def _plan_paper(args: argparse.Namespace) -> int:
     from hopbot.planfile import write_plan
     from hopbot.planner.planner import PlanError, plan_hop
 
-    bot = robot(args)
+    robot = robot_of(args)
     output = output_file(args.output) if args.output else None
     try:
-        plan = plan_hop(bot, args.obstacle_height, args.obstacle_length, options(args))
+        plan = plan_hop(robot, args.obstacle_height, args.obstacle_length,
+                        paper_options(args))
     except PlanError as exc:
         if exc.plan is not None and output:
             # Keep the best attempt for inspection; the exit code still says "no plan".
