@@ -4,6 +4,7 @@ the paper method's steady cycle where the two share machinery."""
 
 import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -143,3 +144,65 @@ def test_the_height_objective_runs_after_the_seed_stage(robot, monkeypatch):
     assert posed == [("use", 3.0, True, True), ("height", margins.use, True, False)]
     assert stages[0].values["stage"].startswith("from the stored seed")
     assert stages[1].values["stage"] == "highest obstacle within 0.85 of the line"
+
+
+
+SEED_DIR = Path(__file__).resolve().parents[1] / "host" / "hopbot" / "data" / "seeds"
+
+
+class _Started(Exception):
+    """Raised by a stand-in of the optimizer with the start it was handed."""
+
+
+def _started(robot, monkeypatch, options):
+    """The start plan_cycle hands the optimizer (IPOPT replaced by a stand-in)."""
+    from hopbot.planner import hoprest_plan
+
+    def solve_staged(*args, seed=None, **kwargs):
+        raise _Started(seed)
+    monkeypatch.setattr(hoprest_plan.hr, "solve_staged", solve_staged)
+    with pytest.raises(_Started) as started:
+        plan_cycle(robot, hr.Obstacle(), options)
+    return started.value.args[0]
+
+
+def test_a_warm_start_not_the_stored_seed_starts_the_solve(robot, monkeypatch, tmp_path):
+    """`--warm-start FILE`: that file's solution starts the stages, not the stored
+    seed the frame grid would pick."""
+    d = json.loads((SEED_DIR / "s777-50hz.json").read_text())
+    stored = np.array(d["targets"])
+    np.testing.assert_array_equal(_started(robot, monkeypatch, CycleOptions()).targets,
+                                  stored)
+    d["targets"] = (stored + 0.01).tolist()
+    start = tmp_path / "start.json"
+    start.write_text(json.dumps(d))
+    warm = _started(robot, monkeypatch, CycleOptions(warm_start=str(start)))
+    np.testing.assert_array_equal(warm.targets, stored + 0.01)
+    assert _started(robot, monkeypatch, CycleOptions(cold=True)) is None
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda tmp: SEED_DIR / "x2-330hz.json",
+     "was solved on 330 Hz frames, this plan is on 50 Hz: give --frame-rate 330"),
+    (lambda tmp: tmp / "absent.json", "cannot read the start solution"),
+    (lambda tmp: (tmp / "bad.json").write_text("{oops") and tmp / "bad.json", "not JSON"),
+    (lambda tmp: (tmp / "plan.json").write_text('{"format": "hopbot-plan"}')
+     and tmp / "plan.json", "not a hopbot-hoprest-solution version 2 file"),
+])
+def test_a_warm_start_that_does_not_fit_exits_2_before_the_optimizer(
+        make, message, tmp_path, capsys, monkeypatch):
+    from hopbot.planner import hoprest_plan
+
+    monkeypatch.setattr(hoprest_plan.hr, "solve_staged", None)   # never reached
+    path = make(tmp_path)
+    assert cli.main(["plan", "--warm-start", str(path)]) == cli.EXIT_INPUT
+    err = capsys.readouterr().err
+    assert message in err and str(path) in err
+
+
+def test_cold_and_warm_start_together_are_refused(capsys):
+    seed = str(SEED_DIR / "s777-50hz.json")
+    assert cli.main(["plan", "--cold", "--warm-start", seed]) == cli.EXIT_INPUT
+    assert "--cold and --warm-start" in capsys.readouterr().err
+    assert cli.main(["plan", "--method", "paper", "--warm-start", seed]) == cli.EXIT_INPUT
+    assert "--warm-start: not an option of the paper method" in capsys.readouterr().err

@@ -113,7 +113,8 @@ HOPREST_ONLY = {"frame_rate": "--frame-rate", "servo_scale": "--servo-scale",
                 "stand_margin": "--stand-margin", "friction_use": "--friction-use",
                 "normal_force": "--normal-force", "rest": "--rest",
                 "objective": "--objective",
-                "solution_out": "--solution-out", "replay": "--replay"}
+                "solution_out": "--solution-out", "warm_start": "--warm-start",
+                "replay": "--replay"}
 
 
 def add_common_args(p: argparse.ArgumentParser) -> None:
@@ -166,6 +167,10 @@ def add_cycle_args(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
                    help="also carry the robot's spread: the same targets must clear, land "
                         "and settle for its weak and strong corners too (scenario NLP, "
                         "docs/hop-to-rest.md; several minutes more)")
+    g.add_argument("--warm-start", metavar="FILE",
+                   help="start from this solution (written by --solution-out) instead of "
+                        "the stored seeds: a neighbouring problem (another robot file, "
+                        "servo or margins) of the same frame rate")
     g.add_argument("--solution-out", metavar="FILE",
                    help="also write the optimizer's solution (nodes, multipliers): a seed")
     return g
@@ -273,6 +278,9 @@ def cycle_options(args: argparse.Namespace, objective: str = "use"):
     from hopbot.planner import hoprest as hr
     from hopbot.planner.hoprest_plan import REST, CycleOptions
 
+    if args.cold and args.warm_start:
+        raise ValueError("--cold and --warm-start: a cold solve starts from scratch, a "
+                         "warm one from the file; give one of them")
     d = hr.Margins()
     pick = lambda value, default: default if value is None else value  # noqa: E731
     margins = replace(d, use=pick(args.drive, d.use), cop=pick(args.cop_margin, d.cop),
@@ -285,5 +293,5 @@ def cycle_options(args: argparse.Namespace, objective: str = "use"):
                         servo_scale=pick(args.servo_scale, 1.0), gain=args.gain,
                         rotor_inertia=args.rotor_inertia,
                         rest=pick(getattr(args, "rest", None), REST), saturate=args.saturate,
-                        objective=objective, cold=args.cold,
+                        objective=objective, cold=args.cold, warm_start=args.warm_start,
                         robust=("weak", "strong") if args.robust else ())

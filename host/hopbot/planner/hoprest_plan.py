@@ -401,6 +401,7 @@ class CycleOptions:
     saturate: bool = False          # plan through the drive's clip at the line (no margin)
     objective: str = "use"          # hr.OBJECTIVES
     cold: bool = False              # ignore the stored seeds: every stage from scratch
+    warm_start: str | None = None   # start from this solution file instead of the seeds
     # plan through these corners of the robot's spread too (scenario NLP); () = nominal only
     robust: tuple[str, ...] = ()
 
@@ -455,8 +456,8 @@ def cycle_scenarios(robot: Robot, servo: Servo, names: tuple[str, ...],
 def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = CycleOptions(),
                pulse_step_us: float | None = None) -> Cycle:
     """Plan the hop-to-rest cycle: least servo drive (or the highest obstacle, or
-    the most distance margin, within the drive cap), from a stored seed when one
-    fits, else in stages.
+    the most distance margin, within the drive cap), from ``options.warm_start``
+    when given, else from a stored seed when one fits, else in stages.
 
     ``binding`` names the limit that keeps the cycle from the margins and by how
     much (the drive's peak over its cap, or IPOPT's failure and the checks the
@@ -464,8 +465,11 @@ def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = Cycl
     so that it can be inspected.
     """
     servo, layout = cycle_servo(robot, options)
-    seed = None if options.cold else seeds.load_seed(servo, layout, scenarios=options.robust,
-                                                     objective=options.objective)
+    if options.warm_start is not None:
+        seed = seeds.read_start(options.warm_start, servo, layout)
+    else:
+        seed = None if options.cold else seeds.load_seed(
+            servo, layout, scenarios=options.robust, objective=options.objective)
     stages = hr.solve_staged(robot, obstacle, servo, options.margins, layout,
                              saturate=options.saturate, objective=options.objective, seed=seed,
                              scenarios=cycle_scenarios(robot, servo, options.robust))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 from importlib.resources import files
+from pathlib import Path
 
 import numpy as np
 
@@ -75,6 +76,33 @@ def solution_from_dict(d: dict) -> Solution:
                                    for name, sc in (d.get("scenarios") or {}).items()})
     except (KeyError, TypeError) as exc:
         raise ValueError(f"solution file lacks or mangles {exc}") from None
+
+
+def read_start(path: str | Path, servo: Servo, layout: Layout) -> Solution:
+    """The solution in ``path`` (`hopbot plan --solution-out`) as the start of a solve
+    on ``servo``'s frames and ``layout`` (`hopbot plan --warm-start`), feasible or
+    not: a start only, like a stored seed. ValueError names what does not fit."""
+    try:
+        d = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise ValueError(f"cannot read the start solution {path}: {exc.strerror}") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not JSON ({exc.msg}, line {exc.lineno}): give a file "
+                         "that `hopbot plan --solution-out` wrote") from None
+    try:
+        sol = solution_from_dict(d)
+        frame = float(d["frame"])
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    if abs(frame - servo.frame) > 1e-12:
+        raise ValueError(f"{path} was solved on {1 / frame:g} Hz frames, this plan is on "
+                         f"{1 / servo.frame:g} Hz: give --frame-rate {1 / frame:g} or a "
+                         f"solution of {1 / servo.frame:g} Hz frames")
+    if sol.layout != layout:
+        raise ValueError(f"{path}: its frame layout ({sol.layout}) is not this plan's "
+                         f"({layout}): start from a solution of the same frame rate and "
+                         "phase lengths")
+    return sol
 
 
 SEEDS = "seeds"     # hopbot/data/seeds/*.json: stored cycles to start from (`make seeds`)
