@@ -158,12 +158,12 @@ def _started(robot, monkeypatch, options):
     """The start plan_cycle hands the optimizer (IPOPT replaced by a stand-in)."""
     from hopbot.planner import hoprest_plan
 
-    def solve_staged(*args, seed=None, **kwargs):
-        raise _Started(seed)
+    def solve_staged(*args, seed=None, seed_name="", **kwargs):
+        raise _Started(seed, seed_name)
     monkeypatch.setattr(hoprest_plan.hr, "solve_staged", solve_staged)
     with pytest.raises(_Started) as started:
         plan_cycle(robot, hr.Obstacle(), options)
-    return started.value.args[0]
+    return started.value.args
 
 
 def test_a_warm_start_not_the_stored_seed_starts_the_solve(robot, monkeypatch, tmp_path):
@@ -171,14 +171,16 @@ def test_a_warm_start_not_the_stored_seed_starts_the_solve(robot, monkeypatch, t
     seed the frame grid would pick."""
     d = json.loads((SEED_DIR / "s777-50hz.json").read_text())
     stored = np.array(d["targets"])
-    np.testing.assert_array_equal(_started(robot, monkeypatch, CycleOptions()).targets,
-                                  stored)
+    seed, name = _started(robot, monkeypatch, CycleOptions())
+    np.testing.assert_array_equal(seed.targets, stored)
+    assert name == "the stored seed"
     d["targets"] = (stored + 0.01).tolist()
     start = tmp_path / "start.json"
     start.write_text(json.dumps(d))
-    warm = _started(robot, monkeypatch, CycleOptions(warm_start=str(start)))
+    warm, name = _started(robot, monkeypatch, CycleOptions(warm_start=str(start)))
     np.testing.assert_array_equal(warm.targets, stored + 0.01)
-    assert _started(robot, monkeypatch, CycleOptions(cold=True)) is None
+    assert name == f"the warm start {start}"     # the stages say where they started
+    assert _started(robot, monkeypatch, CycleOptions(cold=True))[0] is None
 
 
 @pytest.mark.parametrize("make, message", [

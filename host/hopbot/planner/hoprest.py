@@ -1027,7 +1027,8 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
                  use_cap: float = 3.0, verbose: bool = False,
                  saturate: bool = False, objective: str = "use",
                  seed: "Solution | None" = None,
-                 scenarios: tuple[Scenario, ...] = ()) -> list[Solution]:
+                 scenarios: tuple[Scenario, ...] = (),
+                 seed_name: str = "the stored seed") -> list[Solution]:
     """Least peak servo drive, in warm-started stages (one Solution each); with
     ``objective="height"`` a last stage raises the obstacle as far as the
     servos clear it within ``margins.use`` (the servos' drive then binds), with
@@ -1035,8 +1036,9 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
     within ``margins.use`` (Margins.widened; the extra is ``values["extra"]``).
 
     With a ``seed`` (a stored solution of a neighbouring problem of the same
-    layout, :func:`load_seed`) the whole problem is solved from it at once,
-    primal and dual; only if that fails do the stages run from the start:
+    layout, :func:`load_seed`; ``seed_name`` says which in the stage names) the
+    whole problem is solved from it at once, primal and dual; only if that
+    fails do the stages run from the start:
     0. from the seed (if any);
     1. no obstacle, servo without deadband and gear friction (smooth);
     2. the obstacle added;
@@ -1066,7 +1068,7 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
                         scenarios=tuple(replace(sc, shift=seed.scenarios[sc.name]["shift"])
                                         for sc in scenarios))
         sol = nlp.solve(seed, verbose=verbose, ipopt_options=SCENARIO_IPOPT)
-        out.append(replace(sol, values={**sol.values, "stage": "from the stored seed, "
+        out.append(replace(sol, values={**sol.values, "stage": f"from {seed_name}, "
                                         "through the scenarios " + ", ".join(names)}))
         if sol.ok:
             return out
@@ -1077,7 +1079,7 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=margins.use,
                         saturate=lev, objective="margin")
         sol = nlp.solve(seed, verbose=verbose)
-        out.append(replace(sol, values={**sol.values, "stage": "from the stored seed, most "
+        out.append(replace(sol, values={**sol.values, "stage": f"from {seed_name}, most "
                                         f"margin within {margins.use:g} of the line"}))
         if sol.ok:
             return out
@@ -1085,7 +1087,7 @@ def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | N
         sv, _, lev = whole
         nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap, saturate=lev)
         sol = nlp.solve(seed, verbose=verbose)
-        out.append(replace(sol, values={**sol.values, "stage": "from the stored seed, "
+        out.append(replace(sol, values={**sol.values, "stage": f"from {seed_name}, "
                                         + _stage_name(True, lev, sv)}))
         if sol.ok:
             stages = []

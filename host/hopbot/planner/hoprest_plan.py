@@ -472,7 +472,9 @@ def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = Cycl
             servo, layout, scenarios=options.robust, objective=options.objective)
     stages = hr.solve_staged(robot, obstacle, servo, options.margins, layout,
                              saturate=options.saturate, objective=options.objective, seed=seed,
-                             scenarios=cycle_scenarios(robot, servo, options.robust))
+                             scenarios=cycle_scenarios(robot, servo, options.robust),
+                             seed_name=("the stored seed" if options.warm_start is None
+                                        else f"the warm start {options.warm_start}"))
     sol = stages[-1]
     if options.objective == "height" and sol.ok:
         obstacle = replace(obstacle, height=float(sol.values["height"]))
