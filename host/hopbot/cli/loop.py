@@ -49,15 +49,24 @@ def _sil_options(args: argparse.Namespace, data: PlanFile):
     return SilOptions(hops=args.hops, servo=data.robot.servo)
 
 
-def cmd_sil(args: argparse.Namespace) -> int:
-    """Firmware in simavr in lockstep with MuJoCo (sil.py); exit 0 if N hops clear and land."""
+def _loop_inputs(args: argparse.Namespace):
+    """What the firmware in the loop needs: the plan as read, the output folder (made
+    first, so a bad path fails before the build), the built firmware, and the plan
+    the loop plays (None when Ctrl-C stopped --tune)."""
     from hopbot.planfile import read_plan
-    from hopbot.sim import sil, simulate
+    from hopbot.sim import sil
 
     plan = read_plan(args.plan)
-    output = output_dir(args.output) if args.output else None
+    out = output_dir(args.output) if args.output else None
     fw = sil.build_firmware(args.build_dir, args.firmware)
-    data = _sil_plan(args, plan, fw)
+    return plan, out, fw, _sil_plan(args, plan, fw)
+
+
+def cmd_sil(args: argparse.Namespace) -> int:
+    """Firmware in simavr in lockstep with MuJoCo (sil.py); exit 0 if N hops clear and land."""
+    from hopbot.sim import sil, simulate
+
+    plan, output, fw, data = _loop_inputs(args)
     if data is None:
         return EXIT_INTERRUPTED
     result = sil.run_sil(data, fw, _sil_options(args, data))
@@ -130,15 +139,10 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     import json
 
     from hopbot.model.spread import Spread
-    from hopbot.planfile import read_plan
     from hopbot.progress import Progress
-    from hopbot.sim import sil
     from hopbot.sim.robustness import end_trials, monte_carlo
 
-    plan = read_plan(args.plan)
-    out = output_dir(args.output) if args.output else None
-    fw = sil.build_firmware(args.build_dir, args.firmware)
-    data = _sil_plan(args, plan, fw)
+    _, out, fw, data = _loop_inputs(args)
     if data is None:
         return EXIT_INTERRUPTED
     base = _sil_options(args, data)
