@@ -146,7 +146,6 @@ def test_the_height_objective_runs_after_the_seed_stage(robot, monkeypatch):
     assert stages[1].values["stage"] == "highest obstacle within 0.85 of the line"
 
 
-
 SEED_DIR = Path(__file__).resolve().parents[1] / "host" / "hopbot" / "data" / "seeds"
 
 
@@ -183,20 +182,21 @@ def test_a_warm_start_not_the_stored_seed_starts_the_solve(robot, monkeypatch, t
     assert _started(robot, monkeypatch, CycleOptions(cold=True))[0] is None
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda tmp: SEED_DIR / "x2-330hz.json",
-     "was solved on 330 Hz frames, this plan is on 50 Hz: give --frame-rate 330"),
-    (lambda tmp: tmp / "absent.json", "cannot read the start solution"),
-    (lambda tmp: (tmp / "bad.json").write_text("{oops") and tmp / "bad.json", "not JSON"),
-    (lambda tmp: (tmp / "plan.json").write_text('{"format": "hopbot-plan"}')
-     and tmp / "plan.json", "not a hopbot-hoprest-solution version 2 file"),
+@pytest.mark.parametrize("name, text, message", [
+    (None, None, "solved on 330 Hz frames, this plan is on 50 Hz: give --frame-rate 330"),
+    ("absent.json", None, "cannot read the start solution"),
+    ("bad.json", "{oops", "not JSON"),
+    ("plan.json", '{"format": "hopbot-plan"}', "not a hopbot-hoprest-solution version 2 file"),
 ])
 def test_a_warm_start_that_does_not_fit_exits_2_before_the_optimizer(
-        make, message, tmp_path, capsys, monkeypatch):
+        name, text, message, tmp_path, capsys, monkeypatch):
+    """None: the stored 330 Hz seed given to the default (50 Hz) plan."""
     from hopbot.planner import hoprest_plan
 
     monkeypatch.setattr(hoprest_plan.hr, "solve_staged", None)   # never reached
-    path = make(tmp_path)
+    path = SEED_DIR / "x2-330hz.json" if name is None else tmp_path / name
+    if text is not None:
+        path.write_text(text)
     assert cli.main(["plan", "--warm-start", str(path)]) == cli.EXIT_INPUT
     err = capsys.readouterr().err
     assert message in err and str(path) in err

@@ -467,14 +467,15 @@ def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = Cycl
     servo, layout = cycle_servo(robot, options)
     if options.warm_start is not None:
         seed = seeds.read_start(options.warm_start, servo, layout)
+        seed_name = f"the warm start {options.warm_start}"
     else:
         seed = None if options.cold else seeds.load_seed(
             servo, layout, scenarios=options.robust, objective=options.objective)
+        seed_name = "the stored seed"
     stages = hr.solve_staged(robot, obstacle, servo, options.margins, layout,
                              saturate=options.saturate, objective=options.objective, seed=seed,
                              scenarios=cycle_scenarios(robot, servo, options.robust),
-                             seed_name=("the stored seed" if options.warm_start is None
-                                        else f"the warm start {options.warm_start}"))
+                             seed_name=seed_name)
     sol = stages[-1]
     if options.objective == "height" and sol.ok:
         obstacle = replace(obstacle, height=float(sol.values["height"]))

@@ -94,15 +94,23 @@ def read_start(path: str | Path, servo: Servo, layout: Layout) -> Solution:
         frame = float(d["frame"])
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise ValueError(f"{path}: {exc}") from None
-    if abs(frame - servo.frame) > 1e-12:
-        raise ValueError(f"{path} was solved on {1 / frame:g} Hz frames, this plan is on "
-                         f"{1 / servo.frame:g} Hz: give --frame-rate {1 / frame:g} or a "
-                         f"solution of {1 / servo.frame:g} Hz frames")
-    if sol.layout != layout:
-        raise ValueError(f"{path}: its frame layout ({sol.layout}) is not this plan's "
-                         f"({layout}): start from a solution of the same frame rate and "
-                         "phase lengths")
+    misfit = _misfit(sol, frame, servo, layout)
+    if misfit:
+        raise ValueError(f"{path}: {misfit}")
     return sol
+
+
+def _misfit(sol: Solution, frame: float, servo: Servo, layout: Layout) -> str:
+    """Why a solution on ``frame`` s frames cannot start a solve on ``servo``'s frames
+    and ``layout``; '' when it can."""
+    if abs(frame - servo.frame) > 1e-12:
+        return (f"solved on {1 / frame:g} Hz frames, this plan is on {1 / servo.frame:g} "
+                f"Hz: give --frame-rate {1 / frame:g} or a solution of "
+                f"{1 / servo.frame:g} Hz frames")
+    if sol.layout != layout:
+        return (f"its frame layout ({sol.layout}) is not this plan's ({layout}): start "
+                "from a solution of the same frame rate and phase lengths")
+    return ""
 
 
 SEEDS = "seeds"     # hopbot/data/seeds/*.json: stored cycles to start from (`make seeds`)
@@ -128,7 +136,7 @@ def load_seed(servo: Servo, layout: Layout, paths=None,
             sol = solution_from_dict(d)
         except (OSError, ValueError):
             continue
-        if sol.ok and sol.layout == layout and abs(float(d["frame"]) - servo.frame) < 1e-12:
+        if sol.ok and not _misfit(sol, float(d["frame"]), servo, layout):
             fits.append(sol)
     # the height objective starts from a least-drive seed like the least-drive one
     own = [s for s in fits if objective == "margin" and s.values["objective"] == "margin"]
