@@ -73,9 +73,12 @@ default-table: $(STAMP)
 # The stored solutions `hopbot plan` starts from (host/hopbot/data/seeds/): every
 # stage from scratch, for the default robot and for 2 x S777 at 330 Hz (minutes
 # and tens of minutes), then that servo's most-margin plan from its seed (about
-# 5 min). After a change of the model: tests/test_planner.py says so.
+# 5 min), and the damped servo's landing plan from the landing plan's solution
+# (about 15 min; from the undamped seeds it takes far longer). After a change of
+# the model: tests/test_planner.py says so.
 # A cold solve may end in a worse local optimum than the committed seed: compare
 # the peak drives before committing (docs/hop-to-rest.md, "Stored seeds").
+LANDING_FLAGS := --capture-margin 0.01 --clearance 0.008 --normal-force 0.6
 seeds: $(STAMP)
 	$(HOPBOT) plan --cold --solution-out host/hopbot/data/seeds/s777-50hz.json; \
 	  status=$$?; if [ $$status -ne 0 ] && [ $$status -ne 3 ]; then exit $$status; fi
@@ -83,6 +86,12 @@ seeds: $(STAMP)
 	  --solution-out host/hopbot/data/seeds/x2-330hz.json
 	$(HOPBOT) plan --servo-scale 2 --frame-rate 330 --objective margin \
 	  --solution-out host/hopbot/data/seeds/x2-330hz-margin.json
+	mkdir -p out
+	$(HOPBOT) plan --servo-scale 2 --frame-rate 330 $(LANDING_FLAGS) \
+	  --solution-out out/landing-sol.json
+	$(HOPBOT) plan --servo-scale 2 --frame-rate 330 $(LANDING_FLAGS) \
+	  --derivative-gain 0.5 --warm-start out/landing-sol.json \
+	  --solution-out host/hopbot/data/seeds/x2-330hz-damped.json
 
 bench: $(STAMP) firmware-deps
 	$(PY) -m hopbot.bench

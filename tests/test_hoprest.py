@@ -137,6 +137,12 @@ def test_servo_law_by_hand(robot):
                                 - sv.friction * np.tanh(w / hr.FRICTION_SPEED))
     # The damping is the line's slope: at full drive, torque = stall (1 - w/w0).
     assert sv.damping == pytest.approx(sv.stall_torque / sv.no_load_speed)
+    # a derivative gain is part of the drive (the error's torque), not of the back-EMF
+    kd = hr.Model(robot, dataclasses.replace(sv, derivative_gain=0.5))
+    out_kd, drive_kd, motor_kd = (float(a) for a in kd.f_servo(e, w))
+    assert drive_kd == pytest.approx((sv.kp * (e - clip) - 0.5 * w) / sv.stall_torque)
+    assert motor_kd == pytest.approx(drive_kd - sv.damping * w / sv.stall_torque)
+    assert out_kd == pytest.approx(out - 0.5 * w)
 
 
 def test_smooth_max_never_exceeds_the_max():

@@ -54,6 +54,28 @@ def test_a_seed_from_another_frame_grid_is_not_used(robot, tmp_path):
     assert seeds.load_seed(*cycle_servo(robot, CycleOptions()), paths=[bad]) is None
 
 
+def test_a_seed_of_the_servos_derivative_gain_is_preferred(robot, default_cycle, tmp_path):
+    """Two seeds on the same frames: a damped servo starts from the damped one, the
+    S777 from the undamped one, whichever comes first; a file without the key is an
+    undamped servo's (files written before the derivative gain)."""
+    servo, layout = default_cycle.servo, default_cycle.solution.layout
+    d = seeds.solution_to_dict(default_cycle.solution, servo, hr.Obstacle())
+    assert d["derivative_gain"] == 0.0
+    damped = dataclasses.replace(servo, derivative_gain=0.5)
+    paths = []
+    for name, kd, hop in (("a.json", 0.5, 1.0), ("b.json", None, 2.0)):
+        entry = {**d, "hop_length": hop}
+        if kd is None:
+            del entry["derivative_gain"]
+        else:
+            entry["derivative_gain"] = kd
+        paths.append(tmp_path / name)
+        paths[-1].write_text(json.dumps(entry))
+    assert seeds.load_seed(damped, layout, paths=paths).values["hop"] == 1.0
+    assert seeds.load_seed(servo, layout, paths=paths).values["hop"] == 2.0
+    assert seeds.load_seed(damped, layout, paths=paths[1:]).values["hop"] == 2.0
+
+
 def test_solution_files_round_trip_and_refuse_other_files(robot, default_cycle):
     d = seeds.solution_to_dict(default_cycle.solution, default_cycle.servo, hr.Obstacle())
     back = seeds.solution_from_dict(json.loads(json.dumps(d)))

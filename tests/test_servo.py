@@ -14,7 +14,7 @@ from hopbot.model.servo import ServoBank, drive_torque, motor_torque, target_for
 # Every [servo] key at a value unlike its default, so that a key that is not read,
 # or not written, shows.
 EVERY_KEY = {"stall_torque": 5.0, "no_load_speed": 7.5, "limit": "line", "damping": 0.9,
-             "rotor_inertia": 0.02, "friction": 0.35, "kp": 45.0,
+             "rotor_inertia": 0.02, "friction": 0.35, "kp": 45.0, "derivative_gain": 0.8,
              "deadband_us": 6.0, "frame_rate": 100.0, "kind": "digital"}
 
 
@@ -67,6 +67,7 @@ def test_defaults_and_the_old_speed_key(robot):
     ("friction", -0.1, r"'servo\.friction' = -0\.1 is not physical"),
     ("damping", -0.5, r"'servo\.damping' = -0\.5 is not physical"),
     ("kp", 0.0, r"'servo\.kp' = 0\.0 is not physical: must be > 0"),
+    ("derivative_gain", -0.1, r"'servo\.derivative_gain' = -0\.1 is not physical"),
     ("kd", 0.3, r"'servo\.kd' is no longer a servo value: .*back-EMF, 'servo\.damping'"),
     ("deadband_us", -4.0, r"'servo\.deadband_us' = -4\.0 is not physical"),
     ("frame_rate", 0.0, r"'servo\.frame_rate' = 0\.0 is not physical: must be > 0"),
@@ -164,6 +165,57 @@ def test_target_for_inverts_the_law(robot):
     back = (motor_torque(sv, drive_torque(sv, target, angle), w)
             - sv.friction * np.sign(w) - sv.rotor_inertia * a)
     np.testing.assert_allclose(back, tau, atol=1e-12)
+
+
+def test_a_derivative_gain_acts_inside_the_clip(robot):
+    """kd 0.5 N m s/rad: e = 0.05 at 2 rad/s drives 60 (0.05 - db) - 0.5 * 2 = 1.3717 N m;
+    at 10 rad/s the term alone asks -5 N m, which the supply clips at -4.12; the DC
+    line at full drive is unchanged (the back-EMF is outside the clip)."""
+    sv = dataclasses.replace(robot.servo, derivative_gain=0.5)
+    angle = np.full(3, 0.3)
+    got = drive_torque(sv, angle + [0.05, 0.05, 0.0], angle, np.array([2.0, 0.0, 10.0]))
+    np.testing.assert_allclose(got, [60 * (0.05 - DB) - 1.0, 60 * (0.05 - DB), -4.12],
+                               rtol=1e-12)
+    assert got[0] == pytest.approx(1.3717, abs=1e-4)
+    # without a speed the term is absent: the S777's law (kd 0) takes none
+    np.testing.assert_allclose(drive_torque(robot.servo, angle + 0.05, angle, 5.0),
+                               drive_torque(robot.servo, angle + 0.05, angle))
+    assert motor_torque(sv, 4.12, 4.36) == pytest.approx(2.06)
+
+
+def test_target_for_inverts_the_law_with_a_derivative_gain(robot):
+    """With kd the error also carries kd w: y = 2.24495 + 0.5 * 2 = 3.24495 N m."""
+    sv = dataclasses.replace(robot.servo, derivative_gain=0.5)
+    angle, tau, w, a = np.full(3, 0.4), np.array([1.0, -1.0, 0.0]), np.array([2.0, 2.0, 0.0]), \
+        np.array([10.0, 10.0, 0.0])
+    target = target_for(sv, angle, tau, w, a)
+    y = 1.0 + 0.01 * 10 + 4.12 / 8.72 * 2 + 0.2 + 0.5 * 2
+    assert target[0] - angle[0] == pytest.approx(y / 60 + DB, rel=1e-12)
+    back = (motor_torque(sv, drive_torque(sv, target, angle, w), w)
+            - sv.friction * np.sign(w) - sv.rotor_inertia * a)
+    np.testing.assert_allclose(back, tau, atol=1e-12)
+
+
+def test_the_damping_ratio_by_hand(robot):
+    """S777: b = 4.12 / 8.72 = 0.47248, kp 60, J 0.01: 0.47248 / (2 sqrt(0.6)) = 0.30498;
+    a 0.02 kg m^2 load on the hinge: / sqrt(3); kd 0.5 adds to b."""
+    sv = robot.servo
+    assert sv.damping_ratio() == pytest.approx(0.30498, abs=1e-5)
+    assert sv.damping_ratio(0.02) == pytest.approx(0.30498 / np.sqrt(3), abs=1e-5)
+    kd = dataclasses.replace(sv, derivative_gain=0.5)
+    assert kd.damping_ratio() == pytest.approx((0.47248 + 0.5) / (2 * np.sqrt(0.6)), abs=1e-5)
+
+
+def test_the_spread_and_the_scale_carry_the_derivative_gain(robot):
+    """The drawn gain scales the whole controller (kp and kd); so does a servo scale."""
+    from hopbot.model.spread import Perturbation
+    from hopbot.planner.hoprest_study import Case, case_servo
+
+    sv = dataclasses.replace(robot.servo, derivative_gain=0.5)
+    got = Perturbation(servo_gain=0.7).servo(sv)
+    assert (got.kp, got.derivative_gain) == pytest.approx((42.0, 0.35))
+    scaled, _ = case_servo(Case("x2", scale=2.0), sv)
+    assert (scaled.kp, scaled.derivative_gain) == pytest.approx((120.0, 1.0))
 
 
 @pytest.mark.parametrize("kind,limp", [("analog", True), ("digital", False)])

@@ -171,13 +171,17 @@ def test_the_loops_hinges_carry_the_drive_train(robot, plan_files):
         mm.ModelOptions().sole_inertia + 0.02, rel=1e-9)
 
 
-def test_sil_and_servo_replay_apply_the_same_hinge_torque(robot, plan_files):
+@pytest.mark.parametrize("kd", [0.0, 0.5])
+def test_sil_and_servo_replay_apply_the_same_hinge_torque(robot, plan_files, kd):
     """One code path: for the same state and targets both simulators put the same drive
-    on the hinges and MuJoCo the same back-EMF damping and friction on top of it."""
+    on the hinges and MuJoCo the same back-EMF damping and friction on top of it; a
+    derivative gain acts on the hinges' own speeds."""
     import mujoco
 
+    robot = dataclasses.replace(robot, servo=dataclasses.replace(robot.servo,
+                                                                  derivative_gain=kd))
     sil_model, sil_data, _, sil_drive = sil.loop_model(robot, plan_files["steady"],
-                                                       sil.SilOptions())
+                                                       sil.SilOptions(servo=robot.servo))
     rep_model, rep_data, rep_drive = servo_replay.build(robot, robot.servo)
     theta, ankle = np.array([1.2, 2.3, 1.4]), 0.9
     target = np.array([0.95, 1.05, -0.95])          # (ankle, knee, hip) servo angles
@@ -194,8 +198,11 @@ def test_sil_and_servo_replay_apply_the_same_hinge_torque(robot, plan_files):
     np.testing.assert_array_equal(drives[0], drives[2])
     np.testing.assert_allclose(drives[1], drives[3], rtol=1e-12)
     angles = sil_data.qpos[mm.servo_qpos(sil_model)]
-    np.testing.assert_allclose(drives[0], drive_torque(robot.servo, target, angles))
     speed = sil_data.qvel[mm.servo_dofs(sil_model)]
+    np.testing.assert_allclose(drives[0], drive_torque(robot.servo, target, angles, speed))
+    stall = robot.servo.stall_torque
+    np.testing.assert_allclose(drives[0], np.clip(drive_torque(robot.servo, target, angles)
+                                                  - kd * speed, -stall, stall), rtol=1e-12)
     np.testing.assert_allclose(drives[1], drives[0] - robot.servo.damping * speed, rtol=1e-12)
 
 

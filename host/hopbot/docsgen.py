@@ -284,6 +284,7 @@ def cheap_values(robot: Robot, plans: Plans) -> dict[str, str]:
     v["scenario.apex_ms"] = f"{s.choices['apex_time'] * 1000:.0f}"
 
     v |= cycle_values(cycle)
+    v["servo-damping"] = damping_table(robot)
 
     # The packed default table (README, docs/benchmarks.md): the default plan's.
     _, rep = pack_plan(plan_file(cycle.plan))
@@ -294,6 +295,35 @@ def cheap_values(robot: Robot, plans: Plans) -> dict[str, str]:
     v["table.fixed_50"] = f"{rep.worst_value_error:.3g} ticks ({micro} µs)"
     v["table.round_50"] = f"{rep.worst_pulse_error:.4f}"
     return v
+
+
+def damping_table(robot: Robot) -> str:
+    """The servos' own damping ratio and period (``Servo.damping_ratio``, the horn
+    with its rotor alone) across the spread's rotor inertia: the S777 as specified,
+    the strong servo, and the strong servo with DAMPED's derivative gain."""
+    from hopbot.model.spread import Spread
+    from hopbot.planner.hoprest_study import Case, case_servo
+
+    base = robot.servo
+    rotors = (Spread().rotor_inertia[0], base.rotor_inertia, Spread().rotor_inertia[1])
+    servos = (("S777 as specified", base),
+              (f"{STRONG['servo_scale']:g} x S777",
+               case_servo(Case("x", scale=STRONG["servo_scale"]), base)[0]),
+              (f"{STRONG['servo_scale']:g} x S777, derivative gain "
+               f"{DAMPED['derivative_gain'] * STRONG['servo_scale']:g} N m s/rad",
+               case_servo(Case("x", scale=STRONG["servo_scale"]),
+                          replace(base, **DAMPED))[0]))
+    rows = ["| servo | kp (N m/rad) | " + " | ".join(
+        f"rotor {j:g} kg m^2: damping ratio, period (ms)" for j in rotors) + " |",
+            "| --- | --- | " + " | ".join("---" for _ in rotors) + " |"]
+    for name, sv in servos:
+        cells = []
+        for j in rotors:
+            r = replace(sv, rotor_inertia=j)
+            cells.append(f"{r.damping_ratio():.2f}, "
+                         f"{2e3 * np.pi * np.sqrt(j / sv.kp):.0f}")
+        rows.append(_row(name, f"{sv.kp:g}", *cells))
+    return "\n".join(rows) + "\n\n" + _footer(CHEAP_COMMAND)
 
 
 def cycle_values(cycle: Cycle) -> dict[str, str]:
@@ -340,6 +370,14 @@ LANDING_COMMAND = (f"hopbot plan --servo-scale {STRONG['servo_scale']:g} --frame
                    f"{STRONG['frame_rate']:g} "
                    + " ".join(f"{MARGIN_FLAGS[k]} {v:g}" for k, v in LANDING.items())
                    + " -o landing.json")
+# A digital servo's derivative gain (N m s/rad per 1 x the S777; the servo scale
+# multiplies it with kp): the strong servo's loop damped to about 0.7 of critical at
+# the nominal rotor (docs/closed-loop.md, "A servo with damping").
+DAMPED = dict(derivative_gain=0.5)
+DAMPED_COMMAND = LANDING_COMMAND.replace(
+    " -o landing.json", f" --derivative-gain {DAMPED['derivative_gain']:g} -o damped.json")
+# What weighing the segments leaves of the masses' and inertias' spread.
+WEIGHED = 0.25
 # The landing plan's Monte Carlo again with the spread narrowed about the nominal
 # robot to these shares of issue 13's (model/spread.Spread.narrowed): what measuring
 # the built robot buys.
@@ -358,7 +396,9 @@ SLOW_NAMES = frozenset(MARGIN_NAMES) | frozenset({
     "landing.failed", "landing.mc_share", "landing.mc_minutes", "scales-330", "scales.least",
     "mc-spread", "spread.met", "spread.met_share",
     "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks", "x2.hops", "x2.loop_hops",
-    "x2.mc_share", "x2.table_bytes"})
+    "x2.mc_share", "x2.table_bytes",
+    "damped.command", "damped.drive", "damped.checks", "damped.failed", "damped.mc_share",
+    "damped.weighed_share", "ends-damped", "mc-damped", "mc-damped-weighed"})
 
 
 def hops_table(hops, planned, head: str, good: int, n: int) -> str:
@@ -549,6 +589,7 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
           "landing.mc_share": f"{lmc.all_ok_share * 100:.0f}",
           "landing.mc_minutes": f"{mc_seconds / 60:.1f}"}
     v |= spread_table(soft, fw, lmc, "landing.json")
+    v |= damped_values(robot, fw, step)
     v |= margin_values(robot, fw, step)
     v["scales.least"], v["scales-330"] = scales_table(
         robot, fw, step, (cycle, good["loop-x2"]), root / "docs" / "figures" / "servo-scales.png")
@@ -559,6 +600,43 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
           "x2.loop_hops": f"{good['loop-x2']}", "x2.mc_share": f"{mc.all_ok_share * 100:.0f}",
           "x2.table_bytes": f"{pack_plan(strong)[1].table_bytes}"}
     return v
+
+
+def damped_values(robot: Robot, fw, step: float) -> dict[str, str]:
+    """The strong servo with a derivative gain (DAMPED_COMMAND): its plan, the
+    one-at-a-time study, the Monte Carlo over the whole spread and with the
+    segments weighed (masses and inertias narrowed to WEIGHED of their spread)."""
+    from hopbot.model.spread import Spread
+    from hopbot.planfile import plan_file
+    from hopbot.planner import hoprest as hr
+    from hopbot.planner.hoprest_plan import CycleOptions, plan_cycle
+    from hopbot.sim import sil
+    from hopbot.sim.robustness import monte_carlo
+
+    cycle = plan_cycle(robot, hr.Obstacle(), CycleOptions(
+        **STRONG, **DAMPED, margins=replace(hr.Margins(), **LANDING)), pulse_step_us=step)
+    data = plan_file(cycle.plan)
+    trials, hops, seed = MONTE_CARLO
+    base = sil.SilOptions(servo=data.robot.servo)
+    mc = monte_carlo(data, fw, trials, hops=hops, seed=seed, base=base)
+    quarter = Spread().narrowed(WEIGHED, data.robot.servo)
+    weighed = replace(Spread(), mass=quarter.mass, inertia=quarter.inertia)
+    wmc = monte_carlo(data, fw, trials, hops=hops, seed=seed, base=base, spread=weighed)
+    modes = ", ".join(f"{k} {n}" for k, n in wmc.failure_modes.items()) or "none"
+    return {"damped.command": f"`{DAMPED_COMMAND}`",
+            "damped.drive": f"{cycle.solution.peak_use:.3f}",
+            "damped.checks": f"{len(cycle.plan.checks)}",
+            "damped.failed": f"{sum(not c.ok for c in cycle.plan.checks)}",
+            "damped.mc_share": f"{mc.all_ok_share * 100:.0f}",
+            "damped.weighed_share": f"{wmc.all_ok_share * 100:.0f}",
+            "ends-damped": ends_table(data, fw, "damped.json"),
+            "mc-damped": mc_text(mc, "damped.json"),
+            "mc-damped-weighed": (
+                f"The same draws with the masses and inertias to {WEIGHED:g} of their "
+                f"spread (+-{weighed.mass * 100:g} %), the rest whole: **"
+                f"{wmc.all_ok_share * 100:.0f} % of the trials make all {hops} hops**, "
+                f"{wmc.share * 100:.1f} % of the hops count; first failures: {modes}.\n\n"
+                + _footer(SLOW_COMMAND))}
 
 
 def margin_values(robot: Robot, fw, step: float) -> dict[str, str]:

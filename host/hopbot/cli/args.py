@@ -108,7 +108,8 @@ PAPER_ONLY = {"takeoff": "--takeoff", "touchdown": "--touchdown",
               "end_effector": "--end-effector", "weight": "--weight",
               "obstacle_distance": "--obstacle-distance", "servo_limit": "--servo-limit"}
 HOPREST_ONLY = {"frame_rate": "--frame-rate", "servo_scale": "--servo-scale",
-                "gain": "--gain", "rotor_inertia": "--rotor-inertia", "drive": "--drive",
+                "gain": "--gain", "derivative_gain": "--derivative-gain",
+                "rotor_inertia": "--rotor-inertia", "drive": "--drive",
                 "cop_margin": "--cop-margin", "capture_margin": "--capture-margin",
                 "stand_margin": "--stand-margin", "friction_use": "--friction-use",
                 "normal_force": "--normal-force", "rest": "--rest",
@@ -135,8 +136,14 @@ def add_cycle_args(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
     g.add_argument("--servo-scale", type=positive, default=None, metavar="X",
                    help="stall torque, speed and gain times X (default 1: the robot's servo)")
     g.add_argument("--gain", type=positive, default=None, metavar="NM_PER_RAD",
-                   help="servo position gain before saturation (default: the robot's "
-                        "[servo] kp)")
+                   help="servo position gain before saturation, times --servo-scale "
+                        "(default: the robot's [servo] kp)")
+    g.add_argument("--derivative-gain", type=nonnegative, default=None,
+                   metavar="NM_S_PER_RAD",
+                   help="a digital servo's derivative gain on the horn's speed, inside the "
+                        "drive's clip, times --servo-scale (default: the robot's [servo] "
+                        "derivative_gain, 0 for the S777; docs/closed-loop.md, \"A servo "
+                        "with damping\")")
     g.add_argument("--rotor-inertia", type=positive, default=None, metavar="KG_M2",
                    help="reflected rotor inertia per servo (default: the robot's [servo] "
                         "rotor_inertia)")
@@ -292,6 +299,7 @@ def cycle_options(args: argparse.Namespace, objective: str = "use"):
     return CycleOptions(margins=margins, frame_rate=args.frame_rate,
                         servo_scale=pick(args.servo_scale, 1.0), gain=args.gain,
                         rotor_inertia=args.rotor_inertia,
+                        derivative_gain=args.derivative_gain,
                         rest=pick(getattr(args, "rest", None), REST), saturate=args.saturate,
                         objective=objective, cold=args.cold, warm_start=args.warm_start,
                         robust=("weak", "strong") if args.robust else ())

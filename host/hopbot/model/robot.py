@@ -200,7 +200,7 @@ def _servo(data: dict[str, Any], calibration: tuple[ServoCalibration, ...]) -> S
     given: dict[str, Any] = {}
     # Every drive-train value is a magnitude; (key, whether 0 itself is refused).
     for key, lo_open in (("damping", False), ("rotor_inertia", False), ("friction", False),
-                         ("kp", True), ("deadband_us", False),
+                         ("kp", True), ("derivative_gain", False), ("deadband_us", False),
                          ("frame_rate", True)):
         if key in table:
             given[key] = _number(table, key, path, lo=0.0, lo_open=lo_open)

@@ -13,7 +13,7 @@ none, a robot description must give them.
   through (in its smooth symbolic form). Per joint, with e = target - angle
   (the target is the last pulse's angle, so it changes once per frame):
 
-      drive = clip(kp (e - clip(e, -db, db)), -stall, stall)   drive_torque
+      drive = clip(kp (e - clip(e, -db, db)) - kd w, -stall, stall)   drive_torque
       motor = drive - b w                                      motor_torque
       hinge = motor - F sign(w) - J w'  (on the joint)
 
@@ -21,7 +21,10 @@ none, a robot description must give them.
   db and saturates at the supply (drive = +-stall); the motor's back-EMF
   b = stall / no-load makes full drive exactly the DC motor's line
   stall (1 - w / no-load), so the no-load speed limits the speed through
-  the physics, not through a slew of the setpoint. F is the gear's Coulomb
+  the physics, not through a slew of the setpoint. kd is a digital servo's
+  derivative gain on the horn's speed w (0 for an analog servo such as the
+  S777, whose only damping is the back-EMF): inside the clip, so it damps
+  the position loop without lowering the line. F is the gear's Coulomb
   friction and J the rotor's inertia reflected to the horn. A simulator
   applies the drive as a hinge torque and gives b, F and J to its physics
   (``sim/mjmodel.py``: ``put_drive_train``, ``actuate``).
@@ -45,6 +48,7 @@ before it the robot is held on the bench (``sim/sil.py``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import TYPE_CHECKING
@@ -91,6 +95,8 @@ class Servo:
     rotor_inertia: float = 1e-2         # reflected to the horn, kg m^2
     friction: float = 0.2               # gear Coulomb friction, N m
     kp: float = 60.0                    # N m/rad: stall torque at ~0.07 rad (4 deg) error
+    # N m s/rad: a digital servo's derivative gain (inside the drive's clip); 0: none
+    derivative_gain: float = 0.0
     deadband_us: float = 4.0            # pulse-width change the servo ignores, us
     frame_rate: float = 50.0            # Hz, pulses per second
     kind: str = "analog"                # "analog" (limp without pulses) | "digital"
@@ -122,6 +128,14 @@ class Servo:
         (planner/hoprest.py); the simulators take each joint's (:attr:`deadbands`)."""
         return float(self.deadbands.max())
 
+    def damping_ratio(self, load_inertia: float = 0.0) -> float:
+        """The position loop's damping ratio below saturation and outside the deadband,
+        (b + kd) / (2 sqrt(kp (J + load))): the horn with its reflected rotor inertia J
+        and ``load_inertia`` (kg m^2) on the hinge, a mass on a spring kp damped by the
+        back-EMF b and the derivative gain kd."""
+        return (self.damping + self.derivative_gain) / (
+            2.0 * math.sqrt(self.kp * (self.rotor_inertia + load_inertia)))
+
     def use(self, speed: np.ndarray, torque: np.ndarray, form: str | None = None) -> np.ndarray:
         """Share of the rating used, elementwise: ``torque`` (N m) is the servo's on its
         joint (-Gamma_s of the planner), ``speed`` (rad/s) the joint's; ``form`` defaults
@@ -147,9 +161,11 @@ def pulse_to_angle(cal: ServoCalibration, pulse_us: np.ndarray | float) -> np.nd
         cal.direction * cal.us_per_rad)
 
 
-def drive_torque(servo: Servo, target: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """The amplifier's drive per joint (N m): kp (e - clip(e, -db, db)) with e = target -
-    angle and each joint's deadband db, clipped at +-stall (the supply saturates).
+def drive_torque(servo: Servo, target: np.ndarray, angle: np.ndarray,
+                 speed: np.ndarray | float = 0.0) -> np.ndarray:
+    """The amplifier's drive per joint (N m): kp (e - clip(e, -db, db)) - kd w with e =
+    target - angle, each joint's deadband db and the horn's ``speed`` w (rad/s; it
+    matters only with a derivative gain kd), clipped at +-stall (the supply saturates).
 
     This is the torque the motor makes at rest; the back-EMF (:func:`motor_torque`),
     the gear friction and the rotor's inertia act on top of it.
@@ -158,6 +174,8 @@ def drive_torque(servo: Servo, target: np.ndarray, angle: np.ndarray) -> np.ndar
     db = servo.deadbands
     # e - clip(e, -db, db), and the clip at stall, in the cheaper form (every physics step)
     drive = servo.kp * (np.maximum(e - db, 0.0) + np.minimum(e + db, 0.0))
+    if servo.derivative_gain:
+        drive = drive - servo.derivative_gain * np.asarray(speed, float)
     return np.minimum(np.maximum(drive, -servo.stall_torque), servo.stall_torque)
 
 
@@ -174,12 +192,14 @@ def target_for(servo: Servo, angle: np.ndarray, torque: np.ndarray, speed: np.nd
     ``speed`` and ``accel`` (rad, rad/s, rad/s^2): the law inverted below saturation.
 
     The drive must carry the load, accelerate the rotor and overcome the back-EMF and
-    the gear friction, y = tau + J w' + b w + F sign(w); then e = y / kp + db sign(y).
+    the gear friction, y = tau + J w' + b w + F sign(w); the error then carries the
+    derivative term too, kp (e - db sign(e)) = y + kd w.
     A torque beyond the line asks a target the drive clips: the servo gives what it has.
     """
     w = np.asarray(speed, float)
     y = (np.asarray(torque, float) + servo.rotor_inertia * np.asarray(accel, float)
          + servo.damping * w + servo.friction * np.sign(w))
+    y = y + servo.derivative_gain * w
     return np.asarray(angle, float) + y / servo.kp + np.sign(y) * servo.deadbands
 
 
@@ -228,8 +248,9 @@ class ServoBank:
             return ~(state.idle > ANALOG_LIMP_FRAMES * self.servo.frame)
         return np.ones(state.idle.shape, bool)
 
-    def drive(self, state: ServoState, angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(drive (N m), driven) of each servo at the joint angles: :func:`drive_torque`
-        where the servo drives, 0 where it is limp (:meth:`driven`)."""
+    def drive(self, state: ServoState, angle: np.ndarray, speed: np.ndarray | float = 0.0
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """(drive (N m), driven) of each servo at the joint angles and speeds:
+        :func:`drive_torque` where the servo drives, 0 where it is limp (:meth:`driven`)."""
         on = self.driven(state)
-        return np.where(on, drive_torque(self.servo, state.target, angle), 0.0), on
+        return np.where(on, drive_torque(self.servo, state.target, angle, speed), 0.0), on

@@ -72,6 +72,7 @@ class Perturbation:
         the line's torque at a given speed keeps its shape)."""
         pick = lambda v, d: d if v is None else v  # noqa: E731
         return replace(servo, kp=servo.kp * self.servo_gain,
+                       derivative_gain=servo.derivative_gain * self.servo_gain,
                        no_load_speed=servo.no_load_speed * self.servo_speed,
                        damping=servo.damping / self.servo_speed,
                        deadband_us=pick(self.deadband_us, servo.deadband_us),

@@ -141,7 +141,7 @@ class Model:
             clip = 0.5 * (ca.sqrt((e + db) ** 2 + eps ** 2) - ca.sqrt((e - db) ** 2 + eps ** 2))
         else:
             clip = 0
-        drive = servo.kp * (e - clip)                    # voltage command, N m
+        drive = servo.kp * (e - clip) - servo.derivative_gain * w    # voltage command, N m
         if saturate:
             # the amplifier clips the drive at `saturate` x the stall torque
             # (1: the DC line; larger levels are the homotopy towards it)
@@ -788,7 +788,8 @@ class HopToRest:
             Dt = D + sv.rotor_inertia * S_MAP.T @ S_MAP
             tau = np.linalg.solve(S_MAP.T, Dt @ thdd + Hq.ravel() + G.ravel())
             sd = S_MAP @ thd
-            y = tau + sv.damping * sd + sv.friction * np.tanh(sd / FRICTION_SPEED)
+            y = (tau + (sv.damping + sv.derivative_gain) * sd
+                 + sv.friction * np.tanh(sd / FRICTION_SPEED))
             lead = (sv.deadband * np.tanh(y / (0.2 * sv.kp * sv.deadband))
                     if sv.deadband > 0 else 0.0)
             return S_MAP @ th + y / sv.kp + lead

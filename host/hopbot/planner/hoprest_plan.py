@@ -389,7 +389,8 @@ class CycleOptions:
 
     The servo is the robot's, changed by ``frame_rate`` (the phases keep their
     durations: more frames), ``servo_scale`` (stall torque, no-load speed and
-    gain together), ``gain`` and ``rotor_inertia`` when given.
+    gain, the derivative gain with them), ``gain``, ``derivative_gain`` and
+    ``rotor_inertia`` when given.
     """
 
     margins: hr.Margins = hr.Margins()
@@ -397,6 +398,7 @@ class CycleOptions:
     servo_scale: float = 1.0
     gain: float | None = None
     rotor_inertia: float | None = None
+    derivative_gain: float | None = None
     rest: float = REST
     saturate: bool = False          # plan through the drive's clip at the line (no margin)
     objective: str = "use"          # hr.OBJECTIVES
@@ -430,6 +432,8 @@ def cycle_servo(robot: Robot, options: CycleOptions) -> tuple[Servo, hr.Layout]:
     base = robot.servo
     if options.rotor_inertia is not None:
         base = replace(base, rotor_inertia=options.rotor_inertia)
+    if options.derivative_gain is not None:
+        base = replace(base, derivative_gain=options.derivative_gain)
     case = Case(label="plan", frame_rate=options.frame_rate, scale=options.servo_scale,
                    kp=options.gain)
     return case_servo(case, base)

@@ -23,7 +23,8 @@ def solution_to_dict(sol: Solution, servo: Servo, obstacle: Obstacle) -> dict:
     the multipliers (so it can seed a neighbouring problem, :func:`load_seed`)."""
     lay = sol.layout
     return {"format": SOLUTION_FORMAT, "version": SOLUTION_VERSION, "ok": sol.ok,
-            "status": sol.status, "frame": servo.frame, "peak_drive": sol.peak_use,
+            "status": sol.status, "frame": servo.frame,
+            "derivative_gain": servo.derivative_gain, "peak_drive": sol.peak_use,
             "phase_drive": sol.values.get("phase_use"),
             "obstacle": {"height": obstacle.height, "length": obstacle.length,
                          "near_edge_x": sol.values.get("obstacle_x")},
@@ -68,7 +69,9 @@ def solution_from_dict(d: dict) -> Solution:
                                 "phase_use": d.get("phase_drive"),
                                 "height": d["obstacle"]["height"],
                                 "objective": str(d.get("objective", "use")),
-                                "extra": float(d.get("extra_margin", 0.0))},
+                                "extra": float(d.get("extra_margin", 0.0)),
+                                # files of before the derivative gain: the S777's, none
+                                "derivative_gain": float(d.get("derivative_gain", 0.0))},
                         lam_g=None if lam is None else np.array(lam, float),
                         scenarios={name: {k: (tuple(int(i) for i in v) if k == "shift"
                                               else np.array(v, float) if isinstance(v, list)
@@ -120,7 +123,8 @@ def load_seed(servo: Servo, layout: Layout, paths=None,
               scenarios: tuple[str, ...] = (), objective: str = "use") -> Solution | None:
     """A stored solution to start from: the first of ``paths`` (default: the stored
     seeds) solved on the same frame grid (frame period and layout), one that
-    carries the motion of every named scenario first; None if none is, and the
+    carries the motion of every named scenario first, then one of the servo's
+    derivative gain (``hopbot plan --derivative-gain``); None if none is, and the
     stages start from scratch. The margin objective starts from a seed of its
     own objective if there is one, else from a least-drive seed; the others
     from a least-drive seed only. A seed is only a start: the problem (robot,
@@ -141,5 +145,8 @@ def load_seed(servo: Servo, layout: Layout, paths=None,
     # the height objective starts from a least-drive seed like the least-drive one
     own = [s for s in fits if objective == "margin" and s.values["objective"] == "margin"]
     fits = own + [s for s in fits if s.values["objective"] == "use"]
+    # a seed of the same servo loop first: a derivative gain changes the optimum's
+    # targets throughout (a start from an undamped seed takes many more iterations)
+    fits.sort(key=lambda s: abs(s.values["derivative_gain"] - servo.derivative_gain) > 1e-12)
     with_all = [s for s in fits if scenarios and set(scenarios) <= set(s.scenarios)]
     return (with_all or fits or [None])[0]

@@ -37,7 +37,8 @@ def case_servo(case: Case, base: Servo) -> tuple[Servo, Layout]:
     sv = replace(base, frame_rate=rate,
                  stall_torque=base.stall_torque * case.scale,
                  no_load_speed=base.no_load_speed * case.scale,
-                 kp=(base.kp if case.kp is None else case.kp) * case.scale)
+                 kp=(base.kp if case.kp is None else case.kp) * case.scale,
+                 derivative_gain=base.derivative_gain * case.scale)
     n = rate / LAYOUT_RATE
     lay = Layout()
     sub = max(1, round(lay.sub_stance / n))

@@ -93,7 +93,7 @@ class ServoDrive:
 
     def apply(self, data, state: ServoState) -> np.ndarray:
         """The controls of the next step; returns the drive (N m) per servo."""
-        drive, on = self.bank.drive(state, data.qpos[self.qpos])
+        drive, on = self.bank.drive(state, data.qpos[self.qpos], data.qvel[self.dofs])
         data.ctrl[self.ctrl] = drive
         self.model.dof_damping[self.dofs] = np.where(on, self.bank.servo.damping, 0.0)
         return drive
