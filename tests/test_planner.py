@@ -76,6 +76,23 @@ def test_a_seed_of_the_servos_derivative_gain_is_preferred(robot, default_cycle,
     assert seeds.load_seed(damped, layout, paths=paths[1:]).values["hop"] == 2.0
 
 
+@pytest.mark.slow
+def test_the_stored_damped_seed_is_the_damped_servos_landing_optimum(robot):
+    """The damped strong servo (docs/closed-loop.md, "A servo with damping") starts
+    from its own seed and stays there, every check passing (after a change of the
+    model `make seeds` rewrites it)."""
+    options = CycleOptions(servo_scale=2.0, frame_rate=330.0, derivative_gain=0.5,
+                           margins=hr.Margins(capture=0.01, clearance=0.008, normal=0.6))
+    servo, layout = cycle_servo(robot, options)
+    assert servo.derivative_gain == pytest.approx(1.0)
+    seed = seeds.load_seed(servo, layout)
+    assert seed is not None and seed.values["derivative_gain"] == pytest.approx(1.0)
+    cycle = plan_cycle(robot, hr.Obstacle(), options, pulse_step_us=0.5)
+    assert len(cycle.stages) == 1 and cycle.solution.ok and not cycle.binding
+    assert cycle.solution.values["iterations"] <= 60
+    assert cycle.solution.peak_use == pytest.approx(seed.peak_use, abs=2e-3)
+
+
 def test_solution_files_round_trip_and_refuse_other_files(robot, default_cycle):
     d = seeds.solution_to_dict(default_cycle.solution, default_cycle.servo, hr.Obstacle())
     back = seeds.solution_from_dict(json.loads(json.dumps(d)))

@@ -198,8 +198,7 @@ def target_for(servo: Servo, angle: np.ndarray, torque: np.ndarray, speed: np.nd
     """
     w = np.asarray(speed, float)
     y = (np.asarray(torque, float) + servo.rotor_inertia * np.asarray(accel, float)
-         + servo.damping * w + servo.friction * np.sign(w))
-    y = y + servo.derivative_gain * w
+         + (servo.damping + servo.derivative_gain) * w + servo.friction * np.sign(w))
     return np.asarray(angle, float) + y / servo.kp + np.sign(y) * servo.deadbands
 
 
