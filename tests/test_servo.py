@@ -127,13 +127,14 @@ def test_the_drive_below_saturation_saturated_and_inside_the_deadband(robot):
     sv = robot.servo
     angle = np.array([0.3, -1.0, 2.0])
     # e = 0.05, -0.03: kp (e -+ db); e = 0.005 inside the deadband: nothing
-    np.testing.assert_allclose(drive_torque(sv, angle + [0.05, -0.03, 0.005], angle),
+    np.testing.assert_allclose(drive_torque(sv, angle + [0.05, -0.03, 0.005], angle, 0.0),
                                [60 * (0.05 - DB), 60 * (-0.03 + DB), 0.0], rtol=1e-12)
     # e = +-0.2 asks 60 * 0.19 = 11.4 N m, e = 0.078 just 4.05: the supply clips at stall
-    np.testing.assert_allclose(drive_torque(sv, angle + [0.2, -0.2, 0.078], angle),
+    np.testing.assert_allclose(drive_torque(sv, angle + [0.2, -0.2, 0.078], angle, 0.0),
                                [4.12, -4.12, 60 * (0.078 - DB)], rtol=1e-12)
     # the edge of the deadband: continuous, no step
-    assert drive_torque(sv, angle + DB * (1 + 1e-9), angle) == pytest.approx(0.0, abs=1e-7)
+    assert drive_torque(sv, angle + DB * (1 + 1e-9), angle, 0.0) == pytest.approx(0.0,
+                                                                               abs=1e-7)
 
 
 def test_full_drive_is_the_dc_line(robot):
@@ -162,7 +163,7 @@ def test_target_for_inverts_the_law(robot):
     y = 1.0 + 0.01 * 10 + 4.12 / 8.72 * 2 + 0.2
     assert target[0] - angle[0] == pytest.approx(y / 60 + DB, rel=1e-12)
     assert target[0] - angle[0] == pytest.approx(0.047888, abs=1e-6)
-    back = (motor_torque(sv, drive_torque(sv, target, angle), w)
+    back = (motor_torque(sv, drive_torque(sv, target, angle, w), w)
             - sv.friction * np.sign(w) - sv.rotor_inertia * a)
     np.testing.assert_allclose(back, tau, atol=1e-12)
 
@@ -177,9 +178,9 @@ def test_a_derivative_gain_acts_inside_the_clip(robot):
     np.testing.assert_allclose(got, [60 * (0.05 - DB) - 1.0, 60 * (0.05 - DB), -4.12],
                                rtol=1e-12)
     assert got[0] == pytest.approx(1.3717, abs=1e-4)
-    # without a speed the term is absent: the S777's law (kd 0) takes none
+    # the S777's law (kd 0): the speed acts only through the back-EMF, outside the drive
     np.testing.assert_allclose(drive_torque(robot.servo, angle + 0.05, angle, 5.0),
-                               drive_torque(robot.servo, angle + 0.05, angle))
+                               drive_torque(robot.servo, angle + 0.05, angle, 0.0))
     assert motor_torque(sv, 4.12, 4.36) == pytest.approx(2.06)
 
 
@@ -229,17 +230,17 @@ def test_an_analog_servo_goes_limp_when_the_pulses_stop(robot, kind, limp):
     far = np.full(3, -1.0)                # 1 rad below the target: saturated at stall
     for _ in range(100):                  # 100 ms before any pulse
         state = bank.step(state, 1e-3)
-    drive, on = bank.drive(state, far)
+    drive, on = bank.drive(state, far, 0.0)
     np.testing.assert_allclose(drive, 4.12)
     assert on.all()
     state = bank.receive(state, np.array([1500.0, np.nan, 1500.0]))
     assert state.idle.tolist() == [0.0, -np.inf, 0.0]
     for _ in range(25):
         state = bank.step(state, 1e-3)
-    np.testing.assert_allclose(bank.drive(state, state.target - 1.0)[0], 4.12)
+    np.testing.assert_allclose(bank.drive(state, state.target - 1.0, 0.0)[0], 4.12)
     for _ in range(10):                   # 35 ms since the pulse
         state = bank.step(state, 1e-3)
-    drive, on = bank.drive(state, state.target - 1.0)
+    drive, on = bank.drive(state, state.target - 1.0, 0.0)
     # the knee never had a pulse: held either way
     np.testing.assert_allclose(drive, [0.0, 4.12, 0.0] if limp else 4.12)
     assert on.tolist() == ([False, True, False] if limp else [True, True, True])
@@ -289,7 +290,7 @@ def test_the_simulators_read_the_toml(changed, plan_files):
     from hopbot.table.pack import pack_plan
 
     sv = changed.servo
-    np.testing.assert_allclose(drive_torque(sv, np.full(3, 1.0), np.zeros(3)), 5.0)
+    np.testing.assert_allclose(drive_torque(sv, np.full(3, 1.0), np.zeros(3), 0.0), 5.0)
     model, _, drive = servo_replay.build(changed, sv)
     for d in mjmodel.servo_dofs(model):
         assert model.dof_armature[d] == 0.02

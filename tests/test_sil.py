@@ -201,8 +201,9 @@ def test_sil_and_servo_replay_apply_the_same_hinge_torque(robot, plan_files, kd)
     speed = sil_data.qvel[mm.servo_dofs(sil_model)]
     np.testing.assert_allclose(drives[0], drive_torque(robot.servo, target, angles, speed))
     stall = robot.servo.stall_torque
-    np.testing.assert_allclose(drives[0], np.clip(drive_torque(robot.servo, target, angles)
-                                                  - kd * speed, -stall, stall), rtol=1e-12)
+    np.testing.assert_allclose(drives[0], np.clip(drive_torque(robot.servo, target, angles,
+                                                               0.0) - kd * speed,
+                                                  -stall, stall), rtol=1e-12)
     np.testing.assert_allclose(drives[1], drives[0] - robot.servo.damping * speed, rtol=1e-12)
 
 

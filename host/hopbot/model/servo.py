@@ -162,10 +162,10 @@ def pulse_to_angle(cal: ServoCalibration, pulse_us: np.ndarray | float) -> np.nd
 
 
 def drive_torque(servo: Servo, target: np.ndarray, angle: np.ndarray,
-                 speed: np.ndarray | float = 0.0) -> np.ndarray:
+                 speed: np.ndarray | float) -> np.ndarray:
     """The amplifier's drive per joint (N m): kp (e - clip(e, -db, db)) - kd w with e =
-    target - angle, each joint's deadband db and the horn's ``speed`` w (rad/s; it
-    matters only with a derivative gain kd), clipped at +-stall (the supply saturates).
+    target - angle, each joint's deadband db and the horn's ``speed`` w (rad/s),
+    clipped at +-stall (the supply saturates).
 
     This is the torque the motor makes at rest; the back-EMF (:func:`motor_torque`),
     the gear friction and the rotor's inertia act on top of it.
@@ -173,9 +173,8 @@ def drive_torque(servo: Servo, target: np.ndarray, angle: np.ndarray,
     e = np.asarray(target, float) - np.asarray(angle, float)
     db = servo.deadbands
     # e - clip(e, -db, db), and the clip at stall, in the cheaper form (every physics step)
-    drive = servo.kp * (np.maximum(e - db, 0.0) + np.minimum(e + db, 0.0))
-    if servo.derivative_gain:
-        drive = drive - servo.derivative_gain * np.asarray(speed, float)
+    drive = (servo.kp * (np.maximum(e - db, 0.0) + np.minimum(e + db, 0.0))
+             - servo.derivative_gain * np.asarray(speed, float))
     return np.minimum(np.maximum(drive, -servo.stall_torque), servo.stall_torque)
 
 
@@ -247,7 +246,7 @@ class ServoBank:
             return ~(state.idle > ANALOG_LIMP_FRAMES * self.servo.frame)
         return np.ones(state.idle.shape, bool)
 
-    def drive(self, state: ServoState, angle: np.ndarray, speed: np.ndarray | float = 0.0
+    def drive(self, state: ServoState, angle: np.ndarray, speed: np.ndarray | float
               ) -> tuple[np.ndarray, np.ndarray]:
         """(drive (N m), driven) of each servo at the joint angles and speeds:
         :func:`drive_torque` where the servo drives, 0 where it is limp (:meth:`driven`)."""
