@@ -261,7 +261,8 @@ print(" ".join(sorted({{m.split(".")[0] for m in sys.modules}})))
     assert "hopbot" in loaded and not loaded & set(HEAVY), loaded & set(HEAVY)
 
 
-@pytest.mark.parametrize("argv", [["limits"], ["plan", "--objective", "margin"]])
+@pytest.mark.parametrize("argv", [["limits"], ["plan", "--objective", "margin"],
+                                  ["plan", "--objective", "tilt"]])
 def test_the_s777_objectives_name_the_drive(argv, capsys):
     """The S777 needs 2.08 of its line at its least drive: the highest obstacle
     and the most margin are refused after the least-drive stage alone (seconds),
@@ -270,3 +271,4 @@ def test_the_s777_objectives_name_the_drive(argv, capsys):
     out, err = capsys.readouterr()
     assert "servo drive: 2.08 of the DC line" in err and "0.85 allowed" in err
     assert "most margin within" not in out and "highest obstacle within" not in out
+    assert "least tilt spread within" not in out

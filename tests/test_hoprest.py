@@ -16,6 +16,7 @@ from hopbot.model import dynamics as dyn
 from hopbot.model import kinematics as kin
 from hopbot.planfile import plan_file, read_plan, write_plan
 from hopbot.planner import hoprest as hr
+from hopbot.planner import hoprest_model as hm
 from hopbot.planner import hoprest_plan as hp
 from hopbot.poly import Piecewise
 from hopbot.sim import mjmodel
@@ -29,21 +30,21 @@ def ideal(robot):
     """No drive train: the servo is a pure spring kp about its target."""
     sv = dataclasses.replace(hr.Servo.of(robot), rotor_inertia=0.0, deadband_us=0.0,
                              friction=0.0, damping=0.0)
-    return hr.Model(robot, sv, sole_inertia=1e-12), sv
+    return hm.Model(robot, sv, sole_inertia=1e-12), sv
 
 
 def _state():
     th = np.array([1.0, 2.3, 1.4]) + RNG.normal(size=3) * 0.2
-    return th, RNG.normal(size=3), hr.S_MAP @ th + RNG.normal(size=3) * 0.05
+    return th, RNG.normal(size=3), hm.S_MAP @ th + RNG.normal(size=3) * 0.05
 
 
 def test_stance_matches_eq3(robot, ideal):
     """theta'' and the GRF equal eq 3's with Gamma_s = -tau (B_s = -S^T)."""
-    np.testing.assert_allclose(dyn.B_S, -hr.S_MAP.T)
+    np.testing.assert_allclose(dyn.B_S, -hm.S_MAP.T)
     m, sv = ideal
     for _ in range(5):
         th, thd, u = _state()
-        tau = sv.kp * (u - hr.S_MAP @ th)
+        tau = sv.kp * (u - hm.S_MAP @ th)
         out = np.array(m.f_stance(np.r_[th, thd], u)).ravel()
         ref = dyn.stance_forward(robot, th, thd, -tau)
         np.testing.assert_allclose(out[:3], thd)
@@ -85,7 +86,7 @@ def test_flat_impact_with_rotor_is_an_impulse_on_the_sole(robot):
     angular momentum about the foot point (armature included) by P_m; the
     ankle rotor's J a' by -P_m (the moment reaches the leg through the gear)."""
     sv = hr.Servo.of(robot)
-    m = hr.Model(robot, sv)
+    m = hm.Model(robot, sv)
     th, thd, _ = _state()
     foot_v = np.array([0.2, -0.9])
     a_dot = thd[0] - 1.5                                 # the sole spins before
@@ -94,7 +95,7 @@ def test_flat_impact_with_rotor_is_an_impulse_on_the_sole(robot):
     jac = kin.cog_jacobian(robot, th)
     np.testing.assert_allclose(robot.total_mass * (jac @ plus - (jac @ thd + foot_v)),
                                lam[:2], atol=1e-9)
-    s = hr.S_MAP[1:]
+    s = hm.S_MAP[1:]
     arm = sv.rotor_inertia * (s.T @ s)
     mu_minus = dyn.angular_momentum_foot(robot, th, thd, foot_v) + np.ones(3) @ arm @ thd
     mu_plus = dyn.angular_momentum_foot(robot, th, plus) + np.ones(3) @ arm @ plus
@@ -116,7 +117,7 @@ def test_armature_is_mujocos(robot):
     # q_mujoco = (x, z, theta1, q1, q2) = T q_hopbot, so M_hopbot = T^T M T
     t = np.linalg.pinv(mjmodel.HOPBOT_FROM_MUJOCO)
     ours = dyn.flight_mass(robot, th)
-    s = hr.S_MAP[1:]
+    s = hm.S_MAP[1:]
     ours[:3, :3] += j * (s.T @ s)
     np.testing.assert_allclose(t.T @ mj @ t, ours, rtol=1e-9, atol=1e-12)
 
@@ -124,7 +125,7 @@ def test_armature_is_mujocos(robot):
 def test_servo_law_by_hand(robot):
     """tau = kp (e - clip(e, db)) - b w - F tanh(w / w_f), deadband smoothed."""
     sv = hr.Servo.of(robot)
-    m = hr.Model(robot, sv)
+    m = hm.Model(robot, sv)
     e, w = 0.1, 2.0
     out, drive, motor = (float(a) for a in m.f_servo(e, w))
     db = sv.deadband
@@ -134,11 +135,11 @@ def test_servo_law_by_hand(robot):
     assert drive == pytest.approx(sv.kp * (e - clip) / sv.stall_torque)
     assert motor == pytest.approx(drive - sv.damping * w / sv.stall_torque)
     assert out == pytest.approx(sv.kp * (e - clip) - sv.damping * w
-                                - sv.friction * np.tanh(w / hr.FRICTION_SPEED))
+                                - sv.friction * np.tanh(w / hm.FRICTION_SPEED))
     # The damping is the line's slope: at full drive, torque = stall (1 - w/w0).
     assert sv.damping == pytest.approx(sv.stall_torque / sv.no_load_speed)
     # a derivative gain is part of the drive (the error's torque), not of the back-EMF
-    kd = hr.Model(robot, dataclasses.replace(sv, derivative_gain=0.5))
+    kd = hm.Model(robot, dataclasses.replace(sv, derivative_gain=0.5))
     out_kd, drive_kd, motor_kd = (float(a) for a in kd.f_servo(e, w))
     assert drive_kd == pytest.approx((sv.kp * (e - clip) - 0.5 * w) / sv.stall_torque)
     assert motor_kd == pytest.approx(drive_kd - sv.damping * w / sv.stall_torque)
@@ -155,7 +156,7 @@ def test_smooth_max_never_exceeds_the_max():
 
 
 def _stance_rhs(robot, sv, u):
-    s_map = hr.S_MAP
+    s_map = hm.S_MAP
     arm = sv.rotor_inertia * s_map.T @ s_map
 
     def rhs(_t, x):
@@ -197,7 +198,7 @@ def test_the_solution_keeps_its_limits_at_the_nodes(robot, shuffle):
 
     To IPOPT's constraint tolerance (tol 1e-6 on the unscaled rows)."""
     sol, sv = shuffle
-    m = hr.Model(robot, sv)
+    m = hm.Model(robot, sv)
     lay = sol.layout
     grf = np.array(m.f_stance_out(sol.x_push[-1], sol.targets[lay.n_push - 1])[0]).ravel()
     assert abs(grf[1]) < 1e-6
@@ -347,7 +348,7 @@ def test_the_plan_checks_its_predicted_motion(shuffle_plan):
     names = {c.name for c in plan.checks}
     assert {"drive_stance_knee", "stance_normal_force", "cop_toe", "cop_heel",
             "stance_friction", "clearance_sole", "landing_beyond_obstacle"} <= names
-    tight = hp.plan_checks(hr.Model(plan.robot, sv), dataclasses.replace(plan.margins, cop=0.029),
+    tight = hp.plan_checks(hm.Model(plan.robot, sv), dataclasses.replace(plan.margins, cop=0.029),
                            pr,
                            hp.chk.Obstacle(0.01, 0.01, plan.near_edge_x),
                            sol.values["hop"])

@@ -14,6 +14,7 @@ import pytest
 from hopbot.planner import hoprest as hr
 from hopbot.planner import hoprest_plan as hp
 from hopbot.planner import hoprest_seed as seeds
+from hopbot.planner import hoprest_stages as hs
 
 E = 0.002
 
@@ -89,8 +90,8 @@ def test_widened_and_kept_extra():
     assert (w.use, w.friction, w.normal, w.range) == (m.use, m.friction, m.normal, m.range)
     assert hr.Margins().widened(0.003).capture is None
     sol = dataclasses.make_dataclass("S", ["values"])
-    assert hr.kept_extra(sol({"extra": 0.0041239})) == pytest.approx(0.00412)
-    assert hr.kept_extra(sol({"extra": -1e-9})) == 0.0
+    assert hs.kept_extra(sol({"extra": 0.0041239})) == pytest.approx(0.00412)
+    assert hs.kept_extra(sol({"extra": -1e-9})) == 0.0
 
 
 def test_the_margin_stage_follows_the_seed_and_its_margin_is_kept(robot, seeded, monkeypatch):
@@ -110,7 +111,7 @@ def test_the_margin_stage_follows_the_seed_and_its_margin_is_kept(robot, seeded,
     monkeypatch.setattr(hr.HopToRest, "solve", solve)
     margins = hr.Margins()
     weak = hp.cycle_scenarios(robot, servo, ("weak",))
-    stages = hr.solve_staged(robot, hr.Obstacle(), servo, margins, layout,
+    stages = hs.solve_staged(robot, hr.Obstacle(), servo, margins, layout,
                              objective="margin", seed=seed, scenarios=weak)
     assert [p[0] for p in posed] == ["use", "margin", "use"]
     assert posed[1][1] == margins.use and posed[1][2] == margins
@@ -129,7 +130,7 @@ def margin_cycle(robot):
 
     def plan(extra):
         with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(hr, "solve_staged", lambda *a, **k: [dataclasses.replace(
+            mp.setattr(hs, "solve_staged", lambda *a, **k: [dataclasses.replace(
                 seed, ok=True, values={**seed.values, "extra": extra})])
             return hp.plan_cycle(robot, hr.Obstacle(), options, pulse_step_us=0.5)
     return plan
@@ -204,7 +205,7 @@ def test_a_margin_seed_is_solved_at_once(robot, seeded, monkeypatch):
         posed.append((self.objective, self.use_cap, init is margin))
         return init
     monkeypatch.setattr(hr.HopToRest, "solve", solve)
-    stages = hr.solve_staged(robot, hr.Obstacle(), servo, hr.Margins(), layout,
+    stages = hs.solve_staged(robot, hr.Obstacle(), servo, hr.Margins(), layout,
                              objective="margin", seed=margin)
     assert posed == [("margin", 0.85, True)]
     assert stages[0].values["stage"] == "from the stored seed, most margin within 0.85 of the line"
@@ -220,7 +221,7 @@ def test_the_stored_margin_seed_is_the_strong_servos_margin_optimum(robot):
     cycle = hp.plan_cycle(robot, hr.Obstacle(), options, pulse_step_us=0.5)
     assert len(cycle.stages) == 1 and cycle.solution.ok and not cycle.binding
     assert cycle.solution.values["extra"] == pytest.approx(seed.values["extra"], abs=5e-5)
-    assert cycle.extra == pytest.approx(hr.floor_extra(seed.values["extra"]), abs=1e-5)
+    assert cycle.extra == pytest.approx(hs.floor_extra(seed.values["extra"]), abs=1e-5)
 
 
 @pytest.mark.parametrize("objective", ["margin", "height"])
@@ -234,6 +235,6 @@ def test_no_objective_stage_above_the_cap(robot, seeded, monkeypatch, objective)
         posed.append(self.objective)
         return dataclasses.replace(init, peak_use=2.08)
     monkeypatch.setattr(hr.HopToRest, "solve", solve)
-    stages = hr.solve_staged(robot, hr.Obstacle(), servo, hr.Margins(), layout,
+    stages = hs.solve_staged(robot, hr.Obstacle(), servo, hr.Margins(), layout,
                              objective=objective, seed=seed)
     assert posed == ["use"] and len(stages) == 1

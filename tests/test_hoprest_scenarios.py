@@ -15,6 +15,7 @@ import pytest
 
 from hopbot.model.spread import Perturbation, Spread, corners
 from hopbot.planner import hoprest as hr
+from hopbot.planner import hoprest_model as hm
 from hopbot.planner import hoprest_plan as hp
 from hopbot.planner import hoprest_seed as seeds
 
@@ -75,7 +76,7 @@ def test_a_heavier_scenario_feels_its_own_weight(robot, seeded):
     # hold its own weight: a posture of its own, in equilibrium
     g = _g_at(nlp, seed)
     assert np.abs(g[names == "rest equilibrium (heavy)"]).max() < 1e-8
-    rolled = hr.rollout(sc, seed, layout, servo.frame)["theta_rest"]
+    rolled = hm.rollout(sc, seed, layout, servo.frame)["theta_rest"]
     assert np.abs(rolled - seed.theta_rest).max() > 1e-3
 
 
@@ -136,11 +137,11 @@ def test_the_rollout_of_the_nominal_robot_is_the_solution(robot, seeded):
     shooting nodes (the defects of an optimum are zero); a heavier robot under the
     same targets lands elsewhere."""
     servo, layout, seed = seeded
-    d = hr.rollout(hr.Scenario("same", robot, servo, hr.Margins()), seed, layout, servo.frame)
+    d = hm.rollout(hr.Scenario("same", robot, servo, hr.Margins()), seed, layout, servo.frame)
     for key in ("x_push", "x_flight", "x_land"):
         np.testing.assert_allclose(d[key], getattr(seed, key), atol=1e-5)
     heavy = Perturbation(mass_scale=(1.1,) * 3).robot(robot, servo)
-    h = hr.rollout(hr.Scenario("heavy", heavy, heavy.servo, hr.SCENARIO_MARGINS), seed,
+    h = hm.rollout(hr.Scenario("heavy", heavy, heavy.servo, hr.SCENARIO_MARGINS), seed,
                    layout, servo.frame)
     assert abs(h["x_flight"][-1][3] - seed.x_flight[-1][3]) > 1e-3
 
@@ -151,14 +152,14 @@ def test_the_rollout_finds_the_nominal_events_where_the_optimum_put_them(robot, 
     found in the planned frames at the planned fractions."""
     servo, layout, seed = seeded
     same = hr.Scenario("same", robot, servo, hr.Margins())
-    d = hr.rollout(same, seed, layout, servo.frame, find_shift=True)
+    d = hm.rollout(same, seed, layout, servo.frame, find_shift=True)
     assert d["shift"] == (0, 0)
     assert d["h_lo"] == pytest.approx(seed.h_lo, abs=1e-5)
     assert d["h_td"] == pytest.approx(seed.h_td, abs=1e-5)
     # a softer, slower servo under the same targets lands later or not at all in
     # the planned frame: the touchdown moves
     weak = corners()["weak"].robot(robot, servo)
-    w = hr.rollout(hr.Scenario("weak", weak, weak.servo, hr.SCENARIO_MARGINS), seed, layout,
+    w = hm.rollout(hr.Scenario("weak", weak, weak.servo, hr.SCENARIO_MARGINS), seed, layout,
                    servo.frame, find_shift=True)
     assert (w["shift"], round(w["h_td"], 5)) != ((0, 0), round(seed.h_td, 5))
     n_push = layout.n_push + w["shift"][0]
@@ -217,8 +218,8 @@ def test_the_landing_margin_rows_are_the_capture_point_and_the_cog(robot, seeded
         a, b = figures(x)
         cg.append(a)
         cp.append(b)
-        ahead = figures(hr.Model.simulate(model.f_stance, x, u, eps, 1))
-        back = figures(hr.Model.simulate(model.f_stance, x, u, -eps, 1))
+        ahead = figures(hm.Model.simulate(model.f_stance, x, u, eps, 1))
+        back = figures(hm.Model.simulate(model.f_stance, x, u, -eps, 1))
         cg_rate.append((ahead[0] - back[0]) / (2 * eps))
         cp_rate.append((ahead[1] - back[1]) / (2 * eps))
     n = len(cg)

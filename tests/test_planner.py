@@ -13,6 +13,7 @@ from hopbot import cli
 from hopbot.planfile import read_plan
 from hopbot.planner import hoprest as hr
 from hopbot.planner import hoprest_seed as seeds
+from hopbot.planner import hoprest_stages as hs
 from hopbot.planner.hoprest_plan import CycleOptions, cycle_servo, plan_cycle
 from hopbot.poly import evaluate
 
@@ -178,7 +179,7 @@ def test_the_height_objective_runs_after_the_seed_stage(robot, monkeypatch):
         return dataclasses.replace(init, peak_use=0.8)
     monkeypatch.setattr(hr.HopToRest, "solve", solve)
     margins = hr.Margins()
-    stages = hr.solve_staged(robot, hr.Obstacle(), servo, margins, layout,
+    stages = hs.solve_staged(robot, hr.Obstacle(), servo, margins, layout,
                              objective="height", seed=seed)
     assert posed == [("use", 3.0, True, True), ("height", margins.use, True, False)]
     assert stages[0].values["stage"].startswith("from the stored seed")
@@ -198,7 +199,7 @@ def _started(robot, monkeypatch, options):
 
     def solve_staged(*args, seed=None, seed_name="", **kwargs):
         raise _Started(seed, seed_name)
-    monkeypatch.setattr(hoprest_plan.hr, "solve_staged", solve_staged)
+    monkeypatch.setattr(hoprest_plan.hs, "solve_staged", solve_staged)
     with pytest.raises(_Started) as started:
         plan_cycle(robot, hr.Obstacle(), options)
     return started.value.args
@@ -232,7 +233,7 @@ def test_a_warm_start_that_does_not_fit_exits_2_before_the_optimizer(
     """None: the stored 330 Hz seed given to the default (50 Hz) plan."""
     from hopbot.planner import hoprest_plan
 
-    monkeypatch.setattr(hoprest_plan.hr, "solve_staged", None)   # never reached
+    monkeypatch.setattr(hoprest_plan.hs, "solve_staged", None)   # never reached
     path = SEED_DIR / "x2-330hz.json" if name is None else tmp_path / name
     if text is not None:
         path.write_text(text)

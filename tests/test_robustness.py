@@ -151,3 +151,37 @@ def test_the_design_table_figure_marks_each_scale(tmp_path):
     path = tmp_path / "scales.png"
     plot_servo_scales(rows, 0.85, path)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _as_trial_dicts(trials, clearance):
+    return [dict(dataclasses.asdict(t), min_clearance=[c] if c is not None else [])
+            for t, c in zip(trials, clearance)]
+
+
+def test_the_clearance_fit_finds_a_known_linear_law():
+    """Clearances made by hand from the drawn parameters: 6 mm per unit of body
+    inertia factor, -3 mm per unit of lower-leg mass factor, 1 mm per log of the
+    rotor inertia. The fit gives back those slopes times each parameter's
+    standard deviation, R^2 1, largest first."""
+    drawn = rb.draw_trials(60, seed=4)
+    m0 = np.array([t.mass_scale[0] for t in drawn])
+    i2 = np.array([t.inertia_scale[2] for t in drawn])
+    rotor = np.log([t.rotor_inertia for t in drawn])
+    y = 0.010 + 0.006 * (i2 - 1) / 0.1 - 0.003 * (m0 - 1) / 0.1 + 0.001 * rotor
+    fit = rb.clearance_sensitivity(_as_trial_dicts(drawn, y))
+    assert fit.r2 == pytest.approx(1.0, abs=1e-12) and fit.trials == 60
+    got = dict(fit.per_sd)
+    assert [n for n, _ in fit.per_sd[:3]] == ["body inertia", "lower leg mass", "rotor inertia"]
+    assert got["body inertia"] == pytest.approx(0.06 * i2.std(), rel=1e-9)
+    assert got["lower leg mass"] == pytest.approx(-0.03 * m0.std(), rel=1e-9)
+    assert got["rotor inertia"] == pytest.approx(0.001 * rotor.std(), rel=1e-9)
+    assert abs(got["servo gain"]) < 1e-12
+
+
+def test_the_clearance_fit_wants_enough_trials_that_flew():
+    drawn = rb.draw_trials(30, seed=1)
+    # 13 parameters vary: 26 trials that flew are needed; 25 did here
+    clearance = [0.01] * 25 + [None] * 5
+    assert rb.clearance_sensitivity(_as_trial_dicts(drawn, clearance)) is None
+    assert rb.clearance_sensitivity(_as_trial_dicts(drawn, [0.01] * 26 + [None] * 4)) \
+        is not None

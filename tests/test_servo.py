@@ -273,12 +273,13 @@ def test_planner_checks_read_the_toml(changed):
 
 def test_hoprest_reads_the_toml(changed):
     from hopbot.planner import hoprest as hr
+    from hopbot.planner import hoprest_model as hm
     from hopbot.planner.hoprest_study import Case, case_servo
 
     sv = hr.Servo.of(changed)
     assert sv is changed.servo and sv.frame == pytest.approx(0.01)
     # saturated drive (1 rad error, 60 N m/rad >> 5 N m) at rest: the stall torque
-    out = float(hr.Model(changed, sv, saturate=1.0).f_servo(1.0, 0.0)[0])
+    out = float(hm.Model(changed, sv, saturate=1.0).f_servo(1.0, 0.0)[0])
     assert out == pytest.approx(5.0, rel=1e-5)
     # the study's layout keeps its durations at the robot's 100 Hz: twice the frames
     case_sv, lay = case_servo(Case("toml"), sv)

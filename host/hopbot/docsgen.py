@@ -285,6 +285,7 @@ def cheap_values(robot: Robot, plans: Plans) -> dict[str, str]:
 
     v |= cycle_values(cycle)
     v["servo-damping"] = damping_table(robot)
+    v["tilt-terms"] = tilt_table(robot)
 
     # The packed default table (README, docs/benchmarks.md): the default plan's.
     _, rep = pack_plan(plan_file(cycle.plan))
@@ -324,6 +325,51 @@ def damping_table(robot: Robot) -> str:
                          f"{2e3 * np.pi * np.sqrt(j / sv.kp):.0f}")
         rows.append(_row(name, f"{sv.kp:g}", *cells))
     return "\n".join(rows) + "\n\n" + _footer(CHEAP_COMMAND)
+
+
+def tilt_table(robot: Robot) -> str:
+    """The damped plan's touchdown tilt per standard deviation of each segment's mass
+    and inertia: planner/tilt.py over its flight (the stored damped seed, its
+    problem's optimum), and the planner's rollout of the same targets on the robot
+    with that one parameter one sd up."""
+    import json
+    from importlib.resources import files
+
+    from hopbot.model.spread import Perturbation, Spread
+    from hopbot.planner import hoprest as hr
+    from hopbot.planner import hoprest_model as hm
+    from hopbot.planner import tilt
+    from hopbot.planner.hoprest_plan import CycleOptions, cycle_servo
+    from hopbot.planner.hoprest_seed import solution_from_dict
+
+    data = json.loads((files("hopbot.data") / "seeds" / DAMPED_SEED).read_text())
+    sol = solution_from_dict(data)
+    servo, layout = cycle_servo(robot, CycleOptions(**STRONG, **DAMPED))
+    T = servo.frame
+    terms = tilt.solution_terms(robot, sol, T)
+
+    def touchdown(p: Perturbation) -> float:
+        r = p.robot(robot, servo)
+        sc = hr.Scenario("p", r, r.servo, hr.SCENARIO_MARGINS)
+        return float(hm.rollout(sc, sol, layout, T)["x_flight"][-1, 0])
+    nominal = touchdown(Perturbation())
+    moved = []
+    for k in range(6):
+        scale = [1.0] * 3
+        scale[k % 3] = 1 + (Spread().mass if k < 3 else Spread().inertia) / np.sqrt(3)
+        p = (Perturbation(mass_scale=tuple(scale)) if k < 3
+             else Perturbation(inertia_scale=tuple(scale)))
+        moved.append(touchdown(p) - nominal)
+    rows = ["| | " + " | ".join(tilt.TERMS) + " | root sum square |",
+            "| --- |" + " --- |" * 7,
+            _row("planner/tilt.py (mrad)", *(f"{v * 1e3:+.1f}" for v in terms),
+                 f"{np.linalg.norm(terms) * 1e3:.1f}"),
+            _row("rollout, that one 1 sd up (mrad)", *(f"{v * 1e3:+.1f}" for v in moved),
+                 f"{np.linalg.norm(moved) * 1e3:.1f}")]
+    w = sol.x_push[-1][3:]
+    return ("\n".join(rows) + f"\n\nAt the lift-off the body turns at {w[2]:+.1f} rad/s "
+            f"(the upper leg {w[1]:+.1f}, the lower leg {w[0]:+.1f}); the stored seed "
+            f"`{DAMPED_SEED}`, the damped plan's optimum.\n\n" + _footer(CHEAP_COMMAND))
 
 
 def cycle_values(cycle: Cycle) -> dict[str, str]:
@@ -374,6 +420,7 @@ LANDING_COMMAND = (f"hopbot plan --servo-scale {STRONG['servo_scale']:g} --frame
 # multiplies it with kp): the strong servo's loop damped to about 0.7 of critical at
 # the nominal rotor (docs/closed-loop.md, "A servo with damping").
 DAMPED = dict(derivative_gain=0.5)
+DAMPED_SEED = "x2-330hz-damped.json"    # its solution, stored (`make seeds`)
 DAMPED_COMMAND = LANDING_COMMAND.replace(
     " -o landing.json", f" --derivative-gain {DAMPED['derivative_gain']:g} -o damped.json")
 # What weighing the segments leaves of the masses' and inertias' spread.
@@ -398,7 +445,8 @@ SLOW_NAMES = frozenset(MARGIN_NAMES) | frozenset({
     "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks", "x2.hops", "x2.loop_hops",
     "x2.mc_share", "x2.table_bytes",
     "damped.command", "damped.drive", "damped.checks", "damped.failed", "damped.mc_share",
-    "damped.weighed_share", "ends-damped", "mc-damped", "mc-damped-weighed"})
+    "damped.weighed_share", "ends-damped", "mc-damped", "mc-damped-weighed",
+    "mc-damped-clearance"})
 
 
 def hops_table(hops, planned, head: str, good: int, n: int) -> str:
@@ -631,12 +679,29 @@ def damped_values(robot: Robot, fw, step: float) -> dict[str, str]:
             "damped.weighed_share": f"{wmc.all_ok_share * 100:.0f}",
             "ends-damped": ends_table(data, fw, "damped.json"),
             "mc-damped": mc_text(mc, "damped.json"),
+            "mc-damped-clearance": clearance_text(mc, "damped.json"),
             "mc-damped-weighed": (
                 f"The same draws with the masses and inertias to {WEIGHED:g} of their "
                 f"spread (+-{weighed.mass * 100:g} %), the rest whole: **"
                 f"{wmc.all_ok_share * 100:.0f} % of the trials make all {hops} hops**, "
                 f"{wmc.share * 100:.1f} % of the hops count; first failures: {modes}.\n\n"
                 + _footer(SLOW_COMMAND))}
+
+
+def clearance_text(mc, name: str) -> str:
+    """What a Monte Carlo's first-hop clearance depends on (robustness.clearance_sensitivity)."""
+    from hopbot.sim.robustness import clearance_sensitivity
+
+    fit = clearance_sensitivity(mc.trials)
+    if fit is None:
+        return "Too few trials flew for a fit.\n\n" + _footer(SLOW_COMMAND)
+    rows = ["| parameter | clearance per sd (mm) |", "| --- | --- |"]
+    rows += [_row(p, f"{v * 1e3:+.2f}") for p, v in fit.per_sd]
+    return (f"`hopbot robustness {name} --trials {MONTE_CARLO[0]} --hops {MONTE_CARLO[1]} "
+            f"--seed {MONTE_CARLO[2]}`: the first hop's least clearance, fitted linearly "
+            f"to the drawn parameters over its {fit.trials} trials, explains "
+            f"R^2 = {fit.r2:.2f} of its variance:\n\n" + "\n".join(rows) + "\n\n"
+            + _footer(SLOW_COMMAND))
 
 
 def margin_values(robot: Robot, fw, step: float) -> dict[str, str]:

@@ -189,10 +189,12 @@ def add_plan_args(p: argparse.ArgumentParser) -> None:
                    help="hoprest: the hop-to-rest cycle through the servo model, CasADi + "
                         "IPOPT (default); paper: the paper's steady cycle as published")
     g = add_cycle_args(p)
-    g.add_argument("--objective", choices=("use", "margin"), default=None,
+    g.add_argument("--objective", choices=("use", "margin", "tilt"), default=None,
                    help="use: least peak servo drive (default); margin: then the most "
                         "extra distance on the CoP, clearance and rest-COG margins "
-                        "within the drive cap (`hopbot limits`: the highest obstacle)")
+                        "within the drive cap; tilt: then the least touchdown tilt "
+                        "spread the masses' and inertias' spread causes, within the cap "
+                        "(`hopbot limits`: the highest obstacle)")
     g.add_argument("--rest", type=positive, default=None, metavar="S",
                    help="time the stand is held between landing and the next push-off "
                         "(default 2 s: the landed robot sways on its servos for about 1 s)")

@@ -140,7 +140,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
 
     from hopbot.model.spread import Spread
     from hopbot.progress import Progress
-    from hopbot.sim.robustness import end_trials, monte_carlo
+    from hopbot.sim.robustness import clearance_sensitivity, end_trials, monte_carlo
 
     _, out, fw, data = _loop_inputs(args)
     if data is None:
@@ -189,12 +189,20 @@ def cmd_robustness(args: argparse.Namespace) -> int:
           + (f", the spread narrowed to {args.spread:g} of its width" if args.spread < 1 else ""))
     if modes:
         print(f"failure modes (trials, by their first hop that fails): {modes}")
+    fit = None if labels else clearance_sensitivity(res.trials)
+    if fit is not None:
+        print(f"the first hop's clearance, linear in the drawn parameters (R^2 {fit.r2:.2f} "
+              f"over {fit.trials} trials), per standard deviation: "
+              + ", ".join(f"{name} {v * 1e3:+.1f} mm" for name, v in fit.per_sd[:4]))
     if out:
         from hopbot.sim.figures import plot_robustness, write_index
         (out / "robustness.json").write_text(json.dumps(
             {"share": res.share, "all_ok_share": res.all_ok_share, "hops": res.hops,
              "spread": args.spread,
-             "failure_modes": res.failure_modes, "trials": list(res.trials)}, indent=1))
+             "failure_modes": res.failure_modes,
+             "clearance_per_sd": None if fit is None else {
+                 "r2": fit.r2, "trials": fit.trials, "m": dict(fit.per_sd)},
+             "trials": list(res.trials)}, indent=1))
         plot_robustness(res.trials, out / "robustness.png", res.failure_modes)
         write_index(out, [out / "robustness.png", out / "robustness.json"],
                     f"robustness: {len(res.trials)} closed-loop trials of {args.hops} hop(s)",

@@ -98,6 +98,13 @@ def cycle_summary(cycle) -> str:
         lines.append("active limits at the optimum: " + ", ".join(n for n, _ in active))
     plan = cycle.plan
     if plan is not None:
+        from hopbot.planner.hoprest_plan import flight_tilt
+        from hopbot.planner.tilt import TERMS
+        spread, terms = flight_tilt(plan)
+        big = max(range(len(terms)), key=lambda k: abs(terms[k]))
+        lines.append(f"touchdown tilt spread {spread * 1e3:.1f} mrad (1 sd over the masses' and "
+                     f"inertias' spread; most from the {TERMS[big]}, "
+                     f"{terms[big] * 1e3:+.1f} mrad)")
         failed = [c for c in plan.checks if not c.ok]
         lines.append(f"predicted motion: {len(plan.checks) - len(failed)} of "
                      f"{len(plan.checks)} checks pass"

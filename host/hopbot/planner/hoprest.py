@@ -6,9 +6,10 @@ targets through the servo model (position gain with deadband, back-EMF
 damping, reflected rotor inertia on the joint diagonal, gear friction) and
 the multibody dynamics of the paper (eq 3 in stance, the flight equations
 with the massless foot, the impact map of eqs 30-32 extended by the sole's
-moment impulse for a flat-foot landing). Direct multiple shooting, one
-shooting interval per frame, RK4 substeps inside; IPOPT with exact
-derivatives (CasADi's automatic differentiation).
+moment impulse for a flat-foot landing): planner/hoprest_model.py. Direct
+multiple shooting, one shooting interval per frame, RK4 substeps inside;
+IPOPT with exact derivatives (CasADi's automatic differentiation), solved in
+the warm-started stages of planner/hoprest_stages.py.
 
 The cycle, in servo time (the grid on which the servo sees new targets):
 
@@ -37,9 +38,11 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
-from ..model import JOINTS, Robot, joints
+from ..model import JOINTS, Robot
 from ..model.servo import Servo  # the robot's, from its TOML (drive train: model/servo.py)
 from ..model.spread import Perturbation
+from . import tilt as tilt_spread
+from .hoprest_model import FRICTION_SPEED, S_MAP, Model, rollout
 
 
 @dataclass(frozen=True)
@@ -78,17 +81,16 @@ class Layout:
 
 
 # least peak servo drive | highest obstacle within the cap | most distance margin
-# within the cap (Margins.widened)
-OBJECTIVES = ("use", "height", "margin")
+# within the cap (Margins.widened) | least touchdown tilt spread within the cap
+# (planner/tilt.py)
+OBJECTIVES = ("use", "height", "margin", "tilt")
 MAX_EXTRA = 0.05        # m: a bound on the margin objective's extra distance
 # Without a band on the body angle the optimizer folds the body flat (notes).
 BODY_BAND = (0.9, 2.2)
-FRICTION_SPEED = 0.1
-# Smoothing of the drive's clip at the line (fraction of stall): the clip is
-# exact to 0.2 % below 0.85 of the line.
-SATURATION_SMOOTHING = 0.05      # rad/s over which the smoothed gear friction builds up
-S_MAP = joints.SERVO_FROM_THETA      # servo angles from absolute angles, foot flat
-SOLE_INERTIA = 2e-4     # kg m^2 of the sole about the ankle: keeps the flight ankle regular
+# The tilt objective's weight per rad^2 of tilt spread: the least-drive plans'
+# 0.03 rad weigh 0.09, the targets' smoothing term some 0.001 (the damped plan):
+# the tilt decides, the smoothing only settles what it leaves free.
+TILT_WEIGHT = 100.0
 LAYOUT_RATE = 50.0      # Hz: the frame rate Layout()'s frame counts are written for
 
 
@@ -101,151 +103,6 @@ def pulse_torque_error(servo: Servo, margins: Margins) -> np.ndarray:
 def unloading_frames(margins: Margins, frame: float) -> int:
     """The push-off's last frames, Margins.unloading long (at least the lift-off frame)."""
     return max(1, math.ceil(margins.unloading / frame - 1e-9))
-
-
-def _u(th):
-    return ca.vertcat(ca.cos(th), ca.sin(th))
-
-
-class Model:
-    """Symbolic dynamics of the robot with its servos."""
-
-    def __init__(self, robot: Robot, servo: Servo, saturate: float = 0.0,
-                 sole_inertia: float = SOLE_INERTIA):
-        self.robot, self.servo, self.sole_inertia = robot, servo, sole_inertia
-        self.P = robot.mass_products
-        self.c = robot.cog_arms
-        self.I = robot.inertias
-        self.M = robot.total_mass
-        self.g = robot.gravity
-        self.L = robot.lengths
-        th = ca.SX.sym("th", 3)
-        thd = ca.SX.sym("thd", 3)
-        D = ca.SX(3, 3)
-        H = ca.SX(3, 3)
-        for j in range(3):
-            for k in range(3):
-                D[j, k] = self.P[j, k] * ca.cos(th[j] - th[k]) + (self.I[j] if j == k else 0)
-                H[j, k] = self.P[j, k] * ca.sin(th[j] - th[k]) * thd[k]
-        G = ca.vertcat(*[self.g * self.M * self.c[j] * ca.cos(th[j]) for j in range(3)])
-        Jg = ca.horzcat(*[self.c[j] * ca.vertcat(-ca.sin(th[j]), ca.cos(th[j])) for j in range(3)])
-        Jgd = ca.horzcat(*[-self.c[j] * _u(th[j]) * thd[j] for j in range(3)])
-        self.f_DHG = ca.Function("DHG", [th, thd], [D, H @ thd, G, Jg, Jgd @ thd])
-        # servo torque
-        e = ca.SX.sym("e")
-        w = ca.SX.sym("w")
-        db = servo.deadband
-        if db > 0:
-            # smooth clip(e, -db, db); its curvature scale is eps
-            eps = 0.5 * db
-            clip = 0.5 * (ca.sqrt((e + db) ** 2 + eps ** 2) - ca.sqrt((e - db) ** 2 + eps ** 2))
-        else:
-            clip = 0
-        drive = servo.kp * (e - clip) - servo.derivative_gain * w    # voltage command, N m
-        if saturate:
-            # the amplifier clips the drive at `saturate` x the stall torque
-            # (1: the DC line; larger levels are the homotopy towards it)
-            lev = float(saturate)
-            v = drive / servo.stall_torque / lev
-            eps = SATURATION_SMOOTHING
-            v = 0.5 * (ca.sqrt((v + 1) ** 2 + eps ** 2) - ca.sqrt((v - 1) ** 2 + eps ** 2))
-            delivered = servo.stall_torque * lev * v
-        else:
-            delivered = drive
-        motor = delivered - servo.damping * w
-        out = motor - servo.friction * ca.tanh(w / FRICTION_SPEED)
-        self.f_servo = ca.Function("servo", [e, w], [out, drive / servo.stall_torque,
-                                                      motor / servo.stall_torque])
-        self._build()
-
-    def servo_torque(self, u, s, sd):
-        outs = [self.f_servo(u[i] - s[i], sd[i]) for i in range(3)]
-        return (ca.vertcat(*[o[0] for o in outs]), ca.vertcat(*[o[1] for o in outs]),
-                ca.vertcat(*[o[2] for o in outs]))
-
-    def _build(self):
-        Jr = self.servo.rotor_inertia
-        S = ca.DM(S_MAP)
-        # stance: x = (th, thd), foot flat: servo s = S th
-        x = ca.SX.sym("x", 6)
-        u = ca.SX.sym("u", 3)
-        th, thd = x[:3], x[3:]
-        D, Hq, G, Jg, Jgdq = self.f_DHG(th, thd)
-        s, sd = S @ th, S @ thd
-        tau, volt, mot = self.servo_torque(u, s, sd)
-        Dt = D + Jr * (S.T @ S)
-        thdd = ca.solve(Dt, S.T @ tau - Hq - G)
-        acc = Jg @ thdd + Jgdq
-        grf = self.M * (acc + ca.vertcat(0, self.g))
-        cop = tau[0] / grf[1]
-        self.f_stance = ca.Function("stance", [x, u], [ca.vertcat(thd, thdd)])
-        # how the ground force answers a change of the servo torques (it is linear in them)
-        self.f_grf_gain = ca.Function("grf_gain", [x], [self.M * Jg @ ca.solve(Dt, S.T)])
-        self.f_stance_out = ca.Function("stance_out", [x, u],
-                                        [grf, tau, volt, mot, cop, thdd])
-        # flight: x = (th, XF, YF, a, thd, XFd, YFd, ad): 12
-        xf = ca.SX.sym("xf", 12)
-        thf, af = xf[:3], xf[5]
-        thdf, pdf, adf = xf[6:9], xf[9:11], xf[11]
-        D, Hq, G, Jg, Jgdq = self.f_DHG(thf, thdf)
-        sf = ca.vertcat(af, thf[1] - thf[0], thf[2] - thf[1])
-        sdf = ca.vertcat(adf, thdf[1] - thdf[0], thdf[2] - thdf[1])
-        tauf, voltf, motf = self.servo_torque(u, sf, sdf)
-        Sk = S[1:, :]
-        Df = ca.SX(5, 5)
-        Df[:3, :3] = D + Jr * (Sk.T @ Sk)
-        Df[3:, :3] = self.M * Jg
-        Df[:3, 3:] = self.M * Jg.T
-        Df[3, 3] = Df[4, 4] = self.M
-        rhs = ca.vertcat(Sk.T @ tauf[1:] - Hq - G, -self.M * Jgdq - ca.vertcat(0, self.M * self.g))
-        qdd = ca.solve(Df, rhs)
-        add = tauf[0] / (Jr + self.sole_inertia)
-        self.f_flight = ca.Function("flight", [xf, u],
-                                    [ca.vertcat(thdf, pdf, adf, qdd, add)])
-        self.f_flight_out = ca.Function("flight_out", [xf, u], [tauf, voltf, motf])
-        # impact: augmented q = (th, XF, YF, a); constraints XF' = YF' = 0, th1' - a' = 0
-        Ma = ca.SX(6, 6)
-        Ma[:5, :5] = Df
-        Ma[5, 5] = Jr + self.sole_inertia
-        Jc = ca.DM([[0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 1, 0], [1, 0, 0, 0, 0, -1]])
-        qd = ca.vertcat(thdf, pdf, adf)
-        Minv_JcT = ca.solve(Ma, Jc.T)
-        lam = -ca.solve(Jc @ Minv_JcT, Jc @ qd)
-        qd_plus = qd + Minv_JcT @ lam
-        self.f_impact = ca.Function("impact", [xf], [qd_plus[:3], lam])
-        # kinematics: points of the robot relative to F
-        self.f_points = ca.Function("points", [th], [ca.horzcat(
-            ca.DM.zeros(2, 1), self.L[0] * _u(th[0]),
-            self.L[0] * _u(th[0]) + self.L[1] * _u(th[1]),
-            self.L[0] * _u(th[0]) + self.L[1] * _u(th[1]) + self.L[2] * _u(th[2]))])
-        self.f_cog = ca.Function("cog", [th], [sum((self.c[j] * _u(th[j]) for j in range(3)),
-                                                  ca.DM.zeros(2, 1))])
-        # the capture point of the linear inverted pendulum at the COG's height:
-        # with the CoP held there the COG comes to rest over it. With their
-        # rates under the held target u (a sweep between the frames' nodes).
-        cog = self.f_cog(th)
-        Jg = self.f_DHG(th, thd)[3]
-        v = Jg @ thd
-        acc = self.f_stance_out(x, u)[0] / self.M - ca.vertcat(0, self.g)
-        tc = ca.sqrt(cog[1] / self.g)
-        cp = cog[0] + v[0] * tc
-        cp_rate = v[0] + acc[0] * tc + v[0] * v[1] / (2 * ca.sqrt(cog[1] * self.g))
-        self.f_capture = ca.Function("capture", [x, u], [cp, cp_rate, cog[0], v[0]])
-
-    @staticmethod
-    def rk4(f, x, u, h):
-        k1 = f(x, u)
-        k2 = f(x + h / 2 * k1, u)
-        k3 = f(x + h / 2 * k2, u)
-        k4 = f(x + h * k3, u)
-        return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-    @staticmethod
-    def simulate(f, x, u, h, n) -> np.ndarray:
-        """``x`` (numbers) after ``h`` s under the held target ``u``: ``n`` RK4 steps."""
-        for _ in range(n):
-            x = np.array(Model.rk4(f, ca.DM(x), ca.DM(u), h / n)).ravel()
-        return x
 
 
 @contextmanager
@@ -431,6 +288,20 @@ class HopToRest:
                         for sc in self.scenarios]
         self._con(use <= self.use_cap, "drive cap")
         self._con(uses <= use, "phase drive")     # each phase's drive bound is the peak's
+        self.n_tilt_rows, self.tilt = 0, None
+        if self.objective == "tilt":
+            # Last, so that a solution of the same problem without them starts this
+            # one with its multipliers (solve). The terms are variables: their sum
+            # of squares alone would couple every flight node with every other in
+            # the Hessian (measured: iterations some 3 times slower).
+            steps = tilt_spread.flight_steps(self.sv.frame, lay.n_flight, nominal["h_lo"],
+                                             nominal["h_td"])
+            terms = opti.variable(len(tilt_spread.TERMS))
+            self.tilt = (terms, tilt_spread.tilt_terms(r, nominal["XF"],
+                                                       nominal["XP"][:, lay.n_push], steps))
+            ng = opti.ng
+            self._con(terms == self.tilt[1], "flight tilt terms")
+            self.n_tilt_rows = opti.ng - ng
         dU = U[:, 1:] - U[:, :-1]
         ddU = U[:, 2:] - 2 * U[:, 1:-1] + U[:, :-2]
         self.reg = ca.sumsqr(dU) * 1e-2 + ca.sumsqr(ddU) * 1e-2
@@ -440,6 +311,9 @@ class HopToRest:
         elif self.objective == "margin":
             # the most distance to the contact and obstacle limits within use_cap
             opti.minimize(-100.0 * extra + self.reg)
+        elif self.objective == "tilt":
+            # the flight the spread of the masses and inertias tips least, within use_cap
+            opti.minimize(TILT_WEIGHT * ca.sumsqr(self.tilt[0]) + self.reg)
         else:
             opti.minimize(use + self.reg + 0.1 * ca.sum1(uses))
         assert len(self.names) == opti.ng
@@ -869,14 +743,20 @@ class HopToRest:
     def solve(self, init: "Solution | None" = None, max_iter: int = 3000,
               verbose: bool = False, ipopt_options: dict | None = None) -> Solution:
         self.guess(init)
+        if self.tilt is not None:
+            self.opti.set_initial(self.tilt[0], self.opti.value(self.tilt[1],
+                                                                self.opti.initial()))
         ipopt = {"max_iter": max_iter, "print_level": 5 if verbose else 0, "sb": "yes",
                  "tol": 1e-6, "acceptable_tol": 1e-4, "mu_strategy": "adaptive",
                  "linear_solver": "mumps", "mumps_mem_percent": 4000}
-        if init is not None and init.lam_g is not None and init.lam_g.size == self.opti.ng:
+        lam = None if init is None else init.lam_g
+        if lam is not None and self.n_tilt_rows and lam.size == self.opti.ng - self.n_tilt_rows:
+            lam = np.r_[lam, np.zeros(self.n_tilt_rows)]   # the start had no tilt rows
+        if lam is not None and lam.size == self.opti.ng:
             # The same constraints as the start's (a later stage, a neighbouring
             # obstacle): start from its multipliers with a small barrier, so IPOPT
             # does not push the start off its active limits first.
-            self.opti.set_initial(self.opti.lam_g, init.lam_g)
+            self.opti.set_initial(self.opti.lam_g, lam)
             ipopt.update(warm_start_init_point="yes", mu_init=1e-4,
                          warm_start_bound_push=1e-6, warm_start_slack_bound_push=1e-6,
                          warm_start_mult_bound_push=1e-6)
@@ -925,269 +805,3 @@ class HopToRest:
                                 "extra": (float(val(self.extra))
                                           if self.objective == "margin" else 0.0),
                                 "objective": self.objective})
-
-
-# The scenarios come in by these fractions of their perturbation, each stage from
-# the last (the whole spread at once starts too far from feasible, and so did
-# 60 % after 30 %: IPOPT stalls; docs/hop-to-rest.md).
-SCENARIO_PATH = (0.3, 0.45, 0.6, 0.8, 1.0)
-MAX_SHIFT = 3      # frames a scenario's lift-off or touchdown may move from the nominal
-# The scenario NLP ends on IPOPT's acceptable level: its perturbed cycles make the
-# last digits slow (the plan's checks re-simulate the nominal cycle regardless).
-SCENARIO_IPOPT = {"tol": 1e-5, "acceptable_tol": 1e-3, "acceptable_iter": 5,
-                  "acceptable_constr_viol_tol": 1e-4}
-
-
-def rollout(sc: Scenario, sol: Solution, layout: Layout, T: float,
-            find_shift: bool = False) -> dict:
-    """A scenario's motion under a solution's targets, simulated on the frame grid of
-    the firmware's clock: every shooting defect starts at zero, only the events
-    and the limits are off. With ``find_shift`` the lift-off is where the normal
-    force first falls to zero and the touchdown where the foot first reaches the
-    floor (each within MAX_SHIFT frames of the nominal ones, else the nominal
-    frame); otherwise the scenario's ``shift`` is kept with the solution's
-    fractions of the frame. Returns the motion and the shift (d, e)."""
-    from scipy.optimize import brentq, least_squares
-    m = Model(sc.robot, sc.servo)
-    nP0, nF0, nL = layout.n_push, layout.n_flight, layout.n_land
-    j_land = nP0 + nF0 - 1
-    U = sol.targets
-
-    def target(a):
-        return U[min(a, j_land)]
-
-    def still(th):
-        return np.array(m.f_stance(ca.DM(np.r_[th, 0, 0, 0]), ca.DM(sol.u_rest))).ravel()[3:]
-    th_rest = least_squares(still, sol.theta_rest).x
-
-    sim = Model.simulate
-
-    def load(x, a):
-        return float(m.f_stance_out(ca.DM(x), ca.DM(target(a)))[0][1])
-
-    def normal(h, x, a):
-        return load(sim(m.f_stance, x, target(a), h, 2 * layout.sub_stance), a)
-
-    def foot_y(h, x, a):
-        return sim(m.f_flight, x, target(a), h, layout.sub_flight)[4]
-    # push-off: the frame starts, then the lift-off frame's part up to h_lo
-    XP = [np.r_[th_rest, 0, 0, 0]]
-    d, h_lo = sc.shift[0], sol.h_lo
-    if find_shift:
-        d = 0
-        for a in range(nP0 + MAX_SHIFT):
-            y = sim(m.f_stance, XP[-1], target(a), T, layout.sub_stance)
-            if load(y, a) <= 0:               # the foot unloads within frame a
-                if abs(a - (nP0 - 1)) <= MAX_SHIFT and normal(1e-6, XP[-1], a) > 0:
-                    d = a - (nP0 - 1)
-                    h_lo = brentq(normal, 1e-6, T, args=(XP[-1], a), xtol=1e-7)
-                break
-            XP.append(y)
-    nP = nP0 + d
-    del XP[nP:]
-    while len(XP) < nP:
-        XP.append(sim(m.f_stance, XP[-1], target(len(XP) - 1), T, layout.sub_stance))
-    XP.append(sim(m.f_stance, XP[-1], target(nP - 1), h_lo, 2 * layout.sub_stance))
-    # flight: the lift-off frame's rest, the frame starts, the touchdown frame's part
-    xlo = XP[-1]
-    x = np.r_[xlo[:3], 0, 0, xlo[0], xlo[3:], 0, 0, xlo[3]]
-    XF = [x, sim(m.f_flight, x, target(nP - 1), T - h_lo, max(1, layout.sub_flight // 2))]
-    e, h_td = sc.shift[1], sol.h_td
-    if find_shift:
-        e = 0
-        for a in range(nP, nP0 + nF0 + MAX_SHIFT):
-            y = sim(m.f_flight, XF[-1], target(a), T, layout.sub_flight)
-            if y[4] <= 0 and y[10] < 0:       # the foot reaches the floor within frame a
-                if abs(a - j_land) <= MAX_SHIFT and XF[-1][4] > 0:
-                    e = a - j_land
-                    h_td = brentq(foot_y, 1e-6, T, args=(XF[-1], a), xtol=1e-7)
-                break
-            XF.append(y)
-    nF = nF0 - d + e
-    del XF[nF + 1:]
-    while len(XF) < nF + 1:
-        XF.append(sim(m.f_flight, XF[-1], target(nP + len(XF) - 2), T, layout.sub_flight))
-    XF.append(sim(m.f_flight, XF[-1], target(nP + nF - 1), h_td, layout.sub_flight))
-    xtd = XF[-1]
-    XL = [np.r_[xtd[:3], np.array(m.f_impact(ca.DM(xtd))[0]).ravel()]]
-    XL.append(sim(m.f_stance, XL[0], target(nP + nF - 1), T - h_td,
-                  max(1, layout.sub_stance // 2)))
-    for i in range(1, nL + 1):
-        XL.append(sim(m.f_stance, XL[-1], U[j_land + i], T, layout.sub_stance))
-    return {"theta_rest": th_rest, "h_lo": float(h_lo), "h_td": float(h_td),
-            "x_push": np.array(XP), "x_flight": np.array(XF), "x_land": np.array(XL),
-            "shift": (int(d), int(e))}
-
-
-SATURATION_PATH = (3.0, 2.0, 1.6, 1.4, 1.25, 1.1, 1.0)
-DEADBAND_PATH = (0.5, 1.0)      # fractions of the servo's deadband, stage by stage
-
-
-def solve_staged(robot: Robot, obstacle: Obstacle = Obstacle(), servo: Servo | None = None,
-                 margins: Margins = Margins(), layout: Layout = Layout(),
-                 use_cap: float = 3.0, verbose: bool = False,
-                 saturate: bool = False, objective: str = "use",
-                 seed: "Solution | None" = None,
-                 scenarios: tuple[Scenario, ...] = (),
-                 seed_name: str = "the stored seed") -> list[Solution]:
-    """Least peak servo drive, in warm-started stages (one Solution each); with
-    ``objective="height"`` a last stage raises the obstacle as far as the
-    servos clear it within ``margins.use`` (the servos' drive then binds), with
-    ``objective="margin"`` it widens the distance margins as far as they go
-    within ``margins.use`` (Margins.widened; the extra is ``values["extra"]``).
-
-    With a ``seed`` (a stored solution of a neighbouring problem of the same
-    layout, :func:`load_seed`; ``seed_name`` says which in the stage names) the
-    whole problem is solved from it at once, primal and dual; only if that
-    fails do the stages run from the start:
-    0. from the seed (if any);
-    1. no obstacle, servo without deadband and gear friction (smooth);
-    2. the obstacle added;
-    with ``saturate``: the drive's clip brought down from 3x the line to
-    the line itself (SATURATION_PATH), each level from the last;
-    3. the whole servo model, its deadband in two steps (DEADBAND_PATH).
-    A cold start of the whole problem stalls (the notes' experience, and
-    ours), and so does a cold start with the clip at the line.
-    """
-    servo = Servo.of(robot) if servo is None else servo
-    plain = replace(servo, deadband_us=0.0, friction=0.0)
-    stages: list[tuple[Servo, bool, float]] = [(plain, False, 0.0), (plain, True, 0.0)]
-    if saturate:
-        stages += [(plain, True, lev) for lev in SATURATION_PATH]
-    # the deadband comes in by halves: switched on at once, the start is so far from
-    # feasible that the KKT system's factorisation runs out of memory (330 Hz frames)
-    stages += [(replace(servo, deadband_us=servo.deadband_us * f), True,
-                1.0 if saturate else 0.0) for f in DEADBAND_PATH]
-    out: list[Solution] = []
-    whole = stages[-1]          # the last stage's servo and clip: the problem as posed
-    names = tuple(sc.name for sc in scenarios)
-    if (seed is not None and scenarios and objective == "use"
-            and set(names) <= set(seed.scenarios)):
-        # a seed that carries these scenarios' motion starts the scenario NLP itself
-        sv, _, lev = whole
-        nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap, saturate=lev,
-                        scenarios=tuple(replace(sc, shift=seed.scenarios[sc.name]["shift"])
-                                        for sc in scenarios))
-        sol = nlp.solve(seed, verbose=verbose, ipopt_options=SCENARIO_IPOPT)
-        out.append(replace(sol, values={**sol.values, "stage": f"from {seed_name}, "
-                                        "through the scenarios " + ", ".join(names)}))
-        if sol.ok:
-            return out
-    if (seed is not None and objective == "margin" and not scenarios
-            and seed.values.get("objective") == "margin"):
-        # a seed of the margin objective starts its problem itself, primal and dual
-        sv, _, lev = whole
-        nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=margins.use,
-                        saturate=lev, objective="margin")
-        sol = nlp.solve(seed, verbose=verbose)
-        out.append(replace(sol, values={**sol.values, "stage": f"from {seed_name}, most "
-                                        f"margin within {margins.use:g} of the line"}))
-        if sol.ok:
-            return out
-    if seed is not None:
-        sv, _, lev = whole
-        nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap, saturate=lev)
-        sol = nlp.solve(seed, verbose=verbose)
-        out.append(replace(sol, values={**sol.values, "stage": f"from {seed_name}, "
-                                        + _stage_name(True, lev, sv)}))
-        if sol.ok:
-            stages = []
-    for sv, with_ob, lev in stages:
-        nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=use_cap,
-                        with_obstacle=with_ob, saturate=lev)
-        sol = nlp.solve(out[-1] if out and out[-1].ok else None, verbose=verbose)
-        out.append(replace(sol, values={**sol.values, "stage": _stage_name(with_ob, lev, sv)}))
-        if not sol.ok:
-            break
-    # Above the cap at its least drive, no plan keeps the cap: the objective's
-    # stage would search an infeasible problem for minutes (the S777's).
-    if objective in ("height", "margin") and out[-1].ok and out[-1].peak_use <= margins.use:
-        sv, _, lev = whole
-        nlp = HopToRest(robot, obstacle, sv, margins, layout, use_cap=margins.use,
-                        saturate=lev, objective=objective)
-        sol = nlp.solve(out[-1], verbose=verbose)
-        what = "highest obstacle" if objective == "height" else "most margin"
-        out.append(replace(sol, values={**sol.values, "stage": f"{what} within "
-                                        f"{margins.use:g} of the line"}))
-        # the scenario stages keep the margin found
-        margins = margins.widened(kept_extra(sol))
-    if scenarios and out[-1].ok:
-        # the nominal optimum, then the same targets made to carry every scenario,
-        # each started from its rollout (where it lifts off and lands under them)
-        sv, _, lev = whole
-        ob = replace(obstacle, height=float(out[-1].values["height"]))
-        for f in SCENARIO_PATH:
-            base = out[-1]
-            part = tuple(sc.toward(f, robot, sv) for sc in scenarios)
-            rolled = {sc.name: rollout(sc, base, layout, sv.frame, find_shift=True)
-                      for sc in part}
-            shifted = tuple(replace(sc, shift=rolled[sc.name]["shift"]) for sc in part)
-            nlp = HopToRest(robot, ob, sv, margins, layout, use_cap=use_cap, saturate=lev,
-                            scenarios=shifted)
-            sol = nlp.solve(replace(base, scenarios=rolled), verbose=verbose,
-                            ipopt_options=SCENARIO_IPOPT)
-            out.append(replace(sol, values={**sol.values, "stage": "through the scenarios "
-                                            + ", ".join(sc.name for sc in scenarios)
-                                            + f" at {f:.0%} of their spread"}))
-            if not sol.ok:
-                break
-    return out
-
-
-def floor_extra(extra: float) -> float:
-    """An extra distance rounded down to 0.01 mm (and not below 0): the margins a
-    plan is checked against then hold with the optimizer's tolerance to spare."""
-    return math.floor(max(0.0, extra) * 1e5 + 1e-6) / 1e5
-
-
-def kept_extra(sol: Solution) -> float:
-    """The margin objective's extra distance (floor_extra)."""
-    return floor_extra(sol.values.get("extra", 0.0))
-
-
-def _stage_name(with_obstacle: bool, level: float, servo: Servo) -> str:
-    parts = ["obstacle" if with_obstacle else "no obstacle"]
-    if level:
-        parts.append(f"clip at {level:g}x the line")
-    parts.append("whole servo" if servo.friction or servo.deadband else "smooth servo")
-    return ", ".join(parts)
-
-
-@dataclass(frozen=True)
-class Peak:
-    """Where a solution asks most of its servos (at the shooting nodes)."""
-
-    use: float
-    phase: str
-    joint: str
-    time: float            # s from the start of the push-off (servo time)
-
-
-def peak_of(robot: Robot, servo: Servo, sol: Solution) -> Peak:
-    """The largest servo drive of a solution over its frame starts.
-
-    The drive peaks where a new target arrives (the error, and so the
-    voltage, is largest at a frame start and decays within the frame), so
-    the nodes carry the peak of each frame.
-    """
-    m = Model(robot, servo)
-    lay, T = sol.layout, servo.frame
-    nP, nF = lay.n_push, lay.n_flight
-    rows: list[tuple[float, str, int, float]] = []
-    for k in range(nP):
-        volt = np.array(m.f_stance_out(sol.x_push[k], sol.targets[k])[2]).ravel()
-        rows += [(abs(v), "push-off", j, k * T) for j, v in enumerate(volt)]
-    t_lo = (nP - 1) * T + sol.h_lo
-    for i in range(1, nF + 1):
-        k = nP - 1 + i
-        volt = np.array(m.f_flight_out(sol.x_flight[i], sol.targets[k])[1]).ravel()
-        rows += [(abs(v), "flight", j, t_lo + (T - sol.h_lo) + (i - 1) * T)
-                 for j, v in enumerate(volt)]
-    j0 = nP + nF - 1
-    t_td = (j0 * T) + sol.h_td
-    for i in range(1, lay.n_land + 1):
-        volt = np.array(m.f_stance_out(sol.x_land[i], sol.targets[j0 + i])[2]).ravel()
-        rows += [(abs(v), "landing", j, t_td + (T - sol.h_td) + (i - 1) * T)
-                 for j, v in enumerate(volt)]
-    use, phase, joint, t = max(rows)
-    return Peak(use=float(use), phase=phase, joint=("ankle", "knee", "hip")[joint], time=t)

@@ -18,7 +18,7 @@ exact), and one constant piece for the rest. Piece boundaries sit half a
 frame before a frame start, so no rounding of a boundary can hand a frame
 to the neighbouring piece.
 
-The prediction is the optimizer's own model (``hoprest.Model``) integrated
+The prediction is the optimizer's own model (``hoprest_model.Model``) integrated
 from each shooting node over its frame in steps of at most ``dt``: what the
 plan says the robot will do, sampled densely enough to check the limits
 between the nodes (the NLP holds them only at its RK4 substeps).
@@ -38,7 +38,10 @@ from hopbot.model.servo import Servo
 from hopbot.model.spread import Spread, corners
 from hopbot.planner import checks as chk
 from hopbot.planner import hoprest as hr
+from hopbot.planner import hoprest_model as hm
 from hopbot.planner import hoprest_seed as seeds
+from hopbot.planner import hoprest_stages as hs
+from hopbot.planner import tilt
 from hopbot.planner.hoprest_study import Case, case_servo
 
 PIECE_FRAMES = 7            # a sextic through 7 frame values is exact
@@ -165,7 +168,7 @@ def frame_pieces(targets: np.ndarray, frame: float, tol: np.ndarray | float = 0.
     return pieces
 
 
-def predict(m: hr.Model, sol: hr.Solution, rest: float, dt: float = 5e-4,
+def predict(m: hm.Model, sol: hr.Solution, rest: float, dt: float = 5e-4,
             margins: hr.Margins = hr.Margins()) -> Prediction:
     """The cycle the solution predicts through the model ``m`` (see the module doc),
     sampled every <= ``dt``."""
@@ -248,7 +251,7 @@ def predict(m: hr.Model, sol: hr.Solution, rest: float, dt: float = 5e-4,
                       unloading_t=unloading_t, landing_t=landing_t)
 
 
-def plan_checks(model: hr.Model, margins: hr.Margins, pred: Prediction,
+def plan_checks(model: hm.Model, margins: hr.Margins, pred: Prediction,
                 obstacle: chk.Obstacle, landing_x: float) -> tuple[chk.Check, ...]:
     """Every limit of the plan on its predicted motion, with the margins."""
     out: list[chk.Check] = []
@@ -366,7 +369,7 @@ def make_plan(robot: Robot, servo: Servo, sol: hr.Solution, obstacle: hr.Obstacl
     flight = np.vstack([U[nP:nP + nF],
                         np.tile(U[nP + nF - 1], (math.ceil(FLIGHT_HOLD / servo.frame - 1e-9), 1))])
     stance = np.vstack([U[nP + nF:], np.tile(sol.u_rest, (n_rest, 1)), U[:nP]])
-    model = hr.Model(robot, servo, saturate)
+    model = hm.Model(robot, servo, saturate)
     pred = predict(model, sol, rest, margins=margins)
     near = float(sol.values["obstacle_x"])
     box = chk.Obstacle(obstacle.height, obstacle.length, near)
@@ -418,7 +421,7 @@ class Cycle:
     obstacle: hr.Obstacle           # the highest obstacle with objective "height"
     stages: tuple[hr.Solution, ...]
     plan: HopRestPlan | None
-    peak: hr.Peak | None
+    peak: hm.Peak | None
     binding: str                    # '' when every margin holds
     extra: float = 0.0              # m the margin objective widened the distance margins by
 
@@ -476,7 +479,7 @@ def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = Cycl
         seed = None if options.cold else seeds.load_seed(
             servo, layout, scenarios=options.robust, objective=options.objective)
         seed_name = "the stored seed"
-    stages = hr.solve_staged(robot, obstacle, servo, options.margins, layout,
+    stages = hs.solve_staged(robot, obstacle, servo, options.margins, layout,
                              saturate=options.saturate, objective=options.objective, seed=seed,
                              scenarios=cycle_scenarios(robot, servo, options.robust),
                              seed_name=seed_name)
@@ -489,16 +492,16 @@ def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = Cycl
         return make_plan(planned, servo, sol, obstacle, options.margins.widened(extra),
                          rest=options.rest, saturate=1.0 if options.saturate else 0.0,
                          pulse_step_us=pulse_step_us, best_attempt=True)
-    extra = hr.kept_extra(sol) if options.objective == "margin" and sol.ok else 0.0
+    extra = hs.kept_extra(sol) if options.objective == "margin" and sol.ok else 0.0
     plan = plan_with(extra)
     short = distance_shortfall(plan.checks)
     if extra > 0 and short > 0:
         # The optimizer keeps the extra at its nodes; between them (the 20 ms hold's
         # CoP sawtooth, the pulses' rounding) the predicted motion may come closer.
         # The plan keeps, and is checked against, what holds densely.
-        extra = hr.floor_extra(extra - short)
+        extra = hs.floor_extra(extra - short)
         plan = plan_with(extra)
-    peak = hr.peak_of(robot, servo, sol)
+    peak = hm.peak_of(robot, servo, sol)
     failed = [c for c in plan.checks if not c.ok]
     cap = options.margins.use
     if not sol.ok:
@@ -519,6 +522,14 @@ def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = Cycl
 # The checks of a distance margin (Margins.widened): each limit moves 1:1 with it.
 DISTANCE_CHECKS = ("cop_", "clearance_", "landing_cog_", "landing_capture_",
                    "takeoff_before", "landing_beyond")
+
+
+def flight_tilt(plan: HopRestPlan) -> tuple[float, np.ndarray]:
+    """The plan's touchdown tilt spread (rad, 1 sd) and its terms (tilt.TERMS), over
+    its predicted flight."""
+    p = plan.prediction
+    fl = p.phase == "flight"
+    return tilt.tilt_spread(plan.robot, p.t[fl], p.theta[fl], p.theta_dot[fl])
 
 
 def distance_shortfall(checks) -> float:

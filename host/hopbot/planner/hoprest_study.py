@@ -9,7 +9,9 @@ from pathlib import Path
 
 from ..model import Robot
 from ..model.servo import Servo
-from .hoprest import LAYOUT_RATE, Layout, Margins, Obstacle, peak_of, solve_staged
+from .hoprest import LAYOUT_RATE, Layout, Margins, Obstacle
+from .hoprest_model import peak_of
+from .hoprest_stages import solve_staged
 
 
 @dataclass(frozen=True)

@@ -185,6 +185,52 @@ class Robustness:
         return dict(counts.most_common())
 
 
+# The drawn parameters a Monte Carlo's first-hop clearance is fitted to, by name.
+DRAWN = (("lower leg mass", lambda t: t["mass_scale"][0]),
+         ("upper leg mass", lambda t: t["mass_scale"][1]),
+         ("body mass", lambda t: t["mass_scale"][2]),
+         ("lower leg inertia", lambda t: t["inertia_scale"][0]),
+         ("upper leg inertia", lambda t: t["inertia_scale"][1]),
+         ("body inertia", lambda t: t["inertia_scale"][2]),
+         ("servo gain", lambda t: t["servo_gain"]), ("deadband", lambda t: t["deadband_us"]),
+         ("servo speed", lambda t: t["servo_speed"]),
+         ("rotor inertia", lambda t: np.log(t["rotor_inertia"])),
+         ("gear friction", lambda t: t["friction"]), ("switch delay", lambda t: t["switch_delay"]),
+         ("contact time", lambda t: np.log(t["contact_time"])))
+
+
+@dataclass(frozen=True)
+class Sensitivity:
+    """The first hop's least clearance as a linear function of the drawn parameters."""
+
+    per_sd: tuple[tuple[str, float], ...]   # m per standard deviation, largest first
+    r2: float                               # the share of the clearance's variance it explains
+    trials: int
+
+
+def clearance_sensitivity(trials: tuple[dict[str, Any], ...] | list[dict[str, Any]]
+                          ) -> Sensitivity | None:
+    """The first hop's least clearance fitted by least squares to the standardized
+    drawn parameters (DRAWN; the rotor inertia and the contact time by their
+    logarithms, as drawn): what the clearance depends on, and so what to measure
+    first. None with fewer trials than twice the parameters that vary (the fit
+    would follow the noise) or none that flew."""
+    flew = [t for t in trials if t.get("min_clearance")]
+    y = np.array([t["min_clearance"][0] for t in flew], float)
+    cols = [(name, np.array([get(t) for t in flew], float)) for name, get in DRAWN]
+    cols = [(name, (c - c.mean()) / c.std()) for name, c in cols if len(c) and c.std() > 0]
+    if len(flew) < 2 * len(cols) or not cols:
+        return None
+    a = np.column_stack([np.ones(len(y))] + [c for _, c in cols])
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    resid = y - a @ coef
+    total = float(((y - y.mean()) ** 2).sum())
+    r2 = 1.0 - float((resid ** 2).sum()) / total if total > 0 else 0.0
+    per_sd = sorted(((name, float(c)) for (name, _), c in zip(cols, coef[1:])),
+                    key=lambda nc: -abs(nc[1]))
+    return Sensitivity(tuple(per_sd), r2, len(flew))
+
+
 def monte_carlo(plan: PlanFile, fw: FirmwareFiles, trials: int, hops: int = 3,
                 seed: int = 0, workers: int | None = None, spread: Spread = Spread(),
                 base: SilOptions = SilOptions(),
