@@ -17,6 +17,8 @@ from .hoprest_model import rollout
 # the last (the whole spread at once starts too far from feasible, and so did
 # 60 % after 30 %: IPOPT stalls; docs/hop-to-rest.md).
 SCENARIO_PATH = (0.3, 0.45, 0.6, 0.8, 1.0)
+# The scenario NLP ends on IPOPT's acceptable level: its perturbed cycles make the
+# last digits slow (the plan's checks re-simulate the nominal cycle regardless).
 SCENARIO_IPOPT = {"tol": 1e-5, "acceptable_tol": 1e-3, "acceptable_iter": 5,
                   "acceptable_constr_viol_tol": 1e-4}
 
