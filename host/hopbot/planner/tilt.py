@@ -14,8 +14,8 @@ segment mass and inertia p, d theta1(td) / dp = int d theta1' / dp dt; the
 tilt spread is the root sum square of these over the spread's standard
 deviations (uniform over +-spread: spread / sqrt 3).
 
-The tilt is what a measured plan of issue 13 lost hops to: its Monte Carlo's
-clearance is linear in the parameters (R^2 0.96), the body's inertia and the
+It is what the damped plan of issue 13 loses hops to: its Monte Carlo's
+clearance is linear in the drawn parameters, the body's inertia and the
 lower leg's mass first, and the planner's own rollout of a perturbed robot
 touches down tipped by what this integral predicts (docs/closed-loop.md,
 "A flight the mass spread does not tip").
