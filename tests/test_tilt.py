@@ -68,7 +68,7 @@ def test_an_inertias_term_is_its_segments_change_of_turning_rate(robot):
 
 def test_tilt_terms_want_one_step_between_states(robot):
     with pytest.raises(ValueError, match="5 flight states need 4 time steps, got 3"):
-        tilt.tilt_terms(robot, ca.DM.zeros(12, 5), ca.DM.zeros(6), [0.01] * 3)
+        tilt.tilt_terms(robot, ca.DM.zeros(3, 5), ca.DM.zeros(3, 5), ca.DM.zeros(6), [0.01] * 3)
 
 
 def test_a_still_flight_does_not_tip(robot):
@@ -122,12 +122,12 @@ def test_the_tilt_objective_defines_its_terms_in_the_last_rows(robot, seeded):
     assert nlp.names[:plain.opti.ng] == plain.names
     assert nlp.names[-nlp.n_tilt_rows:] == ["flight tilt terms"] * 6
     nlp.guess(seed)
-    nlp.opti.set_initial(nlp.tilt[0], nlp.opti.value(nlp.tilt[1], nlp.opti.initial()))
-    start = np.array(nlp.opti.value(nlp.tilt[1], nlp.opti.initial())).ravel()
+    start = np.array(nlp.opti.value(nlp.tilt[0], nlp.opti.initial())).ravel()
     T, n = servo.frame, len(seed.x_flight)
     steps = [T - seed.h_lo] + [T] * (n - 3) + [seed.h_td]
-    want = np.array(tilt.tilt_terms(robot, ca.DM(seed.x_flight.T), ca.DM(seed.x_push[-1]),
-                                    steps)).ravel()
+    fl = seed.x_flight.T
+    want = np.array(tilt.tilt_terms(robot, ca.DM(fl[:3]), ca.DM(fl[6:9]),
+                                    ca.DM(seed.x_push[-1]), steps)).ravel()
     np.testing.assert_allclose(start, want, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(tilt.solution_terms(robot, seed, T), want, rtol=1e-12,
                                atol=1e-15)

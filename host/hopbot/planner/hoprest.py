@@ -297,7 +297,8 @@ class HopToRest:
             steps = tilt_spread.flight_steps(self.sv.frame, lay.n_flight, nominal["h_lo"],
                                              nominal["h_td"])
             terms = opti.variable(len(tilt_spread.TERMS))
-            self.tilt = (terms, tilt_spread.tilt_terms(r, nominal["XF"],
+            XF = nominal["XF"]
+            self.tilt = (terms, tilt_spread.tilt_terms(r, XF[:3, :], XF[6:9, :],
                                                        nominal["XP"][:, lay.n_push], steps))
             ng = opti.ng
             self._con(terms == self.tilt[1], "flight tilt terms")
@@ -605,12 +606,15 @@ class HopToRest:
             by_name = {sc.name: sc for sc in self.scenarios}
             self._set_scenarios(lambda name: init.scenarios.get(name) or rollout(
                 by_name[name], init, self.lay, self.sv.frame))
-            return
-        g = self.initial_guess()
-        self._set(g)
-        self._set_scenarios(lambda name: {"theta_rest": g["th_rest"], "h_lo": g["h_lo"],
-                                          "h_td": g["h_td"], "x_push": g["XP"],
-                                          "x_flight": g["XF"], "x_land": g["XL"]})
+        else:
+            g = self.initial_guess()
+            self._set(g)
+            self._set_scenarios(lambda name: {"theta_rest": g["th_rest"], "h_lo": g["h_lo"],
+                                              "h_td": g["h_td"], "x_push": g["XP"],
+                                              "x_flight": g["XF"], "x_land": g["XL"]})
+        if self.tilt is not None:
+            # the tilt terms start as what the start's flight makes them
+            opti.set_initial(self.tilt[0], opti.value(self.tilt[1], opti.initial()))
 
     def _set(self, g: dict) -> None:
         opti, v = self.opti, self.v
@@ -743,9 +747,6 @@ class HopToRest:
     def solve(self, init: "Solution | None" = None, max_iter: int = 3000,
               verbose: bool = False, ipopt_options: dict | None = None) -> Solution:
         self.guess(init)
-        if self.tilt is not None:
-            self.opti.set_initial(self.tilt[0], self.opti.value(self.tilt[1],
-                                                                self.opti.initial()))
         ipopt = {"max_iter": max_iter, "print_level": 5 if verbose else 0, "sb": "yes",
                  "tol": 1e-6, "acceptable_tol": 1e-4, "mu_strategy": "adaptive",
                  "linear_solver": "mumps", "mumps_mem_percent": 4000}

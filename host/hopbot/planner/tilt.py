@@ -61,18 +61,17 @@ def rate_sensitivity(robot: Robot, spread: Spread = Spread()) -> ca.Function:
     return ca.Function("tilt_rate", [th, thd, th_lo, thd_lo], [d.T])
 
 
-def tilt_terms(robot: Robot, flight, x_lo, steps, spread: Spread = Spread()):
+def tilt_terms(robot: Robot, theta, theta_dot, x_lo, steps, spread: Spread = Spread()):
     """The touchdown tilt per standard deviation of each of :data:`TERMS` (rad),
-    by the trapezoid rule over flight states: ``flight`` (12, n), the columns the
-    flight's states (theta, X_F, Y_F, foot angle and their rates, as the
-    optimizer's nodes), ``x_lo`` the lift-off's stance state (theta, theta'),
-    ``steps`` the n - 1 time steps between the columns. Symbolic (the NLP's
-    variables) or numbers alike."""
-    n = flight.shape[1]
+    by the trapezoid rule over flight states: ``theta`` and ``theta_dot`` (3, n),
+    the absolute angles and their rates at the flight's n instants, ``x_lo`` the
+    lift-off's stance state (theta, theta'), ``steps`` the n - 1 time steps
+    between them. Symbolic (the NLP's variables) or numbers alike."""
+    n = theta.shape[1]
     if len(steps) != n - 1:
         raise ValueError(f"{n} flight states need {n - 1} time steps, got {len(steps)}")
     rate = rate_sensitivity(robot, spread).map(n)(
-        flight[:3, :], flight[6:9, :], ca.repmat(x_lo[:3], 1, n), ca.repmat(x_lo[3:], 1, n))
+        theta, theta_dot, ca.repmat(x_lo[:3], 1, n), ca.repmat(x_lo[3:], 1, n))
     return sum(0.5 * (rate[:, k] + rate[:, k + 1]) * steps[k] for k in range(n - 1))
 
 
@@ -87,8 +86,9 @@ def solution_terms(robot: Robot, sol, frame: float, spread: Spread = Spread()) -
     """:func:`tilt_terms` over a solution's flight nodes (a hoprest.Solution on
     ``frame`` s frames)."""
     steps = flight_steps(frame, sol.layout.n_flight, sol.h_lo, sol.h_td)
-    return np.array(tilt_terms(robot, ca.DM(sol.x_flight.T), ca.DM(sol.x_push[-1]), steps,
-                               spread)).ravel()
+    fl = sol.x_flight.T
+    return np.array(tilt_terms(robot, ca.DM(fl[:3]), ca.DM(fl[6:9]), ca.DM(sol.x_push[-1]),
+                               steps, spread)).ravel()
 
 
 def tilt_spread(robot: Robot, t: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray,
@@ -98,9 +98,7 @@ def tilt_spread(robot: Robot, t: np.ndarray, theta: np.ndarray, theta_dot: np.nd
     absolute angles and their rates (n, 3); the first sample is the lift-off."""
     t = np.asarray(t, float)
     theta, theta_dot = np.asarray(theta, float), np.asarray(theta_dot, float)
-    flight = np.zeros((12, len(t)))
-    flight[:3], flight[6:9] = theta.T, theta_dot.T
     x_lo = np.r_[theta[0], theta_dot[0]]
-    terms = np.array(tilt_terms(robot, ca.DM(flight), ca.DM(x_lo), np.diff(t),
-                                spread)).ravel()
+    terms = np.array(tilt_terms(robot, ca.DM(theta.T), ca.DM(theta_dot.T), ca.DM(x_lo),
+                                np.diff(t), spread)).ravel()
     return float(np.linalg.norm(terms)), terms
