@@ -218,6 +218,66 @@ def test_robustness_spread_narrows_the_draws_and_the_ends(tmp_path, monkeypatch,
     assert dict(robustness.end_trials(servo, half, contact))["gain low"].servo_gain == 0.85
 
 
+def test_robustness_measured_narrows_only_the_named_parameters(tmp_path, monkeypatch,
+                                                             capsys, paper_plan):
+    """`--spread F --measured NAMES` hands the loop the whole spread's draws of the seed
+    with only those parameters pulled to F of their distance from the nominal robot,
+    and says so; the ends likewise."""
+    from hopbot.planfile import read_plan
+    from hopbot.sim import robustness, sil
+
+    seen = []
+
+    def fake(*args, drawn=None, spread=None, **kwargs):
+        seen.append(drawn)
+        return _FakeResult(1, len(drawn), 3)
+    monkeypatch.setattr(sil, "build_firmware", lambda *a, **k: None)
+    monkeypatch.setattr(robustness, "monte_carlo", fake)
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(paper_plan[1]))
+    servo, contact = read_plan(path).robot.servo, sil.SilOptions().model.solref[0]
+    argv = ["robustness", str(path), "--trials", "4", "--seed", "3", "--spread", "0.25",
+            "--measured", "body-inertia,lower_leg_mass"]
+    assert main(argv) == 1
+    assert ("body inertia, lower leg mass narrowed to 0.25 of their spread, the rest whole"
+            in capsys.readouterr().out)
+    whole = robustness.draw_trials(4, seed=3)
+    for got, t in zip(seen[0], whole):
+        assert got.mass_scale[0] == pytest.approx(1 + 0.25 * (t.mass_scale[0] - 1))
+        assert got.inertia_scale[2] == pytest.approx(1 + 0.25 * (t.inertia_scale[2] - 1))
+        assert got.mass_scale[1:] == t.mass_scale[1:]
+        assert got.inertia_scale[:2] == t.inertia_scale[:2]
+        assert dataclasses.replace(got, mass_scale=t.mass_scale,
+                                   inertia_scale=t.inertia_scale) == t
+    assert main(["robustness", str(path), "--ends", "--spread", "0.5", "--measured",
+                 "servo"]) == 1
+    ends = dict(zip([label for label, _ in robustness.end_trials(servo, contact_time=contact)],
+                    seen[1]))
+    assert ends["gain low"].servo_gain == pytest.approx(0.85)
+    assert ends["mass low"].mass_scale == (0.9,) * 3
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--measured", "masses"], "give --spread below 1"),
+    (["--spread", "0.25", "--measured", "masses,ankle-mass"],
+     "no parameter 'ankle-mass'; name them from lower-leg-mass"),
+])
+def test_robustness_measured_bad_input_exits_2_before_the_build(extra, message, tmp_path,
+                                                                monkeypatch, capsys,
+                                                                paper_plan):
+    from hopbot.sim import sil
+
+    def build(*a, **k):
+        raise AssertionError("the firmware was built for bad input")
+    monkeypatch.setattr(sil, "build_firmware", build)
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(paper_plan[1]))
+    out = tmp_path / "out"
+    assert main(["robustness", str(path), "-o", str(out)] + extra) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_the_margin_flags_reach_the_cycles_margins():
     """Each margin flag of `hopbot plan` sets its field of Margins, the others keep
     their defaults."""

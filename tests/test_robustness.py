@@ -185,3 +185,45 @@ def test_the_clearance_fit_wants_enough_trials_that_flew():
     assert rb.clearance_sensitivity(_as_trial_dicts(drawn, clearance)) is None
     assert rb.clearance_sensitivity(_as_trial_dicts(drawn, [0.01] * 26 + [None] * 4)) \
         is not None
+
+
+def test_measuring_every_parameter_draws_what_the_narrowed_spread_draws(robot):
+    """Pulling every parameter of the whole spread's draws to F of its distance from
+    the nominal robot (linearly, the rotor inertia and the contact time in log) gives
+    the draws of Spread.narrowed(F): the two ways of narrowing agree."""
+    from hopbot.model.spread import Spread
+
+    servo, contact = robot.servo, 0.002
+    names = tuple(name for name, *_ in rb.PARAMETERS)
+    pulled = rb.measured(rb.draw_trials(20, seed=4), names, 0.35,
+                         rb.nominal_trial(servo, contact))
+    narrow = rb.draw_trials(20, seed=4, spread=Spread().narrowed(0.35, servo, contact))
+    for a, b in zip(pulled, narrow):
+        for field in dataclasses.fields(a):
+            assert np.allclose(getattr(a, field.name), getattr(b, field.name),
+                               rtol=1e-12, atol=1e-15), field.name
+
+
+def test_a_measured_parameter_keeps_the_others_and_its_nominal(robot):
+    """Fraction 0 sets the named parameter to the nominal robot's value, 1 keeps the
+    draw; the rotor inertia is pulled in log: half way is the geometric mean."""
+    nominal = rb.nominal_trial(robot.servo)
+    (t,) = rb.draw_trials(1, seed=9)
+    (zero,) = rb.measured([t], ("servo gain", "upper leg inertia"), 0.0, nominal)
+    assert zero.servo_gain == 1.0 and zero.inertia_scale[1] == 1.0
+    assert dataclasses.replace(zero, servo_gain=t.servo_gain,
+                               inertia_scale=t.inertia_scale) == t
+    assert rb.measured([t], ("servo gain",), 1.0, nominal) == [t]
+    (half,) = rb.measured([t], ("rotor inertia",), 0.5, nominal)
+    assert half.rotor_inertia == pytest.approx(np.sqrt(t.rotor_inertia
+                                                       * robot.servo.rotor_inertia))
+    with pytest.raises(ValueError, match="fraction in"):
+        rb.measured([t], ("servo gain",), 1.5, nominal)
+
+
+def test_parameter_names_read_the_groups_and_refuse_the_unknown():
+    assert rb.parameter_names("Body-Inertia, masses,body_mass") == (
+        "body inertia", "lower leg mass", "upper leg mass", "body mass")
+    assert rb.parameter_names("servo") == rb.GROUPS["servo"]
+    with pytest.raises(ValueError, match="no parameter 'knee'; .*contact-time.*inertias"):
+        rb.parameter_names("knee")

@@ -160,6 +160,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the spread narrowed to this share of its width about the "
                         "nominal robot (default 1: issue 13's ranges): what measuring "
                         "the built robot to that share buys")
+    p.add_argument("--measured", default=None, metavar="NAMES",
+                   help="narrow only these to --spread, the rest whole, on the same "
+                        "draws: comma-separated parameters (lower-leg-mass, body-inertia, "
+                        "servo-gain, ...) or groups (masses, inertias, servo); e.g. "
+                        "`--spread 0.25 --measured masses,inertias` for weighed and "
+                        "swing-tested segments")
     p.add_argument("-o", "--output", metavar="DIR", help="robustness.json and .png here")
     p.set_defaults(func=cmd_robustness)
     p = _command(sub, "upload", "send a table (or a plan JSON, packed) to the board, verify "

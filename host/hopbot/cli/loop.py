@@ -140,8 +140,21 @@ def cmd_robustness(args: argparse.Namespace) -> int:
 
     from hopbot.model.spread import Spread
     from hopbot.progress import Progress
-    from hopbot.sim.robustness import clearance_sensitivity, end_trials, monte_carlo
+    from hopbot.sim.robustness import (
+        clearance_sensitivity,
+        draw_trials,
+        end_trials,
+        measured,
+        monte_carlo,
+        nominal_trial,
+        parameter_names,
+    )
 
+    # bad names fail before the firmware is built or the output folder made
+    names = parameter_names(args.measured) if args.measured else ()
+    if names and args.spread == 1.0:
+        raise ValueError("--measured narrows the named parameters to --spread's share of "
+                         "their range: give --spread below 1 (e.g. --spread 0.25)")
     _, out, fw, data = _loop_inputs(args)
     if data is None:
         return EXIT_INTERRUPTED
@@ -150,12 +163,16 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     drawn = None
     trials = args.trials
     servo, contact = base.servo or data.robot.servo, base.model.solref[0]
-    spread = Spread().narrowed(args.spread, servo, contact_time=contact)
+    # --measured: the whole spread's draws, the named parameters pulled in
+    spread = Spread() if names else Spread().narrowed(args.spread, servo, contact_time=contact)
     if args.ends:
         ends = end_trials(servo, spread=spread, contact_time=contact)
         labels = {t.index: label for label, t in ends}
         drawn = [t for _, t in ends]
         trials = len(drawn)
+    if names:
+        drawn = measured(drawn or draw_trials(trials, args.seed, spread), names, args.spread,
+                         nominal_trial(servo, contact))
     with Progress("robustness", total=trials, unit="trial") as bar:
         res = monte_carlo(
             data, fw, trials, hops=args.hops, seed=args.seed, workers=args.workers,
@@ -186,7 +203,10 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     print(f"{res.share * 100:.1f} % of {trials * args.hops} hops {counted}; "
           f"{res.all_ok_share * 100:.1f} % of trials do all {args.hops} "
           f"(required: {args.require * 100:.1f} %)"
-          + (f", the spread narrowed to {args.spread:g} of its width" if args.spread < 1 else ""))
+          + (f", the spread narrowed to {args.spread:g} of its width" if args.spread < 1
+             and not names else "")
+          + (f", {', '.join(names)} narrowed to {args.spread:g} of their spread, the rest "
+             "whole" if names else ""))
     if modes:
         print(f"failure modes (trials, by their first hop that fails): {modes}")
     fit = None if labels else clearance_sensitivity(res.trials)
@@ -198,7 +218,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         from hopbot.sim.figures import plot_robustness, write_index
         (out / "robustness.json").write_text(json.dumps(
             {"share": res.share, "all_ok_share": res.all_ok_share, "hops": res.hops,
-             "spread": args.spread,
+             "spread": args.spread, "measured": list(names),
              "failure_modes": res.failure_modes,
              "clearance_per_sd": None if fit is None else {
                  "r2": fit.r2, "trials": fit.trials, "m": dict(fit.per_sd)},

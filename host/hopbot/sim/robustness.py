@@ -91,10 +91,7 @@ def end_trials(servo: Servo, spread: Spread = Spread(),
     parameter of END_PARAMETERS at the low and the high end of its range with
     every other at its nominal value (the servo's own; switch delay 0, the
     contact time constant ``contact_time``, the loop's default). Labelled."""
-    nominal = Trial(index=0, mass_scale=(1.0,) * 3, inertia_scale=(1.0,) * 3,
-                    servo_gain=1.0, deadband_us=servo.deadband_us, servo_speed=1.0,
-                    rotor_inertia=servo.rotor_inertia, friction=servo.friction,
-                    switch_delay=0.0, contact_time=contact_time)
+    nominal = nominal_trial(servo, contact_time)
     ends = {"mass": ("mass_scale", ((1 - spread.mass,) * 3, (1 + spread.mass,) * 3)),
             "inertia": ("inertia_scale", ((1 - spread.inertia,) * 3,
                                           (1 + spread.inertia,) * 3)),
@@ -185,18 +182,87 @@ class Robustness:
         return dict(counts.most_common())
 
 
-# The drawn parameters a Monte Carlo's first-hop clearance is fitted to, by name.
-DRAWN = (("lower leg mass", lambda t: t["mass_scale"][0]),
-         ("upper leg mass", lambda t: t["mass_scale"][1]),
-         ("body mass", lambda t: t["mass_scale"][2]),
-         ("lower leg inertia", lambda t: t["inertia_scale"][0]),
-         ("upper leg inertia", lambda t: t["inertia_scale"][1]),
-         ("body inertia", lambda t: t["inertia_scale"][2]),
-         ("servo gain", lambda t: t["servo_gain"]), ("deadband", lambda t: t["deadband_us"]),
-         ("servo speed", lambda t: t["servo_speed"]),
-         ("rotor inertia", lambda t: np.log(t["rotor_inertia"])),
-         ("gear friction", lambda t: t["friction"]), ("switch delay", lambda t: t["switch_delay"]),
-         ("contact time", lambda t: np.log(t["contact_time"])))
+# Each drawn parameter by name: the Trial field, the segment (masses and inertias)
+# and whether it is drawn in log (its range spans a decade). The clearance fit and
+# --measured name the parameters from here.
+PARAMETERS = (("lower leg mass", "mass_scale", 0, False),
+              ("upper leg mass", "mass_scale", 1, False),
+              ("body mass", "mass_scale", 2, False),
+              ("lower leg inertia", "inertia_scale", 0, False),
+              ("upper leg inertia", "inertia_scale", 1, False),
+              ("body inertia", "inertia_scale", 2, False),
+              ("servo gain", "servo_gain", None, False), ("deadband", "deadband_us", None, False),
+              ("servo speed", "servo_speed", None, False),
+              ("rotor inertia", "rotor_inertia", None, True),
+              ("gear friction", "friction", None, False),
+              ("switch delay", "switch_delay", None, False),
+              ("contact time", "contact_time", None, True))
+# What a builder measures together: weighs the segments, swings them, bench-tests a servo.
+GROUPS = {"masses": ("lower leg mass", "upper leg mass", "body mass"),
+          "inertias": ("lower leg inertia", "upper leg inertia", "body inertia"),
+          "servo": ("servo gain", "deadband", "servo speed", "rotor inertia", "gear friction")}
+
+
+def _value(trial: dict[str, Any], field: str, segment: int | None, log: bool) -> float:
+    v = trial[field] if segment is None else trial[field][segment]
+    return float(np.log(v)) if log else float(v)
+
+
+DRAWN = tuple((name, lambda t, f=field, s=seg, g=log: _value(t, f, s, g))
+              for name, field, seg, log in PARAMETERS)
+
+
+def parameter_names(text: str) -> tuple[str, ...]:
+    """The parameters a comma list names: PARAMETERS' names (hyphens or underscores
+    for the spaces) or GROUPS; a ValueError naming the unknown and the known ones."""
+    known = {name for name, *_ in PARAMETERS}
+    out: list[str] = []
+    for word in (w.strip() for w in text.split(",")):
+        name = " ".join(word.replace("-", " ").replace("_", " ").split()).lower()
+        if name in GROUPS:
+            out += [n for n in GROUPS[name] if n not in out]
+        elif name in known:
+            out += [] if name in out else [name]
+        else:
+            raise ValueError(
+                f"--measured: no parameter {word!r}; name them from "
+                + ", ".join(n.replace(" ", "-") for n, *_ in PARAMETERS)
+                + " or the groups " + ", ".join(GROUPS) + " (comma-separated)")
+    return tuple(out)
+
+
+def nominal_trial(servo: Servo, contact_time: float = 0.002) -> Trial:
+    """The robot as described: every factor 1, ``servo``'s own deadband, rotor
+    inertia and friction, no switch delay, the floor's ``contact_time`` (the loop's)."""
+    return Trial(index=0, mass_scale=(1.0,) * 3, inertia_scale=(1.0,) * 3,
+                 servo_gain=1.0, deadband_us=servo.deadband_us, servo_speed=1.0,
+                 rotor_inertia=servo.rotor_inertia, friction=servo.friction,
+                 switch_delay=0.0, contact_time=contact_time)
+
+
+def measured(trials: list[Trial], names: tuple[str, ...], fraction: float,
+             nominal: Trial) -> list[Trial]:
+    """``trials`` with the ``names`` parameters pulled toward ``nominal`` to
+    ``fraction`` of their distance (in log where they are drawn in log), the others
+    as drawn: the same robots once those parameters are measured to that share of
+    the spread. For every parameter at once this draws what Spread.narrowed does."""
+    f = float(fraction)
+    if not 0.0 <= f <= 1.0:
+        raise ValueError(f"a measured parameter narrows by a fraction in [0, 1], not {fraction:g}")
+    pick = {name: (field, seg, log) for name, field, seg, log in PARAMETERS}
+    out = []
+    for t in trials:
+        changes: dict[str, Any] = {}
+        for name in names:
+            field, seg, log = pick[name]
+            have = changes.get(field, getattr(t, field))
+            v, v0 = (have, getattr(nominal, field)) if seg is None else \
+                (have[seg], getattr(nominal, field)[seg])
+            pulled = v0 * (v / v0) ** f if log else v0 + f * (v - v0)
+            changes[field] = pulled if seg is None else \
+                tuple(pulled if i == seg else x for i, x in enumerate(have))
+        out.append(replace(t, **changes))
+    return out
 
 
 @dataclass(frozen=True)
