@@ -113,6 +113,24 @@ def test_the_documented_landing_command_asks_for_the_plan_the_docs_measure():
     assert got == want
 
 
+def test_the_centred_command_asks_for_the_centred_cycle():
+    """The command docs/closed-loop.md gives for the centred plan asks the CLI for
+    the cycle docsgen.centred_values plans: the damped servo, the landing margins
+    and the rest 20 mm inside the sole."""
+    from dataclasses import replace
+
+    from hopbot.cli import build_parser
+    from hopbot.cli.args import cycle_options
+    from hopbot.planner import hoprest as hr
+    from hopbot.planner.hoprest_plan import CycleOptions
+
+    argv = docsgen.CENTRED_COMMAND.split()[1:]
+    got = cycle_options(build_parser().parse_args(argv))
+    want = CycleOptions(**docsgen.STRONG, **docsgen.DAMPED, margins=replace(
+        hr.Margins(), **docsgen.LANDING, **docsgen.CENTRED))
+    assert got == want and got.margins.stand_cog == 0.02
+
+
 @pytest.mark.parametrize("shares, want", [
     ({0.25: 0.92, 0.35: 0.84, 0.5: 0.70, 1.0: 0.16}, (0.35, 0.84)),
     ({0.25: 0.92, 0.35: 0.78, 0.5: 0.81, 1.0: 0.16}, (0.25, 0.92)),   # not past a miss

@@ -425,6 +425,15 @@ DAMPED_COMMAND = LANDING_COMMAND.replace(
     " -o landing.json", f" --derivative-gain {DAMPED['derivative_gain']:g} -o damped.json")
 # What weighing the segments leaves of the masses' and inertias' spread.
 WEIGHED = 0.25
+# The damped plan with its rest posture's COG further inside the sole (20 mm from
+# each end, not 10), and what measuring a few of the robot's parameters to WEIGHED
+# of their spread then buys (`hopbot robustness --spread --measured`), over two
+# seeds' draws.
+CENTRED = dict(stand_cog=0.02)
+CENTRED_COMMAND = DAMPED_COMMAND.replace(
+    " -o damped.json", f" {MARGIN_FLAGS['stand_cog']} {CENTRED['stand_cog']:g} -o centred.json")
+CENTRED_MEASURED = ((), ("lower-leg-mass", "body-inertia"), ("masses", "inertias"))
+CENTRED_SEEDS = (0, 1)
 # The landing plan's Monte Carlo again with the spread narrowed about the nominal
 # robot to these shares of issue 13's (model/spread.Spread.narrowed): what measuring
 # the built robot buys.
@@ -446,7 +455,8 @@ SLOW_NAMES = frozenset(MARGIN_NAMES) | frozenset({
     "x2.mc_share", "x2.table_bytes",
     "damped.command", "damped.drive", "damped.checks", "damped.failed", "damped.mc_share",
     "damped.weighed_share", "ends-damped", "mc-damped", "mc-damped-weighed",
-    "mc-damped-clearance"})
+    "mc-damped-clearance", "centred.command", "centred.drive", "centred.checks",
+    "centred.failed", "centred.share", "centred.two_share", "mc-centred"})
 
 
 def hops_table(hops, planned, head: str, good: int, n: int) -> str:
@@ -638,6 +648,7 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
           "landing.mc_minutes": f"{mc_seconds / 60:.1f}"}
     v |= spread_table(soft, fw, lmc, "landing.json")
     v |= damped_values(robot, fw, step)
+    v |= centred_values(robot, fw, step)
     v |= margin_values(robot, fw, step)
     v["scales.least"], v["scales-330"] = scales_table(
         robot, fw, step, (cycle, good["loop-x2"]), root / "docs" / "figures" / "servo-scales.png")
@@ -686,6 +697,62 @@ def damped_values(robot: Robot, fw, step: float) -> dict[str, str]:
                 f"{wmc.all_ok_share * 100:.0f} % of the trials make all {hops} hops**, "
                 f"{wmc.share * 100:.1f} % of the hops count; first failures: {modes}.\n\n"
                 + _footer(SLOW_COMMAND))}
+
+
+def centred_values(robot: Robot, fw, step: float) -> dict[str, str]:
+    """The damped plan with the rest further inside the sole (CENTRED_COMMAND): its
+    plan, and the Monte Carlo of the damped plan and of it, over the whole spread
+    and with CENTRED_MEASURED's parameters measured, for each of CENTRED_SEEDS."""
+    from hopbot.model.servo import Servo
+    from hopbot.planfile import plan_file
+    from hopbot.planner import hoprest as hr
+    from hopbot.planner.hoprest_plan import CycleOptions, plan_cycle
+    from hopbot.sim import robustness as rb
+    from hopbot.sim import sil
+
+    trials, hops, _ = MONTE_CARLO
+    plans = {}
+    for name, extra in (("damped.json", {}), ("centred.json", CENTRED)):
+        cycle = plan_cycle(robot, hr.Obstacle(), CycleOptions(
+            **STRONG, **DAMPED, margins=replace(hr.Margins(), **LANDING, **extra)),
+            pulse_step_us=step)
+        plans[name] = (cycle, plan_file(cycle.plan))
+
+    def share(data, seed: int, measured: tuple[str, ...]):
+        servo: Servo = data.robot.servo
+        base = sil.SilOptions(servo=servo)
+        drawn = rb.draw_trials(trials, seed)
+        if measured:
+            names = rb.parameter_names(",".join(measured))
+            drawn = rb.measured(drawn, names, WEIGHED,
+                                rb.nominal_trial(servo, base.model.solref[0]))
+        return rb.monte_carlo(data, fw, trials, hops=hops, seed=seed, base=base, drawn=drawn)
+
+    rows = ["| plan | measured to a quarter of their spread (the rest whole) | "
+            + " | ".join(f"seed {k}: trials that make all {hops} hops, first failures"
+                         for k in CENTRED_SEEDS) + " |",
+            "| --- | --- |" + " --- |" * len(CENTRED_SEEDS)]
+    got: dict[tuple[str, tuple[str, ...], int], float] = {}
+    for name, (_, data) in plans.items():
+        for measured in (CENTRED_MEASURED if name == "centred.json" else ((),)):
+            cells = []
+            for seed in CENTRED_SEEDS:
+                mc = share(data, seed, measured)
+                got[name, measured, seed] = mc.all_ok_share
+                modes = ", ".join(f"{k} {n}" for k, n in mc.failure_modes.items()) or "none"
+                cells.append(f"{mc.all_ok_share * 100:.0f} %: {modes}")
+            rows.append(_row(name, ", ".join(measured) or "none", *cells))
+    cmd = (f"`hopbot robustness PLAN --trials {trials} --hops {hops} --seed S "
+           f"[--spread {WEIGHED:g} --measured NAMES]`")
+    cycle = plans["centred.json"][0]
+    mean = lambda name, m: sum(got[name, m, k] for k in CENTRED_SEEDS) / len(CENTRED_SEEDS)  # noqa: E731
+    return {"centred.command": f"`{CENTRED_COMMAND}`",
+            "centred.drive": f"{cycle.solution.peak_use:.3f}",
+            "centred.checks": f"{len(cycle.plan.checks)}",
+            "centred.failed": f"{sum(not c.ok for c in cycle.plan.checks)}",
+            "centred.share": f"{mean('centred.json', ()) * 100:.0f}",
+            "centred.two_share": f"{mean('centred.json', CENTRED_MEASURED[1]) * 100:.0f}",
+            "mc-centred": cmd + ":\n\n" + "\n".join(rows) + "\n\n" + _footer(SLOW_COMMAND)}
 
 
 def clearance_text(mc, name: str) -> str:
