@@ -20,6 +20,11 @@ was added. The servo is the plan robot's with these values
 the back-EMF damping stall / no-load, the speed the law reaches at full
 drive.
 
+A measured robot (``measured``, `hopbot robustness --spread F --measured
+NAMES`) is the same draws with the named parameters pulled toward the
+nominal robot to F of their distance: what is left of the spread once those
+are measured, the rest unknown as before.
+
 A steady-cycle plan's hop counts when it clears the obstacle and lands
 (sil.py); a hop-to-rest plan's by the one hop-to-rest judgement (judge.py),
 each trial recording why each hop failed; the report counts the trials by
@@ -255,12 +260,12 @@ def measured(trials: list[Trial], names: tuple[str, ...], fraction: float,
         changes: dict[str, Any] = {}
         for name in names:
             field, seg, log = pick[name]
-            have = changes.get(field, getattr(t, field))
-            v, v0 = (have, getattr(nominal, field)) if seg is None else \
-                (have[seg], getattr(nominal, field)[seg])
+            drawn, nom = changes.get(field, getattr(t, field)), getattr(nominal, field)
+            v, v0 = (drawn, nom) if seg is None else (drawn[seg], nom[seg])
             pulled = v0 * (v / v0) ** f if log else v0 + f * (v - v0)
-            changes[field] = pulled if seg is None else \
-                tuple(pulled if i == seg else x for i, x in enumerate(have))
+            if seg is not None:     # one segment of the three
+                pulled = tuple(pulled if i == seg else x for i, x in enumerate(drawn))
+            changes[field] = pulled
         out.append(replace(t, **changes))
     return out
 
