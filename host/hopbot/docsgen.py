@@ -36,11 +36,13 @@ from hopbot.codegen import generator_main
 from hopbot.model.robot import Robot
 
 if TYPE_CHECKING:
+    from hopbot.planfile import PlanFile
     from hopbot.planner.checks import Check
     from hopbot.planner.flight import Flight
     from hopbot.planner.hoprest_plan import Cycle
     from hopbot.planner.plan import Plan
     from hopbot.planner.stance import Stance
+    from hopbot.sim.robustness import Robustness
 
 DOCS = ("README.md", "docs/reproduction.md", "docs/closed-loop.md", "docs/benchmarks.md",
         "docs/hop-to-rest.md")
@@ -647,8 +649,9 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
           "landing.mc_share": f"{lmc.all_ok_share * 100:.0f}",
           "landing.mc_minutes": f"{mc_seconds / 60:.1f}"}
     v |= spread_table(soft, fw, lmc, "landing.json")
-    v |= damped_values(robot, fw, step)
-    v |= centred_values(robot, fw, step)
+    damped, damped_data, damped_mc = damped_values(robot, fw, step)
+    v |= damped
+    v |= centred_values(robot, fw, step, damped_data, damped_mc)
     v |= margin_values(robot, fw, step)
     v["scales.least"], v["scales-330"] = scales_table(
         robot, fw, step, (cycle, good["loop-x2"]), root / "docs" / "figures" / "servo-scales.png")
@@ -661,10 +664,12 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
     return v
 
 
-def damped_values(robot: Robot, fw, step: float) -> dict[str, str]:
+def damped_values(robot: Robot, fw, step: float
+                  ) -> tuple[dict[str, str], PlanFile, Robustness]:
     """The strong servo with a derivative gain (DAMPED_COMMAND): its plan, the
     one-at-a-time study, the Monte Carlo over the whole spread and with the
-    segments weighed (masses and inertias narrowed to WEIGHED of their spread)."""
+    segments weighed (masses and inertias narrowed to WEIGHED of their spread).
+    The values, the plan file and its whole-spread Monte Carlo."""
     from hopbot.model.spread import Spread
     from hopbot.planfile import plan_file
     from hopbot.planner import hoprest as hr
@@ -696,13 +701,15 @@ def damped_values(robot: Robot, fw, step: float) -> dict[str, str]:
                 f"spread (+-{weighed.mass * 100:g} %), the rest whole: **"
                 f"{wmc.all_ok_share * 100:.0f} % of the trials make all {hops} hops**, "
                 f"{wmc.share * 100:.1f} % of the hops count; first failures: {modes}.\n\n"
-                + _footer(SLOW_COMMAND))}
+                + _footer(SLOW_COMMAND))}, data, mc
 
 
-def centred_values(robot: Robot, fw, step: float) -> dict[str, str]:
+def centred_values(robot: Robot, fw, step: float, damped: PlanFile,
+                   damped_mc: Robustness) -> dict[str, str]:
     """The damped plan with the rest further inside the sole (CENTRED_COMMAND): its
-    plan, and the Monte Carlo of the damped plan and of it, over the whole spread
-    and with CENTRED_MEASURED's parameters measured, for each of CENTRED_SEEDS."""
+    plan, and the Monte Carlo of the damped plan (its plan file ``damped``, whose
+    MONTE_CARLO run is ``damped_mc``) and of it, over the whole spread and with
+    CENTRED_MEASURED's parameters measured, for each of CENTRED_SEEDS."""
     from hopbot.model.servo import Servo
     from hopbot.planfile import plan_file
     from hopbot.planner import hoprest as hr
@@ -710,15 +717,15 @@ def centred_values(robot: Robot, fw, step: float) -> dict[str, str]:
     from hopbot.sim import robustness as rb
     from hopbot.sim import sil
 
-    trials, hops, _ = MONTE_CARLO
-    plans = {}
-    for name, extra in (("damped.json", {}), ("centred.json", CENTRED)):
-        cycle = plan_cycle(robot, hr.Obstacle(), CycleOptions(
-            **STRONG, **DAMPED, margins=replace(hr.Margins(), **LANDING, **extra)),
-            pulse_step_us=step)
-        plans[name] = (cycle, plan_file(cycle.plan))
+    trials, hops, mc_seed = MONTE_CARLO
+    cycle = plan_cycle(robot, hr.Obstacle(), CycleOptions(
+        **STRONG, **DAMPED, margins=replace(hr.Margins(), **LANDING, **CENTRED)),
+        pulse_step_us=step)
+    plans = {"damped.json": damped, "centred.json": plan_file(cycle.plan)}
 
     def share(data, seed: int, measured: tuple[str, ...]):
+        if data is damped and seed == mc_seed and not measured:
+            return damped_mc      # damped_values ran it
         servo: Servo = data.robot.servo
         base = sil.SilOptions(servo=servo)
         drawn = rb.draw_trials(trials, seed)
@@ -733,7 +740,7 @@ def centred_values(robot: Robot, fw, step: float) -> dict[str, str]:
                          for k in CENTRED_SEEDS) + " |",
             "| --- | --- |" + " --- |" * len(CENTRED_SEEDS)]
     got: dict[tuple[str, tuple[str, ...], int], float] = {}
-    for name, (_, data) in plans.items():
+    for name, data in plans.items():
         for measured in (CENTRED_MEASURED if name == "centred.json" else ((),)):
             cells = []
             for seed in CENTRED_SEEDS:
@@ -744,7 +751,6 @@ def centred_values(robot: Robot, fw, step: float) -> dict[str, str]:
             rows.append(_row(name, ", ".join(measured) or "none", *cells))
     cmd = (f"`hopbot robustness PLAN --trials {trials} --hops {hops} --seed S "
            f"[--spread {WEIGHED:g} --measured NAMES]`")
-    cycle = plans["centred.json"][0]
     mean = lambda name, m: sum(got[name, m, k] for k in CENTRED_SEEDS) / len(CENTRED_SEEDS)  # noqa: E731
     return {"centred.command": f"`{CENTRED_COMMAND}`",
             "centred.drive": f"{cycle.solution.peak_use:.3f}",

@@ -18,6 +18,12 @@ from dataclasses import dataclass, replace
 from hopbot.model.robot import Robot
 from hopbot.model.servo import Servo
 
+# The segments' spread parameters by name, masses then inertias (about the
+# segment COGs), each of the lower leg, upper leg and body: the touchdown tilt's
+# terms (planner/tilt.py) and the Monte Carlo's first drawn parameters.
+SEGMENT_PARAMETERS = ("lower leg mass", "upper leg mass", "body mass",
+                      "lower leg inertia", "upper leg inertia", "body inertia")
+
 
 @dataclass(frozen=True)
 class Spread:

@@ -27,12 +27,10 @@ import casadi as ca
 import numpy as np
 
 from ..model import Robot
-from ..model.spread import Spread
+from ..model.spread import SEGMENT_PARAMETERS, Spread
 
-# The parameters, in the order of the terms: the masses, then the inertias
-# about the segment COGs, of the lower leg, upper leg and body.
-TERMS = ("lower leg mass", "upper leg mass", "body mass",
-         "lower leg inertia", "upper leg inertia", "body inertia")
+# The parameters, in the order of the terms.
+TERMS = SEGMENT_PARAMETERS
 
 
 def rate_sensitivity(robot: Robot, spread: Spread = Spread()) -> ca.Function:

@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from hopbot.model.servo import Servo
-from hopbot.model.spread import Perturbation, Spread
+from hopbot.model.spread import SEGMENT_PARAMETERS, Perturbation, Spread
 from hopbot.planfile import PlanFile
 from hopbot.sim.sil import FirmwareFiles, SilOptions, run_sil
 
@@ -190,21 +190,14 @@ class Robustness:
 # Each drawn parameter by name: the Trial field, the segment (masses and inertias)
 # and whether it is drawn in log (its range spans a decade). The clearance fit and
 # --measured name the parameters from here.
-PARAMETERS = (("lower leg mass", "mass_scale", 0, False),
-              ("upper leg mass", "mass_scale", 1, False),
-              ("body mass", "mass_scale", 2, False),
-              ("lower leg inertia", "inertia_scale", 0, False),
-              ("upper leg inertia", "inertia_scale", 1, False),
-              ("body inertia", "inertia_scale", 2, False),
-              ("servo gain", "servo_gain", None, False), ("deadband", "deadband_us", None, False),
-              ("servo speed", "servo_speed", None, False),
-              ("rotor inertia", "rotor_inertia", None, True),
-              ("gear friction", "friction", None, False),
-              ("switch delay", "switch_delay", None, False),
-              ("contact time", "contact_time", None, True))
+PARAMETERS = tuple((name, "mass_scale" if k < 3 else "inertia_scale", k % 3, False)
+                   for k, name in enumerate(SEGMENT_PARAMETERS)) + (
+    ("servo gain", "servo_gain", None, False), ("deadband", "deadband_us", None, False),
+    ("servo speed", "servo_speed", None, False), ("rotor inertia", "rotor_inertia", None, True),
+    ("gear friction", "friction", None, False), ("switch delay", "switch_delay", None, False),
+    ("contact time", "contact_time", None, True))
 # What a builder measures together: weighs the segments, swings them, bench-tests a servo.
-GROUPS = {"masses": ("lower leg mass", "upper leg mass", "body mass"),
-          "inertias": ("lower leg inertia", "upper leg inertia", "body inertia"),
+GROUPS = {"masses": SEGMENT_PARAMETERS[:3], "inertias": SEGMENT_PARAMETERS[3:],
           "servo": ("servo gain", "deadband", "servo speed", "rotor inertia", "gear friction")}
 
 
