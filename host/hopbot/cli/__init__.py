@@ -14,6 +14,7 @@ from hopbot.cli.args import (
     Parser,
     add_common_args,
     add_cycle_args,
+    add_firmware_args,
     add_link_args,
     add_plan_args,
     add_sil_args,
@@ -73,8 +74,24 @@ def build_parser() -> argparse.ArgumentParser:
     p = _command(sub, "limits", "the highest obstacle whose hop-to-rest cycle keeps every "
                  "margin, and the limits that bind above it")
     add_common_args(p)
-    add_cycle_args(p)
-    p.add_argument("-o", "--output", metavar="FILE", help="write the plan at the limit here")
+    g = add_cycle_args(p)
+    g.add_argument("--rest", type=positive, default=None, metavar="S",
+                   help="time the stand is held between landing and the next push-off "
+                        "(default 2 s)")
+    g = p.add_argument_group("the loop's limit (sim/loop_limit.py)")
+    g.add_argument("--loop", type=positive_int, default=None, metavar="N",
+                   help="instead of the optimizer's limit: climb obstacle heights from "
+                        "10 mm, each planned for the least drive and played by the "
+                        "firmware in the loop for N hops; the highest of the unbroken "
+                        "climb")
+    g.add_argument("--rise", type=positive, default=None, metavar="M",
+                   help="with --loop: the ladder's step (default 0.005 m)")
+    g.add_argument("--top", type=positive, default=None, metavar="M",
+                   help="with --loop: the highest rung tried (default 0.04 m)")
+    add_firmware_args(g)
+    p.add_argument("-o", "--output", metavar="FILE",
+                   help="write the plan at the limit here (with --loop: the highest "
+                        "rung's that passes)")
     p.set_defaults(func=cmd_limits)
     p = _command(sub, "report", "write a plan's figures as PNGs (the paper's Figs 3-13) with "
                  "index.md and report.json")

@@ -236,6 +236,11 @@ def add_sil_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tune", type=nonnegative_int, default=0, metavar="EVALS",
                    help="tune the launch/flight compensation in the loop first "
                         "(Nelder-Mead, EVALS loop runs; ~0.4 s each)")
+    add_firmware_args(p)
+
+
+def add_firmware_args(p: argparse.ArgumentParser) -> None:
+    """Where the firmware for the loop (sim/sil.py) is built from and into."""
     p.add_argument("--firmware", default=None, metavar="DIR",
                    help="firmware source directory (default: $HOPBOT_FIRMWARE, else "
                         "./firmware when run from the checkout)")

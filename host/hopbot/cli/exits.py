@@ -37,11 +37,15 @@ EXIT_CODES: dict[str, tuple[tuple[int, str], ...]] = {
              (EXIT_INFEASIBLE, "no plan within the limits: the binding limit and by how much "
                                "are named; -o still writes the best attempt"),
              (EXIT_INTERRUPTED, "interrupted (Ctrl-C) in the optimizer: nothing written")),
-    "limits": ((EXIT_OK, "the highest obstacle found, the limits binding above it named"),
+    "limits": ((EXIT_OK, "the highest obstacle found, the limits binding above it named "
+                         "(with --loop: the highest rung that passes the loop)"),
+               (EXIT_VIOLATIONS, "with --loop: the 10 mm plan keeps its margins, but the "
+                                 "loop does not make the N hops (why is named)"),
                _BAD_INPUT,
                (EXIT_INFEASIBLE, "no obstacle of that length within the margins (what binds "
                                  "is named)"),
-               (EXIT_INTERRUPTED, "interrupted (Ctrl-C) in the optimizer: nothing written")),
+               (EXIT_INTERRUPTED, "interrupted (Ctrl-C): nothing written (with --loop: the "
+                                  "rungs climbed are printed)")),
     "report": ((EXIT_OK, "figures written"), _BAD_INPUT),
     "simulate": ((EXIT_OK, "every hop clears the obstacle and lands"),
                  (EXIT_VIOLATIONS, "a hop hits the obstacle or does not land"), _BAD_INPUT),

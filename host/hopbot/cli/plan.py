@@ -207,6 +207,16 @@ def cmd_limits(args: argparse.Namespace) -> int:
     the hop-to-rest NLP with the obstacle's height as the objective."""
     from hopbot.planfile import write_plan
 
+    if args.loop is None:
+        given = [f for f, v in (("--rise", args.rise), ("--top", args.top)) if v is not None]
+        if given:
+            raise ValueError(f"{' and '.join(given)}: options of the loop's ladder; add "
+                             "--loop N")
+    elif args.solution_out:
+        raise ValueError("--solution-out and --loop: the climb writes no solution; drop "
+                         "--solution-out (-o writes the highest rung's plan)")
+    else:
+        return _limits_in_the_loop(args)
     cycle = _solve_cycle(args, 0.01, "height")
     if cycle is None:
         return EXIT_INTERRUPTED
@@ -225,6 +235,58 @@ def cmd_limits(args: argparse.Namespace) -> int:
         write_plan(cycle.plan, output_file(args.output))
         print(f"plan at the limit written to {args.output}")
     return EXIT_OK
+
+
+# The loop's ladder by default: from the paper's 10 mm in 5 mm steps to 4x the paper.
+LADDER = (0.01, 0.005, 0.04)
+
+
+def _limits_in_the_loop(args: argparse.Namespace) -> int:
+    """`hopbot limits --loop N`: the ladder of sim/loop_limit.py. Exit 0 when its first
+    rung passes (the highest that does is printed and written with -o), 3 when its
+    plan breaks a margin, 1 when the loop does not make the N hops."""
+    from hopbot.model.robot import load_robot
+    from hopbot.planfile import write_plan
+    from hopbot.sim import loop_limit, sil
+    from hopbot.table import layout
+
+    first, rise, top = LADDER
+    rise = rise if args.rise is None else args.rise
+    top = top if args.top is None else args.top
+    ladder = loop_limit.heights(first, rise, top)
+    robot = load_robot(args.robot)
+    options = cycle_options(args)
+    output = output_file(args.output) if args.output else None
+    fw = sil.build_firmware(args.build_dir, args.firmware)
+
+    def shown(rung) -> None:
+        loop = ("not played: " + rung.binding if rung.hops is None
+                else f"{rung.hops} of {args.loop} hops count in the loop"
+                + (f" ({rung.why})" if rung.why else ""))
+        print(f"{rung.height * 1e3:g} mm: peak drive {rung.drive:.3f} of the line "
+              f"({rung.seconds:.0f} s of IPOPT); {loop}", flush=True)
+
+    climbed = loop_limit.climb(robot, options, fw, ladder, hops=args.loop,
+                               length=args.obstacle_length,
+                               pulse_step_us=1e6 / layout.TIMER_HZ, on_rung=shown)
+    print(loop_limit.ladder_table(climbed))
+    high = climbed.highest
+    if high is not None:
+        print(f"highest obstacle through the loop: {high.height * 1e3:g} mm high x "
+              f"{args.obstacle_length * 1e3:g} mm long, {args.loop} of {args.loop} hops"
+              + (": the ladder's top, raise --top" if climbed.reached_top else ""))
+        if output is not None:
+            write_plan(climbed.plan, output)
+            print(f"its plan written to {args.output}")
+    if climbed.interrupted:
+        print("hopbot: interrupted: the climb was stopped", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if high is not None:
+        return EXIT_OK
+    first_rung = climbed.rungs[0]
+    print(f"hopbot: the {first * 1e3:g} mm obstacle does not pass the loop: "
+          f"{first_rung.binding or first_rung.why}", file=sys.stderr)
+    return EXIT_INFEASIBLE if first_rung.binding else EXIT_VIOLATIONS
 
 
 def cmd_report(args: argparse.Namespace) -> int:

@@ -461,10 +461,12 @@ def cycle_scenarios(robot: Robot, servo: Servo, names: tuple[str, ...],
 
 
 def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = CycleOptions(),
-               pulse_step_us: float | None = None) -> Cycle:
+               pulse_step_us: float | None = None,
+               start: tuple[hr.Solution, str] | None = None) -> Cycle:
     """Plan the hop-to-rest cycle: least servo drive (or the highest obstacle, or
-    the most distance margin, within the drive cap), from ``options.warm_start``
-    when given, else from a stored seed when one fits, else in stages.
+    the most distance margin, within the drive cap), from ``start`` (a solution
+    of the same frames and what to call it) or ``options.warm_start`` when
+    given, else from a stored seed when one fits, else in stages.
 
     ``binding`` names the limit that keeps the cycle from the margins and by how
     much (the drive's peak over its cap, or IPOPT's failure and the checks the
@@ -472,7 +474,9 @@ def plan_cycle(robot: Robot, obstacle: hr.Obstacle, options: CycleOptions = Cycl
     so that it can be inspected.
     """
     servo, layout = cycle_servo(robot, options)
-    if options.warm_start is not None:
+    if start is not None:
+        seed, seed_name = start
+    elif options.warm_start is not None:
         seed = seeds.read_start(options.warm_start, servo, layout)
         seed_name = f"the warm start {options.warm_start}"
     else:
