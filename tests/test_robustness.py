@@ -142,7 +142,9 @@ def test_the_design_table_figure_marks_each_scale(tmp_path):
     from hopbot.sim.figures import plot_servo_scales, servo_scales_figure
     rows = [{"scale": 1.0, "drive": 1.2, "hops": None, "of": 5},
             {"scale": 2.0, "drive": 0.75, "hops": 3, "of": 5}]
-    ax = servo_scales_figure(rows, 0.85).axes[0]
+    fig = servo_scales_figure(rows, 0.85)
+    assert len(fig.axes) == 1               # no climb: no second panel
+    ax = fig.axes[0]
     curve, cap = ax.get_lines()
     np.testing.assert_array_equal(curve.get_xydata(), [[1.0, 1.2], [2.0, 0.75]])
     assert list(cap.get_ydata()) == [0.85, 0.85]
@@ -151,6 +153,20 @@ def test_the_design_table_figure_marks_each_scale(tmp_path):
     path = tmp_path / "scales.png"
     plot_servo_scales(rows, 0.85, path)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_design_table_figure_shows_the_highest_obstacle_through_the_loop():
+    """With the climb's results, a second panel: a bar per scale at its highest
+    obstacle in mm, "none" where no rung passes."""
+    from hopbot.sim.figures import servo_scales_figure
+    rows = [{"scale": 1.0, "drive": 1.2, "hops": None, "of": 5, "highest": None},
+            {"scale": 2.0, "drive": 0.75, "hops": 5, "of": 5, "highest": 0.015}]
+    fig = servo_scales_figure(rows, 0.85)
+    assert len(fig.axes) == 2
+    bars = fig.axes[1].patches
+    assert [round(b.get_height(), 9) for b in bars] == [0.0, 15.0]
+    assert [b.get_x() + b.get_width() / 2 for b in bars] == [1.0, 2.0]
+    assert {t.get_text() for t in fig.axes[1].texts} == {"none", "15 mm"}
 
 
 def _as_trial_dicts(trials, clearance):

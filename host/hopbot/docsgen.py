@@ -407,6 +407,11 @@ STRONG_COMMAND = "hopbot plan --servo-scale 2 --frame-rate 330 --replay 5"
 MONTE_CARLO = (50, 5, 0)   # trials, hops, seed (issue 13's acceptance run)
 ENDS_HOPS = 3              # hops of each run of the one-at-a-time study
 SCALES = (1.0, 1.25, 1.5, 1.75)   # servo scales at 330 Hz besides the strong servo's 2
+# The design table's climb (`hopbot limits --loop`): 10 mm up in 5 mm steps, each
+# rung held 4 s at rest (the 20 mm landing sways longer than the 2 s default allows,
+# docs/closed-loop.md).
+LADDER_REST = 4.0
+LADDER_HOPS = 5
 # The strong servo's plan with a landing that tolerates the spread: the COG and its
 # capture point 10 mm inside the sole from the touchdown on, 8 mm of clearance.
 # The foot loaded with 0.6 of the weight through the push-off (the 0.1 default lets
@@ -485,11 +490,13 @@ def scales_table(robot: Robot, fw, step: float, strong, figure: Path) -> tuple[s
     from hopbot.planfile import plan_file
     from hopbot.planner import hoprest as hr
     from hopbot.planner.hoprest_plan import CycleOptions, plan_cycle
-    from hopbot.sim import sil
+    from hopbot.sim import loop_limit, sil
     from hopbot.sim.figures import plot_servo_scales
 
     rows = ["| servo (x S777) | least peak drive | where it peaks | checks that pass | "
-            "firmware in the loop: hops that count of 5 |", "| --- | --- | --- | --- | --- |"]
+            "firmware in the loop: hops that count of 5 | highest obstacle through the "
+            f"loop ({LADDER_HOPS} hops, {LADDER_REST:g} s rest) | the rung above it |",
+            "| --- | --- | --- | --- | --- | --- | --- |"]
     runs = [(x, plan_cycle(robot, hr.Obstacle(), CycleOptions(servo_scale=x, frame_rate=330.0),
                            pulse_step_us=step), None) for x in SCALES]
     runs.append((STRONG["servo_scale"], *strong))
@@ -503,14 +510,30 @@ def scales_table(robot: Robot, fw, step: float, strong, figure: Path) -> tuple[s
                                ).consecutive_ok()
         loop = "not played: a margin is broken" if hops is None else f"{hops}"
         where = f"{cycle.peak.joint}, {cycle.peak.phase}" if cycle.peak else ""
+        highest, above, best = "none: the 10 mm plan does not pass", "", None
+        if hops == 5:
+            first, rise, top = loop_limit.LADDER
+            climbed = loop_limit.climb(
+                robot, CycleOptions(servo_scale=x, frame_rate=330.0, rest=LADDER_REST), fw,
+                loop_limit.heights(first, rise, top), hops=LADDER_HOPS, pulse_step_us=step)
+            best = climbed.highest
+            highest = "none" if best is None else f"{best.height * 1e3:g} mm"
+            failed = climbed.rungs[-1]
+            above = ("none tried: the ladder's top" if climbed.reached_top else
+                     f"{failed.height * 1e3:g} mm: "
+                     + (failed.binding or f"{failed.hops} of {LADDER_HOPS} ({failed.why})"))
         rows.append(_row(f"{x:g}", f"{cycle.solution.peak_use:.3f}", where,
-                         f"{passed} of {len(checks)}", loop))
-        points.append({"scale": x, "drive": cycle.solution.peak_use, "hops": hops, "of": 5})
+                         f"{passed} of {len(checks)}", loop, highest, above))
+        points.append({"scale": x, "drive": cycle.solution.peak_use, "hops": hops, "of": 5,
+                       "highest": None if best is None else best.height})
     plot_servo_scales(points, hr.Margins().use, figure)
     ok = [p["scale"] for p in points if p["hops"] == p["of"]]
     least = f"{min(ok):g}" if ok else "none of them"
+    first, rise, top = loop_limit.LADDER
     return least, ("`hopbot plan --servo-scale X --frame-rate 330 -o plan.json`, then "
-            "`hopbot sil plan.json --hops 5` (10 x 10 mm obstacle, drive cap 0.85):\n\n"
+            "`hopbot sil plan.json --hops 5` (10 x 10 mm obstacle, drive cap 0.85); and "
+            f"`hopbot limits --servo-scale X --frame-rate 330 --rest {LADDER_REST:g} --loop "
+            f"{LADDER_HOPS}` (from {first * 1e3:g} mm in {rise * 1e3:g} mm steps):\n\n"
             + "\n".join(rows) + f"\n\n![the design table]({figure.relative_to(figure.parents[1])})"
             "\n\n" + _footer(SLOW_COMMAND))
 

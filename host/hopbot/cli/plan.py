@@ -237,10 +237,6 @@ def cmd_limits(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-# The loop's ladder by default: from the paper's 10 mm in 5 mm steps to 4x the paper.
-LADDER = (0.01, 0.005, 0.04)
-
-
 def _limits_in_the_loop(args: argparse.Namespace) -> int:
     """`hopbot limits --loop N`: the ladder of sim/loop_limit.py. Exit 0 when its first
     rung passes (the highest that does is printed and written with -o), 3 when its
@@ -250,7 +246,7 @@ def _limits_in_the_loop(args: argparse.Namespace) -> int:
     from hopbot.sim import loop_limit, sil
     from hopbot.table import layout
 
-    first, rise, top = LADDER
+    first, rise, top = loop_limit.LADDER
     rise = rise if args.rise is None else args.rise
     top = top if args.top is None else args.top
     ladder = loop_limit.heights(first, rise, top)

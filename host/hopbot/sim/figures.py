@@ -326,8 +326,11 @@ def plot_servo_scales(rows: Sequence[Mapping[str, Any]], cap: float, path: Path)
 def servo_scales_figure(rows: Sequence[Mapping[str, Any]], cap: float) -> Figure:
     """The design table as a figure: the least peak drive against the servo scale,
     the drive cap, and each plan's hops that count in the loop (rows: ``scale``,
-    ``drive``, ``hops`` (None: not played), ``of``)."""
-    fig, axes = _fig(size=(7, 4.5))
+    ``drive``, ``hops`` (None: not played), ``of``); with rows that carry
+    ``highest`` (m, None: none passes), a second panel of the highest obstacle
+    through the loop per scale."""
+    climbed = any("highest" in r for r in rows)
+    fig, axes = _fig(cols=2 if climbed else 1, size=(11, 4.5) if climbed else (7, 4.5))
     ax = axes[0, 0]
     x = [r["scale"] for r in rows]
     ax.plot(x, [r["drive"] for r in rows], "o-", label="least peak drive (of its own line)")
@@ -341,5 +344,16 @@ def servo_scales_figure(rows: Sequence[Mapping[str, Any]], cap: float) -> Figure
     ax.set_title("What a stronger servo buys: the 10 x 10 mm hop to rest")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    if climbed:
+        ax = axes[0, 1]
+        high = [(r.get("highest") or 0.0) * 1e3 for r in rows]
+        ax.bar(x, high, width=0.15, color="tab:green")
+        for xi, h in zip(x, high):
+            ax.annotate(f"{h:g} mm" if h else "none", (xi, h), textcoords="offset points",
+                        xytext=(0, 3), ha="center", fontsize=8)
+        ax.set_xlabel("servo scale (x S777), 330 Hz")
+        ax.set_ylabel("obstacle height (mm)")
+        ax.set_title("The highest obstacle through the 5-hop loop")
+        ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     return fig

@@ -28,6 +28,10 @@ from hopbot.planner import hoprest as hr
 from hopbot.planner.hoprest_plan import Cycle, CycleOptions, plan_cycle
 from hopbot.sim import sil
 
+# The ladder by default (m): first, rise, top; from the paper's 10 mm in 5 mm steps
+# to 4 x the paper.
+LADDER = (0.01, 0.005, 0.04)
+
 
 @dataclass(frozen=True)
 class Rung:
