@@ -321,14 +321,38 @@ print(" ".join(sorted({{m.split(".")[0] for m in sys.modules}})))
     assert "hopbot" in loaded and not loaded & set(HEAVY), loaded & set(HEAVY)
 
 
+@pytest.fixture(scope="module")
+def solves():
+    """The optimizer's solves of this module's runs, by their problem and start."""
+    return {}
+
+
 @pytest.mark.parametrize("argv", [["limits"], ["plan", "--objective", "margin"],
                                   ["plan", "--objective", "tilt"]])
-def test_the_s777_objectives_name_the_drive(argv, capsys):
+def test_the_s777_objectives_name_the_drive(argv, capsys, monkeypatch, solves):
     """The S777 needs 2.08 of its line at its least drive: the highest obstacle
     and the most margin are refused after the least-drive stage alone (seconds),
-    naming the drive, not after minutes of an infeasible objective stage."""
+    naming the drive, not after minutes of an infeasible objective stage.
+
+    The three runs pose the same least-drive problem from the same seed, so its
+    solve is shared (14 s each); a solve of any other problem or start, such as an
+    objective's stage, is done for real (and would fail the test)."""
+    import hashlib
+
+    from hopbot.planner import hoprest as hr
+    solve = hr.HopToRest.solve
+
+    def shared(nlp, start=None, **kwargs):
+        key = repr((nlp.objective, nlp.use_cap, nlp.saturate, nlp.with_obstacle, nlp.sv,
+                    nlp.ob, nlp.mg, nlp.scenarios, kwargs, None if start is None else
+                    hashlib.sha256(start.targets.tobytes()).hexdigest()))
+        if key not in solves:
+            solves[key] = solve(nlp, start, **kwargs)
+        return solves[key]
+    monkeypatch.setattr(hr.HopToRest, "solve", shared)
     assert main(argv) == EXIT_INFEASIBLE
     out, err = capsys.readouterr()
     assert "servo drive: 2.08 of the DC line" in err and "0.85 allowed" in err
     assert "most margin within" not in out and "highest obstacle within" not in out
     assert "least tilt spread within" not in out
+    assert {k.split(",")[0] for k in solves} == {"('use'"}      # least drive only
