@@ -406,7 +406,8 @@ STRONG = dict(servo_scale=2.0, frame_rate=330.0)
 STRONG_COMMAND = "hopbot plan --servo-scale 2 --frame-rate 330 --replay 5"
 MONTE_CARLO = (50, 5, 0)   # trials, hops, seed (issue 13's acceptance run)
 ENDS_HOPS = 3              # hops of each run of the one-at-a-time study
-SCALES = (1.0, 1.25, 1.5, 1.75)   # servo scales at 330 Hz besides the strong servo's 2
+SCALES = (1.0, 1.25, 1.5, 1.75)   # servo scales at 330 Hz below the strong servo's 2
+SCALES_ABOVE = (2.5,)             # and above it: what a 20 mm obstacle takes
 # The design table's climb (`hopbot limits --loop`): 10 mm up in 5 mm steps, each
 # rung held 4 s at rest (the 20 mm landing sways longer than the 2 s default allows,
 # docs/closed-loop.md).
@@ -457,6 +458,7 @@ SLOW_NAMES = frozenset(MARGIN_NAMES) | frozenset({
     "replay-s777", "replay-x2", "loop-s777", "loop-x2", "mc-x2", "ends-x2",
     "ends-landing", "mc-landing", "landing.command", "landing.drive", "landing.checks",
     "landing.failed", "landing.mc_share", "landing.mc_minutes", "scales-330", "scales.least",
+    "scales.highest",
     "mc-spread", "spread.met", "spread.met_share",
     "x2.drive", "x2.joint", "x2.phase", "x2.failed", "x2.checks", "x2.hops", "x2.loop_hops",
     "x2.mc_share", "x2.table_bytes",
@@ -480,13 +482,16 @@ def hops_table(hops, planned, head: str, good: int, n: int) -> str:
             "row.\n\n" + _footer(SLOW_COMMAND))
 
 
-def scales_table(robot: Robot, fw, step: float, strong, figure: Path) -> tuple[str, str]:
+def scales_table(robot: Robot, fw, step: float, strong, figure: Path
+                 ) -> tuple[str, str, str]:
     """The least servo that hops at 330 Hz: the cycle planned (from the stored seed)
-    for each of SCALES x the S777 in torque, speed and gain, and the strong
-    servo's (``strong``: its cycle and its loop's hops); each plan that keeps
-    every margin played by the firmware in the loop for 5 hops. Returns the
-    least scale whose plan keeps every margin and makes the 5 hops, and the
-    table (with the figure written to ``figure``)."""
+    for each of SCALES and SCALES_ABOVE x the S777 in torque, speed and gain,
+    and the strong servo's (``strong``: its cycle and its loop's hops); each
+    plan that keeps every margin played by the firmware in the loop for 5 hops,
+    and each that makes them climbed (sim/loop_limit.py, LADDER_REST). Returns
+    the least scale whose plan keeps every margin and makes the 5 hops, the
+    highest obstacle any scale's climb passes, and the table (with the figure
+    written to ``figure``)."""
     from hopbot.planfile import plan_file
     from hopbot.planner import hoprest as hr
     from hopbot.planner.hoprest_plan import CycleOptions, plan_cycle
@@ -497,9 +502,11 @@ def scales_table(robot: Robot, fw, step: float, strong, figure: Path) -> tuple[s
             "firmware in the loop: hops that count of 5 | highest obstacle through the "
             f"loop ({LADDER_HOPS} hops, {LADDER_REST:g} s rest) | the rung above it |",
             "| --- | --- | --- | --- | --- | --- | --- |"]
-    runs = [(x, plan_cycle(robot, hr.Obstacle(), CycleOptions(servo_scale=x, frame_rate=330.0),
-                           pulse_step_us=step), None) for x in SCALES]
-    runs.append((STRONG["servo_scale"], *strong))
+    def planned(x):
+        return (x, plan_cycle(robot, hr.Obstacle(), CycleOptions(servo_scale=x, frame_rate=330.0),
+                              pulse_step_us=step), None)
+    runs = ([planned(x) for x in SCALES] + [(STRONG["servo_scale"], *strong)]
+            + [planned(x) for x in SCALES_ABOVE])
     points = []
     for x, cycle, hops in runs:
         checks = cycle.plan.checks
@@ -529,8 +536,10 @@ def scales_table(robot: Robot, fw, step: float, strong, figure: Path) -> tuple[s
     plot_servo_scales(points, hr.Margins().use, figure)
     ok = [p["scale"] for p in points if p["hops"] == p["of"]]
     least = f"{min(ok):g}" if ok else "none of them"
+    heights = [p["highest"] for p in points if p["highest"] is not None]
+    highest = f"{max(heights) * 1e3:g} mm" if heights else "none"
     first, rise, top = loop_limit.LADDER
-    return least, ("`hopbot plan --servo-scale X --frame-rate 330 -o plan.json`, then "
+    return least, highest, ("`hopbot plan --servo-scale X --frame-rate 330 -o plan.json`, then "
             "`hopbot sil plan.json --hops 5` (10 x 10 mm obstacle, drive cap 0.85); and "
             f"`hopbot limits --servo-scale X --frame-rate 330 --rest {LADDER_REST:g} --loop "
             f"{LADDER_HOPS}` (from {first * 1e3:g} mm in {rise * 1e3:g} mm steps):\n\n"
@@ -676,7 +685,7 @@ def slow_values(root: Path, robot: Robot) -> dict[str, str]:
     v |= damped
     v |= centred_values(robot, fw, step, damped_data, damped_mc)
     v |= margin_values(robot, fw, step)
-    v["scales.least"], v["scales-330"] = scales_table(
+    v["scales.least"], v["scales.highest"], v["scales-330"] = scales_table(
         robot, fw, step, (cycle, good["loop-x2"]), root / "docs" / "figures" / "servo-scales.png")
     failed = [c for c in cycle.plan.checks if not c.ok]
     v |= {"x2.drive": f"{cycle.solution.peak_use:.3f}", "x2.joint": cycle.peak.joint,
