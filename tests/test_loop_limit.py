@@ -146,10 +146,14 @@ def test_limits_loop_says_when_even_the_first_rung_fails(capsys, fake_climb):
 
 @pytest.mark.slow
 def test_the_strong_servo_climbs_past_the_papers_obstacle_in_the_loop(tmp_path):
-    """The real climb (minutes): 2 x S777 at 330 Hz makes 2 hops over 10 mm and the
-    15 mm rung is planned from the 10 mm rung's solution and played."""
+    """The real climb (minutes): 2 x S777 at 330 Hz, each rung held 4 s, makes 2
+    hops over 10 mm and over 15 mm, the 15 mm rung planned from the 10 mm one's
+    solution; the plan written is the 15 mm rung's."""
+    from pathlib import Path
     out = tmp_path / "loop.json"
+    firmware = Path(__file__).resolve().parents[1] / "firmware"
     code = main(["limits", "--servo-scale", "2", "--frame-rate", "330", "--loop", "2",
-                 "--top", "0.015", "-o", str(out)])
+                 "--top", "0.015", "--rest", "4", "--firmware", str(firmware), "--build-dir",
+                 str(tmp_path / "build"), "-o", str(out)])
     assert code == EXIT_OK
-    assert read_plan(out).obstacle.height >= 0.01
+    assert read_plan(out).obstacle.height == pytest.approx(0.015)
