@@ -343,9 +343,9 @@ def test_the_s777_objectives_name_the_drive(argv, capsys, monkeypatch, solves):
     solve = hr.HopToRest.solve
 
     def shared(nlp, start=None, **kwargs):
-        key = repr((nlp.objective, nlp.use_cap, nlp.saturate, nlp.with_obstacle, nlp.sv,
-                    nlp.ob, nlp.mg, nlp.scenarios, kwargs, None if start is None else
-                    hashlib.sha256(start.targets.tobytes()).hexdigest()))
+        key = (nlp.objective, repr((nlp.use_cap, nlp.saturate, nlp.with_obstacle, nlp.sv,
+                                    nlp.ob, nlp.mg, nlp.scenarios, kwargs))
+               + ("" if start is None else hashlib.sha256(start.targets.tobytes()).hexdigest()))
         if key not in solves:
             solves[key] = solve(nlp, start, **kwargs)
         return solves[key]
@@ -355,4 +355,4 @@ def test_the_s777_objectives_name_the_drive(argv, capsys, monkeypatch, solves):
     assert "servo drive: 2.08 of the DC line" in err and "0.85 allowed" in err
     assert "most margin within" not in out and "highest obstacle within" not in out
     assert "least tilt spread within" not in out
-    assert {k.split(",")[0] for k in solves} == {"('use'"}      # least drive only
+    assert {objective for objective, _ in solves} == {"use"}      # least drive only

@@ -108,8 +108,7 @@ def fake_climb(monkeypatch, default_cycle):
             got.update(ladder=ladder, hops=hops, options=options, fw=fw)
             for r in rungs:
                 on_rung(r)
-            out = ll.Ladder(tuple(rungs), hops, None, top)
-            return ll.Ladder(out.rungs, hops, data if out.highest else None, top)
+            return ll.Ladder(tuple(rungs), hops, data if rungs[0].passed(hops) else None, top)
         monkeypatch.setattr(ll, "climb", climb)
         return got
     return use, data
