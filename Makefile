@@ -34,11 +34,14 @@ demo: $(STAMP)
 	$(HOPBOT) report out/plan-paper.json -o out/figures-paper
 
 # `make test` stays within minutes on 2 cores; long searches are marked slow.
+# The tests run on WORKERS processes (pytest-xdist); each builds its own
+# session fixtures (the firmware, the optimizer's first stage) once.
+WORKERS ?= 2
 test: $(STAMP) firmware-deps
-	$(PY) -m pytest -q -m "not slow" tests
+	$(PY) -m pytest -q -n $(WORKERS) -m "not slow" tests
 
 test-all: $(STAMP) firmware-deps
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -n $(WORKERS) tests
 
 # The firmware tests need the AVR toolchain and libsimavr; a fresh CI
 # machine (root, Debian/Ubuntu) gets them here. A host C compiler builds
