@@ -186,6 +186,52 @@ def test_robustness_ends_runs_the_end_trials_by_name(tmp_path, monkeypatch, caps
     assert f"  {ends[-1][0]}: 0/3 hops clear and land (fell); first failure: does not land" in out
 
 
+def test_robustness_scan_runs_one_parameter_across_its_range(tmp_path, monkeypatch, capsys,
+                                                             paper_plan):
+    """`--scan NAME --points N` hands the loop robustness.scan_trials of the plan's
+    servo instead of random trials, and prints each run by its value with its first
+    hop's touchdown tilt, clearance and landing."""
+    from hopbot.planfile import read_plan
+    from hopbot.sim import robustness, sil
+
+    seen = {}
+
+    def fake(*args, drawn=None, **kwargs):
+        seen["drawn"] = drawn
+        res = _FakeResult(len(drawn), len(drawn), 3)
+        res.trials = tuple(dict(t, touchdown_tilt=[0.001 * t["index"]] * 3,
+                                min_clearance=[0.004] * 3, landing_x=[0.15] * 3)
+                           for t in res.trials)
+        return res
+    monkeypatch.setattr(sil, "build_firmware", lambda *a, **k: None)
+    monkeypatch.setattr(robustness, "monte_carlo", fake)
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(paper_plan[1]))
+    assert main(["robustness", str(path), "--scan", "body-inertia", "--points", "3"]) == 0
+    steps = robustness.scan_trials("body inertia", read_plan(path).robot.servo, points=3,
+                                   contact_time=sil.SilOptions().model.solref[0])
+    assert seen["drawn"] == [t for _, t in steps]
+    out = capsys.readouterr().out
+    assert ("  body inertia x1.100: 3/3 hops clear and land; first hop: touchdown tilt "
+            "+2.0 mrad, clearance 4.0 mm, landing 150.0 mm") in out
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--scan", "body-inertia", "--ends"], "leave out --ends"),
+    (["--scan", "body-inertia", "--spread", "0.5", "--measured", "body-mass"],
+     "leave out --measured"),
+    (["--scan", "masses"], "one parameter, not 'masses'"),
+    (["--scan", "knee"], "--scan: no parameter 'knee'"),
+    (["--points", "3"], "give --scan NAME too"),
+])
+def test_robustness_scan_refuses_what_it_cannot_run(extra, message, tmp_path, capsys,
+                                                    paper_plan):
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(paper_plan[1]))
+    assert main(["robustness", str(path)] + extra) == 2
+    assert message in capsys.readouterr().err
+
+
 def test_robustness_spread_narrows_the_draws_and_the_ends(tmp_path, monkeypatch, capsys,
                                                         paper_plan):
     """`--spread F` hands the Monte Carlo Spread().narrowed(F) about the plan's servo

@@ -243,3 +243,49 @@ def test_parameter_names_read_the_groups_and_refuse_the_unknown():
     assert rb.parameter_names("servo") == rb.GROUPS["servo"]
     with pytest.raises(ValueError, match="no parameter 'knee'; .*contact-time.*inertias"):
         rb.parameter_names("knee")
+
+
+def test_a_scan_steps_one_parameter_across_its_range(robot):
+    """`--scan`: evenly from the low to the high end of the named parameter's range,
+    in log for the rotor inertia (its middle point the geometric mean), every other
+    field at the nominal robot's value; fewer than two points are refused."""
+    spread = rb.Spread()
+    steps = rb.scan_trials("body inertia", robot.servo, spread, points=5)
+    nominal = rb.nominal_trial(robot.servo)
+    assert [label for label, _ in steps] == [f"body inertia x{v:.3f}"
+                                             for v in (0.9, 0.95, 1.0, 1.05, 1.1)]
+    assert [t.inertia_scale for _, t in steps] == [
+        (1.0, 1.0, pytest.approx(v)) for v in (0.9, 0.95, 1.0, 1.05, 1.1)]
+    assert [t.index for _, t in steps] == list(range(5))
+    for _, t in steps:
+        assert dataclasses.replace(t, index=0, inertia_scale=(1.0,) * 3) == nominal
+    rotor = [t.rotor_inertia for _, t in rb.scan_trials("rotor inertia", robot.servo,
+                                                        spread, points=3)]
+    assert rotor == pytest.approx([3e-3, (3e-3 * 3e-2) ** 0.5, 3e-2])
+    delay = [t.switch_delay for _, t in rb.scan_trials("switch delay", robot.servo,
+                                                       spread, points=2)]
+    assert delay == [0.0, spread.max_delay]
+    with pytest.raises(ValueError, match="at least 2 points"):
+        rb.scan_trials("body inertia", robot.servo, spread, points=1)
+
+
+def test_the_loop_tilts_by_the_body_inertia_as_the_flight_integral_says(robot, loop_fw,
+                                                                         shuffle_plan):
+    """Three trials of the quick plan with the body's inertia at the ends and the
+    middle of its spread: each records its hop's touchdown tilt (the sole's angle,
+    + toe up) and landing, and the tilt grows with the inertia at the rate
+    planner/tilt.py's first-order flight integral gives for that plan (its term
+    is per standard deviation, spread / sqrt 3), within a third."""
+    from hopbot.planner.tilt import TERMS, solution_terms
+    plan, sol, sv = shuffle_plan
+    strong = dataclasses.replace(sv, stall_torque=3 * sv.stall_torque)
+    steps = rb.scan_trials("body inertia", sv, points=3)
+    res = rb.monte_carlo(plan_file(plan), loop_fw, trials=3, hops=1, workers=2,
+                         base=sil.SilOptions(servo=strong), drawn=[t for _, t in steps])
+    tilt = np.array([t["touchdown_tilt"][0] for t in res.trials])
+    assert all(len(t["landing_x"]) == 1 for t in res.trials)
+    term = solution_terms(robot, sol, sv.frame)[TERMS.index("body inertia")]
+    per_end = term * np.sqrt(3)          # the tilt of +-0.10, the spread's end
+    # the central difference: the first-order term is the slope at the nominal robot
+    assert (tilt[2] - tilt[0]) / 2 == pytest.approx(per_end, rel=1 / 3)
+    assert tilt[0] < tilt[1] < tilt[2]

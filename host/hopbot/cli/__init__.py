@@ -173,6 +173,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="instead of random trials: the nominal robot, then each parameter "
                         "at each end of its range, the others nominal (17 runs; --trials "
                         "and --seed unused): which uncertainty breaks the plan")
+    p.add_argument("--scan", default=None, metavar="NAME",
+                   help="instead of random trials: this one parameter (lower-leg-mass, "
+                        "body-inertia, servo-gain, ...) stepped across its range, the "
+                        "others nominal, each run's touchdown tilt, clearance and landing "
+                        "printed: where along it the plan stops hopping, and on which side")
+    p.add_argument("--points", type=positive_int, default=9, metavar="N",
+                   help="with --scan: runs across the range, its ends included (default 9)")
     p.add_argument("--spread", type=fraction, default=1.0, metavar="FRACTION",
                    help="the spread narrowed to this share of its width about the "
                         "nominal robot (default 1: issue 13's ranges): what measuring "

@@ -148,6 +148,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         monte_carlo,
         nominal_trial,
         parameter_names,
+        scan_trials,
     )
 
     # bad names fail before the firmware is built or the output folder made
@@ -155,6 +156,17 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     if names and args.spread == 1.0:
         raise ValueError("--measured narrows the named parameters to --spread's share of "
                          "their range: give --spread below 1 (e.g. --spread 0.25)")
+    scan = None
+    if args.scan is not None:
+        if args.ends or names:
+            raise ValueError("--scan runs one parameter across its range: leave out "
+                             f"{'--ends' if args.ends else '--measured'}")
+        scan = parameter_names(args.scan, "--scan")
+        if len(scan) != 1:
+            raise ValueError(f"--scan takes one parameter, not {args.scan!r}: name one "
+                             "(e.g. body-inertia)")
+    elif args.points != 9:
+        raise ValueError("--points sets --scan's runs: give --scan NAME too")
     _, out, fw, data = _loop_inputs(args)
     if data is None:
         return EXIT_INTERRUPTED
@@ -165,6 +177,11 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     servo, contact = base.servo or data.robot.servo, base.model.solref[0]
     # --measured: the whole spread's draws, the named parameters pulled in
     spread = Spread() if names else Spread().narrowed(args.spread, servo, contact_time=contact)
+    if scan:
+        steps = scan_trials(scan[0], servo, spread, args.points, contact)
+        labels = {t.index: label for label, t in steps}
+        drawn = [t for _, t in steps]
+        trials = len(drawn)
     if args.ends:
         ends = end_trials(servo, spread=spread, contact_time=contact)
         labels = {t.index: label for label, t in ends}
@@ -185,8 +202,13 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         why = next((w for w in t["why"] if w), "")
         if labels:
             t["label"] = labels[t["index"]]
+            first = (f"; first hop: touchdown tilt {t['touchdown_tilt'][0] * 1e3:+.1f} mrad, "
+                     f"clearance {t['min_clearance'][0] * 1e3:.1f} mm, landing "
+                     f"{t['landing_x'][0] * 1e3:.1f} mm" if scan and t.get("touchdown_tilt")
+                     else "")
             print(f"  {t['label']}: {t['ok_hops']}/{t['requested']} hops {counted}"
-                  f"{' (fell)' if t['fell'] else ''}" + (f"; first failure: {why}" if why else ""))
+                  f"{' (fell)' if t['fell'] else ''}{first}"
+                  + (f"; first failure: {why}" if why else ""))
             continue
         print(f"  trial {t['index']}: gain x{t['servo_gain']:.2f}, deadband "
               f"{t['deadband_us']:.1f} us, speed x{t['servo_speed']:.3f}, rotor "

@@ -25,6 +25,11 @@ NAMES`) is the same draws with the named parameters pulled toward the
 nominal robot to F of their distance: what is left of the spread once those
 are measured, the rest unknown as before.
 
+A scan (``scan_trials``, `hopbot robustness --scan NAME`) steps one parameter
+across its range with the others nominal; each trial records its hops'
+touchdown tilt (the sole's angle to the floor, + toe up) and landing, which
+show on which side of that parameter the plan stops hopping and why.
+
 A steady-cycle plan's hop counts when it clears the obstacle and lands
 (sil.py); a hop-to-rest plan's by the one hop-to-rest judgement (judge.py),
 each trial recording why each hop failed; the report counts the trials by
@@ -117,6 +122,41 @@ def end_trials(servo: Servo, spread: Spread = Spread(),
     return out
 
 
+def _range(name: str, spread: Spread) -> tuple[float, float]:
+    """A parameter's range in the spread (a factor's about 1, the others' own)."""
+    factor = {"mass_scale": spread.mass, "inertia_scale": spread.inertia,
+              "servo_gain": spread.gain, "servo_speed": spread.speed}
+    own = {"deadband_us": spread.deadband_us, "rotor_inertia": spread.rotor_inertia,
+           "friction": spread.friction, "switch_delay": (0.0, spread.max_delay),
+           "contact_time": spread.contact_time}
+    field = next(f for n, f, _, _ in PARAMETERS if n == name)
+    return (1 - factor[field], 1 + factor[field]) if field in factor else own[field]
+
+
+def scan_trials(name: str, servo: Servo, spread: Spread = Spread(), points: int = 9,
+                contact_time: float = 0.002) -> list[tuple[str, Trial]]:
+    """One parameter of PARAMETERS stepped evenly across its range in ``points``
+    runs (in log where it is drawn in log), every other at its nominal value
+    (:func:`nominal_trial`): where along that one uncertainty the plan stops
+    hopping, and on which side. Labelled by the value."""
+    if points < 2:
+        raise ValueError(f"--points: a scan needs at least 2 points, got {points}")
+    field, seg, log = next((f, s, g) for n, f, s, g in PARAMETERS if n == name)
+    lo, hi = _range(name, spread)
+    values = (np.exp(np.linspace(np.log(lo), np.log(hi), points)) if log
+              else np.linspace(lo, hi, points))
+    nominal = nominal_trial(servo, contact_time)
+    out = []
+    for i, v in enumerate(float(x) for x in values):
+        if seg is None:
+            change, text = v, f"{name} {v:.4g}"
+        else:
+            change = tuple(v if k == seg else 1.0 for k in range(3))
+            text = f"{name} x{v:.3f}"
+        out.append((text, replace(nominal, index=i, **{field: change})))
+    return out
+
+
 def trial_servo(servo: Servo, trial: Trial) -> Servo:
     """The servo of one trial: ``servo`` with the drawn gain, deadband, speed, rotor
     inertia and friction (the back-EMF damping follows the speed, stall / no-load)."""
@@ -138,8 +178,12 @@ def trial_options(plan: PlanFile, trial: Trial, hops: int,
 def run_trial(plan: PlanFile, fw: FirmwareFiles, trial: Trial, hops: int,
               base: SilOptions = SilOptions()) -> dict[str, Any]:
     r = run_sil(plan, fw, trial_options(plan, trial, hops, base))
+    # the sole's angle to the floor as each hop touches down (+ toe up, heel first)
+    s = r.series
+    tilts = [float(np.interp(h.touchdown_time, s.t, s.foot_angle)) for h in r.hops[:hops]]
     out = dict(asdict(trial), requested=hops, consecutive_ok=r.consecutive_ok(), fell=r.fell,
-               realtime_factor=r.realtime_factor)
+               realtime_factor=r.realtime_factor, touchdown_tilt=tilts,
+               landing_x=[h.landing_x for h in r.hops[:hops]])
     if r.judged is not None:
         judged = r.judged[:hops]
         # hops the run never started (it fell, or a flight never landed) do not count
@@ -210,9 +254,10 @@ DRAWN = tuple((name, lambda t, f=field, s=seg, g=log: _value(t, f, s, g))
               for name, field, seg, log in PARAMETERS)
 
 
-def parameter_names(text: str) -> tuple[str, ...]:
+def parameter_names(text: str, option: str = "--measured") -> tuple[str, ...]:
     """The parameters a comma list names: PARAMETERS' names (hyphens or underscores
-    for the spaces) or GROUPS; a ValueError naming the unknown and the known ones."""
+    for the spaces) or GROUPS; a ValueError naming ``option``, the unknown and the
+    known ones."""
     known = {name for name, *_ in PARAMETERS}
     out: list[str] = []
     for word in (w.strip() for w in text.split(",")):
@@ -223,7 +268,7 @@ def parameter_names(text: str) -> tuple[str, ...]:
             out += [] if name in out else [name]
         else:
             raise ValueError(
-                f"--measured: no parameter {word!r}; name them from "
+                f"{option}: no parameter {word!r}; name them from "
                 + ", ".join(n.replace(" ", "-") for n, *_ in PARAMETERS)
                 + " or the groups " + ", ".join(GROUPS) + " (comma-separated)")
     return tuple(out)
