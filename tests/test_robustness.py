@@ -289,3 +289,28 @@ def test_the_loop_tilts_by_the_body_inertia_as_the_flight_integral_says(robot, l
     # the central difference: the first-order term is the slope at the nominal robot
     assert (tilt[2] - tilt[0]) / 2 == pytest.approx(per_end, rel=1 / 3)
     assert tilt[0] < tilt[1] < tilt[2]
+
+
+def test_the_scan_figure_marks_the_runs_that_hop_and_names_the_failures():
+    """Each run at its scanned value: its first touchdown tilt and clearance in mrad
+    and mm, the runs that make every hop apart from those that do not, these
+    labelled with their first failing hop's reasons; a run that never flew has no
+    point."""
+    from hopbot.sim.figures import scan_figure
+
+    def trial(i, scale, tilt, ok, reasons):
+        return {"index": i, "inertia_scale": [1.0, 1.0, scale], "consecutive_ok": ok,
+                "fell": not ok, "why": ["x" if reasons else ""],
+                "reasons": [reasons], "touchdown_tilt": [tilt] if tilt is not None else [],
+                "min_clearance": [0.004] if tilt is not None else []}
+    trials = [trial(0, 0.9, -0.05, 0, ["clearance"]), trial(1, 1.0, 0.001, 2, []),
+              trial(2, 1.1, 0.04, 0, ["contact lost", "not at rest"]),
+              trial(3, 1.05, None, 0, ["not made"])]
+    fig = scan_figure(trials, "body inertia", hops=2)
+    tilt_ax = fig.axes[0]
+    good, bad = tilt_ax.collections
+    np.testing.assert_allclose(good.get_offsets(), [[1.0, 1.0]])
+    np.testing.assert_allclose(bad.get_offsets(), [[0.9, -50.0], [1.1, 40.0]])
+    assert [t.get_text() for t in tilt_ax.texts] == ["clearance", "contact lost, not at rest"]
+    assert "body inertia (x nominal)" in tilt_ax.get_xlabel()
+    assert "1 of 4 runs make all 2 hop(s)" in fig.texts[0].get_text()

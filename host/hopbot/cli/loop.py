@@ -237,7 +237,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
               f"over {fit.trials} trials), per standard deviation: "
               + ", ".join(f"{name} {v * 1e3:+.1f} mm" for name, v in fit.per_sd[:4]))
     if out:
-        from hopbot.sim.figures import plot_robustness, write_index
+        from hopbot.sim.figures import plot_robustness, plot_scan, write_index
         (out / "robustness.json").write_text(json.dumps(
             {"share": res.share, "all_ok_share": res.all_ok_share, "hops": res.hops,
              "spread": args.spread, "measured": list(names),
@@ -245,7 +245,10 @@ def cmd_robustness(args: argparse.Namespace) -> int:
              "clearance_per_sd": None if fit is None else {
                  "r2": fit.r2, "trials": fit.trials, "m": dict(fit.per_sd)},
              "trials": list(res.trials)}, indent=1))
-        plot_robustness(res.trials, out / "robustness.png", res.failure_modes)
+        if scan:
+            plot_scan(res.trials, scan[0], args.hops, out / "robustness.png")
+        else:
+            plot_robustness(res.trials, out / "robustness.png", res.failure_modes)
         write_index(out, [out / "robustness.png", out / "robustness.json"],
                     f"robustness: {len(res.trials)} closed-loop trials of {args.hops} hop(s)",
                     timed=False)

@@ -319,6 +319,41 @@ def plot_robustness(trials: Sequence[dict[str, Any]], path: Path,
     robustness_figure(trials, modes).savefig(path)
 
 
+def scan_figure(trials: Sequence[dict[str, Any]], name: str, hops: int) -> Figure:
+    """A scan (robustness.scan_trials) as a figure: each run's first touchdown tilt
+    and least clearance against the scanned parameter, the runs that make every
+    hop apart from those that do not, each of those labelled by its first failure."""
+    from hopbot.sim.robustness import parameter_unit, parameter_value
+    fig, axes = _fig(cols=2, size=(11, 4.5))
+    x = np.array([parameter_value(t, name) for t in trials])
+    ok = np.array([t["consecutive_ok"] >= hops for t in trials])
+    flew = np.array([bool(t.get("touchdown_tilt")) for t in trials])
+    panels = (("touchdown_tilt", "first touchdown tilt (mrad, + toe up: heel first)"),
+              ("min_clearance", "first hop's least clearance (mm)"))
+    for ax, (key, label) in zip(axes[0], panels):
+        y = np.array([t[key][0] * 1e3 if f else np.nan for t, f in zip(trials, flew)])
+        ax.plot(x, y, "-", color="0.7", zorder=1)
+        good, bad = ok & flew, ~ok & flew
+        ax.scatter(x[good], y[good], color="tab:green", label="makes every hop", zorder=2)
+        ax.scatter(x[bad], y[bad], color="tab:red", marker="x", label="does not", zorder=2)
+        for xi, yi, t, good in zip(x, y, trials, ok):
+            reasons = next((r for r in t["reasons"] if r), [])
+            if not good and reasons and np.isfinite(yi):
+                ax.annotate(", ".join(reasons), (xi, yi), textcoords="offset points",
+                            xytext=(-4, 6), ha="right", fontsize=7)
+        ax.set_xlabel(f"{name} ({parameter_unit(name)}), the others nominal")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{name} across its range: {int(ok.sum())} of {len(trials)} runs make "
+                 f"all {hops} hop(s)")
+    return fig
+
+
+def plot_scan(trials: Sequence[dict[str, Any]], name: str, hops: int, path: Path) -> None:
+    scan_figure(trials, name, hops).savefig(path)
+
+
 def plot_servo_scales(rows: Sequence[Mapping[str, Any]], cap: float, path: Path) -> None:
     servo_scales_figure(rows, cap).savefig(path)
 

@@ -250,6 +250,22 @@ def _value(trial: dict[str, Any], field: str, segment: int | None, log: bool) ->
     return float(np.log(v)) if log else float(v)
 
 
+# The unit of each Trial field (the factors are of the nominal robot's value).
+UNITS = {"mass_scale": "x nominal", "inertia_scale": "x nominal", "servo_gain": "x nominal",
+         "servo_speed": "x nominal", "deadband_us": "us", "rotor_inertia": "kg m^2",
+         "friction": "N m", "switch_delay": "s", "contact_time": "s"}
+
+
+def parameter_unit(name: str) -> str:
+    return UNITS[next(f for n, f, _, _ in PARAMETERS if n == name)]
+
+
+def parameter_value(trial: dict[str, Any], name: str) -> float:
+    """A trial's value of the parameter ``name`` of PARAMETERS, as drawn (not in log)."""
+    field, seg = next((f, s) for n, f, s, _ in PARAMETERS if n == name)
+    return _value(trial, field, seg, False)
+
+
 DRAWN = tuple((name, lambda t, f=field, s=seg, g=log: _value(t, f, s, g))
               for name, field, seg, log in PARAMETERS)
 
