@@ -177,15 +177,12 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     servo, contact = base.servo or data.robot.servo, base.model.solref[0]
     # --measured: the whole spread's draws, the named parameters pulled in
     spread = Spread() if names else Spread().narrowed(args.spread, servo, contact_time=contact)
-    if scan:
-        steps = scan_trials(scan[0], servo, spread, args.points, contact)
-        labels = {t.index: label for label, t in steps}
-        drawn = [t for _, t in steps]
-        trials = len(drawn)
-    if args.ends:
-        ends = end_trials(servo, spread=spread, contact_time=contact)
-        labels = {t.index: label for label, t in ends}
-        drawn = [t for _, t in ends]
+    chosen = (scan_trials(scan[0], servo, spread, args.points, contact) if scan
+              else end_trials(servo, spread=spread, contact_time=contact) if args.ends
+              else None)
+    if chosen:
+        labels = {t.index: label for label, t in chosen}
+        drawn = [t for _, t in chosen]
         trials = len(drawn)
     if names:
         drawn = measured(drawn or draw_trials(trials, args.seed, spread), names, args.spread,

@@ -330,16 +330,16 @@ def scan_figure(trials: Sequence[dict[str, Any]], name: str, hops: int) -> Figur
     flew = np.array([bool(t.get("touchdown_tilt")) for t in trials])
     panels = (("touchdown_tilt", "first touchdown tilt (mrad, + toe up: heel first)"),
               ("min_clearance", "first hop's least clearance (mm)"))
+    good, bad = ok & flew, ~ok & flew
     for ax, (key, label) in zip(axes[0], panels):
         y = np.array([t[key][0] * 1e3 if f else np.nan for t, f in zip(trials, flew)])
         ax.plot(x, y, "-", color="0.7", zorder=1)
-        good, bad = ok & flew, ~ok & flew
         ax.scatter(x[good], y[good], color="tab:green", label="makes every hop", zorder=2)
         ax.scatter(x[bad], y[bad], color="tab:red", marker="x", label="does not", zorder=2)
-        for xi, yi, t, good in zip(x, y, trials, ok):
-            reasons = next((r for r in t["reasons"] if r), [])
-            if not good and reasons and np.isfinite(yi):
-                ax.annotate(", ".join(reasons), (xi, yi), textcoords="offset points",
+        for k in np.flatnonzero(bad):
+            reasons = next((r for r in trials[k]["reasons"] if r), [])
+            if reasons:
+                ax.annotate(", ".join(reasons), (x[k], y[k]), textcoords="offset points",
                             xytext=(-4, 6), ha="right", fontsize=7)
         ax.set_xlabel(f"{name} ({parameter_unit(name)}), the others nominal")
         ax.set_ylabel(label)

@@ -95,6 +95,24 @@ END_PARAMETERS = ("mass", "inertia", "gain", "deadband", "speed", "rotor inertia
                   "friction", "switch delay", "contact time")
 
 
+def field_range(field: str, spread: Spread) -> tuple[float, float]:
+    """A Trial field's range in ``spread``: a factor's about 1, the others' own."""
+    factor = {"mass_scale": spread.mass, "inertia_scale": spread.inertia,
+              "servo_gain": spread.gain, "servo_speed": spread.speed}
+    if field in factor:
+        return 1 - factor[field], 1 + factor[field]
+    return {"deadband_us": spread.deadband_us, "rotor_inertia": spread.rotor_inertia,
+            "friction": spread.friction, "switch_delay": (0.0, spread.max_delay),
+            "contact_time": spread.contact_time}[field]
+
+
+# Each END_PARAMETERS name's Trial field (the masses and inertias all segments at once).
+END_FIELDS = {"mass": "mass_scale", "inertia": "inertia_scale", "gain": "servo_gain",
+              "deadband": "deadband_us", "speed": "servo_speed",
+              "rotor inertia": "rotor_inertia", "friction": "friction",
+              "switch delay": "switch_delay", "contact time": "contact_time"}
+
+
 def end_trials(servo: Servo, spread: Spread = Spread(),
                contact_time: float = 0.002) -> list[tuple[str, Trial]]:
     """The robot's spread one parameter at a time: the nominal robot, then each
@@ -102,35 +120,16 @@ def end_trials(servo: Servo, spread: Spread = Spread(),
     every other at its nominal value (the servo's own; switch delay 0, the
     contact time constant ``contact_time``, the loop's default). Labelled."""
     nominal = nominal_trial(servo, contact_time)
-    ends = {"mass": ("mass_scale", ((1 - spread.mass,) * 3, (1 + spread.mass,) * 3)),
-            "inertia": ("inertia_scale", ((1 - spread.inertia,) * 3,
-                                          (1 + spread.inertia,) * 3)),
-            "gain": ("servo_gain", (1 - spread.gain, 1 + spread.gain)),
-            "deadband": ("deadband_us", spread.deadband_us),
-            "speed": ("servo_speed", (1 - spread.speed, 1 + spread.speed)),
-            "rotor inertia": ("rotor_inertia", spread.rotor_inertia),
-            "friction": ("friction", spread.friction),
-            "switch delay": ("switch_delay", (0.0, spread.max_delay)),
-            "contact time": ("contact_time", spread.contact_time)}
     out = [("nominal", nominal)]
     for name in END_PARAMETERS:
-        field, values = ends[name]
-        for end, value in zip(("low", "high"), values):
+        field = END_FIELDS[name]
+        for end, value in zip(("low", "high"), field_range(field, spread)):
+            if field in ("mass_scale", "inertia_scale"):
+                value = (value,) * 3
             if value != getattr(nominal, field):    # an end at the nominal value: run once
                 out.append((f"{name} {end}",
                             replace(nominal, index=len(out), **{field: value})))
     return out
-
-
-def _range(name: str, spread: Spread) -> tuple[float, float]:
-    """A parameter's range in the spread (a factor's about 1, the others' own)."""
-    factor = {"mass_scale": spread.mass, "inertia_scale": spread.inertia,
-              "servo_gain": spread.gain, "servo_speed": spread.speed}
-    own = {"deadband_us": spread.deadband_us, "rotor_inertia": spread.rotor_inertia,
-           "friction": spread.friction, "switch_delay": (0.0, spread.max_delay),
-           "contact_time": spread.contact_time}
-    field = next(f for n, f, _, _ in PARAMETERS if n == name)
-    return (1 - factor[field], 1 + factor[field]) if field in factor else own[field]
 
 
 def scan_trials(name: str, servo: Servo, spread: Spread = Spread(), points: int = 9,
@@ -142,7 +141,7 @@ def scan_trials(name: str, servo: Servo, spread: Spread = Spread(), points: int 
     if points < 2:
         raise ValueError(f"--points: a scan needs at least 2 points, got {points}")
     field, seg, log = next((f, s, g) for n, f, s, g in PARAMETERS if n == name)
-    lo, hi = _range(name, spread)
+    lo, hi = field_range(field, spread)
     values = (np.exp(np.linspace(np.log(lo), np.log(hi), points)) if log
               else np.linspace(lo, hi, points))
     nominal = nominal_trial(servo, contact_time)
@@ -250,14 +249,13 @@ def _value(trial: dict[str, Any], field: str, segment: int | None, log: bool) ->
     return float(np.log(v)) if log else float(v)
 
 
-# The unit of each Trial field (the factors are of the nominal robot's value).
-UNITS = {"mass_scale": "x nominal", "inertia_scale": "x nominal", "servo_gain": "x nominal",
-         "servo_speed": "x nominal", "deadband_us": "us", "rotor_inertia": "kg m^2",
-         "friction": "N m", "switch_delay": "s", "contact_time": "s"}
+# The unit of each Trial field that is not a factor of the nominal robot's value.
+UNITS = {"deadband_us": "us", "rotor_inertia": "kg m^2", "friction": "N m",
+         "switch_delay": "s", "contact_time": "s"}
 
 
 def parameter_unit(name: str) -> str:
-    return UNITS[next(f for n, f, _, _ in PARAMETERS if n == name)]
+    return UNITS.get(next(f for n, f, _, _ in PARAMETERS if n == name), "x nominal")
 
 
 def parameter_value(trial: dict[str, Any], name: str) -> float:
